@@ -1,0 +1,1 @@
+"""Sub-commands of the ``rotor-ensemble`` command line, one module each."""

@@ -1,0 +1,1 @@
+"""Figures: each module reads tables (pandas) and returns a matplotlib Figure."""

@@ -1,0 +1,1 @@
+"""Taichi kernels for the ensemble engine (flat arrays in, flat arrays out)."""
