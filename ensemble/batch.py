@@ -1,0 +1,179 @@
+"""Pack a prepared variant table into the flat arrays the kernels step (SI throughout).
+
+:class:`Batch` holds everything per variant: scalar parameters ``par``, switches ``ipar``,
+the step operators, the state (q, v, f, history) and the statistics. Twins (perturbed
+copies for the Lyapunov exponent) are appended after the variants.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from kernels import layout as L
+
+from .contact import SLIP_NODAL, SLIP_SURFACE, axes
+from .craig_bampton import ReducedModel
+from .newmark import (
+    IntegrationSettings,
+    StepOperators,
+    resolution_frequency_hz,
+    step_operators,
+    steps_per_revolution,
+    transient_revolutions,
+)
+from .pedestal import EXACT, HEALTHY, SIMPLIFIED
+
+G_ACCEL = 9.80665  # m/s^2
+
+
+@dataclass
+class LinearPart:
+    """The reduced rotor without the fault springs: what the step operators are built from."""
+
+    M: np.ndarray
+    K: np.ndarray  # base spring k_b removed at q[2]
+    C: np.ndarray  # base damping c_b + beta_s k_b removed at q[2]
+    G: np.ndarray
+    f_u: np.ndarray  # complex unbalance (kg m)
+    F_g: np.ndarray  # gravity load (N), zero unless gravity is on
+    k_base: float
+    c_base: float
+    beta_s: float  # beta on the base spring ('structure') or 0 ('shaft')
+    m_ped: float
+    q_static: np.ndarray  # static equilibrium under gravity (zeros without)
+    cutoff_hz: float
+    rub_radius: float
+
+
+def linear_part(model, red: ReducedModel, gravity: bool) -> LinearPart:
+    ped = model.spec.pedestals[0]
+    beta_s = model.beta if model.spec.damping.beta_on == "structure" else 0.0
+    K = red.K.copy()
+    C = red.C.copy()
+    K[L.Q_PED, L.Q_PED] -= ped.k_base
+    C[L.Q_PED, L.Q_PED] -= ped.c_base + beta_s * ped.k_base
+    F_g = np.zeros(red.n)
+    q_static = np.zeros(red.n)
+    if gravity:
+        g = np.zeros(model.n_dof)
+        g[0 : 4 * model.n_nodes : 4] = -G_ACCEL
+        g[4 * model.n_nodes :] = -G_ACCEL
+        F_g = red.T.T @ (model.M @ g)
+        q_static = np.linalg.solve(red.K, F_g)  # pedestal pressed: the healthy base spring
+    node = model.spec.rub.node
+    el = min(node - 1, model.spec.shaft.n_elements - 1)
+    radius = model.spec.rub.radius or model.spec.shaft.outer_diameters[el] / 2
+    return LinearPart(red.M, K, C, red.G, red.unbalance, F_g, ped.k_base, ped.c_base, beta_s,
+                      ped.mass, q_static, red.cutoff_hz, radius)
+
+
+@dataclass
+class Batch:
+    """Flat arrays of a batch of variants, ready for ``kernels.newmark.revolution``."""
+
+    par: np.ndarray
+    ipar: np.ndarray
+    ops: StepOperators
+    u: np.ndarray
+    v: np.ndarray
+    ustar: np.ndarray
+    fnl: np.ndarray
+    hist: np.ndarray
+    stats: np.ndarray
+    rec: np.ndarray
+    steps: np.ndarray  # N per variant
+    transient: np.ndarray  # transient revolutions per variant
+    rec_slots: np.ndarray  # history slot per variant, -1 none
+    n_variants: int  # without twins
+    extra: dict = field(default_factory=dict)
+
+
+def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction: str,
+                decay_rate: float, settings: IntegrationSettings) -> Batch:
+    V = len(table)
+    twins = settings.twin
+    Vt = 2 * V if twins else V
+    omega = table["gamma"].to_numpy(float) * omega_n1
+    f_run = omega / (2 * np.pi)
+    eps_N = table["eps_N"].to_numpy(float)
+    K_pressed = lin.K.copy()
+    K_pressed[L.Q_PED, L.Q_PED] += lin.k_base
+    f_res = {e: resolution_frequency_hz(lin.M, K_pressed, lin.cutoff_hz, e, lin.k_base)
+             for e in np.unique(eps_N)}
+    steps = steps_per_revolution(f_run, np.array([f_res[e] for e in eps_N]), settings)
+    dt = 2 * np.pi / (omega * steps)
+    loose = table["looseness"].to_numpy(bool)
+    sigma_ped = (table["c_b1"].to_numpy(float) + lin.beta_s * table["k_b1"].to_numpy(float)) / (
+        2 * lin.m_ped)
+    sigma = np.where(loose, np.minimum(decay_rate, sigma_ped), decay_rate)
+    transient = transient_revolutions(f_run, sigma, settings)
+
+    n_idx, t_idx, n_sign, s_sign = axes(direction)
+    surf = table["slip"].map({"nodal": SLIP_NODAL, "surface": SLIP_SURFACE}).to_numpy()
+    law = np.where(~loose, HEALTHY, table["pedestal_law"].map(
+        {"exact": EXACT, "simplified": SIMPLIFIED}).to_numpy())
+    par = np.zeros((V, L.N_PAR))
+    par[:, L.P_OMEGA] = omega
+    par[:, L.P_DT] = dt
+    par[:, L.P_STOP] = table["gap"].to_numpy(float) + n_sign * lin.q_static[n_idx]
+    par[:, L.P_EPS_N] = eps_N
+    par[:, L.P_EPS_T] = table["eps_T"].to_numpy(float)
+    par[:, L.P_C_RUB] = table["c_rub"].to_numpy(float)
+    par[:, L.P_MU] = table["mu"].to_numpy(float)
+    par[:, L.P_K_B] = lin.k_base
+    par[:, L.P_C_B] = lin.c_base
+    par[:, L.P_K_B1] = table["k_b1"].to_numpy(float)
+    par[:, L.P_C_B1] = table["c_b1"].to_numpy(float)
+    par[:, L.P_K_B2] = table["k_b2"].to_numpy(float)
+    par[:, L.P_DELTA_1] = table["delta_1"].to_numpy(float)
+    par[:, L.P_BETA_S] = lin.beta_s
+    par[:, L.P_SURF] = np.where(surf == SLIP_SURFACE, s_sign * lin.rub_radius * omega * dt, 0.0)
+    par[:, L.P_NEWTON_TOL] = settings.newton_tol
+    par[:, L.P_DIV_LIMIT] = settings.divergence_limit
+    par[:, L.P_AUG_TOL] = settings.augmented_tol
+    ipar = np.zeros((V, L.N_IPAR), dtype=np.int32)
+    ipar[:, L.I_RUB] = table["rub"].to_numpy(bool)
+    ipar[:, L.I_LAW] = law
+    ipar[:, L.I_N_IDX] = n_idx
+    ipar[:, L.I_T_IDX] = t_idx
+    ipar[:, L.I_N_SIGN] = int(n_sign)
+    ipar[:, L.I_STEPS] = steps
+    ipar[:, L.I_DECIM] = steps // settings.samples_per_rev
+    ipar[:, L.I_ACTIVE] = 1
+    ipar[:, L.I_MAX_IT] = settings.newton_max_iter
+    ipar[:, L.I_AUG] = settings.augmented
+    record = table["record"].to_numpy(bool)
+    rec_slots = np.where(record, np.cumsum(record) - 1, -1)
+    ipar[:, L.I_REC] = -1
+
+    scale = table["unbalance_scale"].to_numpy(float)
+    ops = step_operators(lin.M, lin.K, lin.C, lin.G, lin.f_u, lin.F_g, omega, dt, scale)
+    n = lin.M.shape[0]
+    u = np.tile(lin.q_static, (V, 1))
+    fnl = np.zeros((V, L.N_NL))
+    fnl[:, 2] = lin.k_base * lin.q_static[L.Q_PED]  # pressed by gravity (or zero)
+    if twins:
+        par, ipar, steps, transient = (np.concatenate([a, a]) for a in (par, ipar, steps,
+                                                                         transient))
+        ipar[V:, L.I_REC] = -1
+        ops = StepOperators(*(np.concatenate([a, a]) for a in (ops.P1, ops.P2, ops.H, ops.wc,
+                                                                ops.ws, ops.wg)))
+        u = np.concatenate([u, u])
+        u[V:, L.Q_RUB_Y] += settings.twin_perturbation
+        fnl = np.concatenate([fnl, fnl])
+    stats = np.zeros((Vt, L.N_STATS))
+    stats[:, L.S_MIN : L.S_MIN + 5] = np.inf
+    stats[:, L.S_MAX : L.S_MAX + 5] = -np.inf
+    hist = np.zeros((Vt, L.N_HIST))
+    hist[:, L.H_STATE] = 1.0
+    hist[:, L.H_LIFTED] = (u[:, L.Q_PED] > 0).astype(float)
+    n_rec = max(int(record.sum()), 1)
+    return Batch(par=np.ascontiguousarray(par), ipar=np.ascontiguousarray(ipar), ops=ops,
+                 u=np.ascontiguousarray(u), v=np.zeros((Vt, n)), ustar=np.zeros((Vt, n)),
+                 fnl=fnl, hist=hist, stats=stats,
+                 rec=np.zeros((n_rec, settings.samples_per_rev, L.N_REC)), steps=steps,
+                 transient=transient, rec_slots=rec_slots, n_variants=V,
+                 extra={"f_res_hz": np.array([f_res[e] for e in eps_N]), "dt": dt[:V]})

@@ -1,0 +1,144 @@
+"""The same revolution as ``kernels.newmark.revolution``, vectorised over variants in NumPy.
+
+It reads and writes the same :class:`ensemble.batch.Batch` arrays with the same layout, and
+uses the NumPy force laws (``ensemble.contact``, ``ensemble.pedestal``). It is the baseline of
+``benchmarks/throughput.py`` and a cross-check of the kernel; it is not the fast path.
+Variants of equal steps per revolution advance together (one batched matrix product per
+step); the Newton iteration runs until every variant of the group has converged.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from kernels import layout as L
+
+from .contact import rub_force
+from .pedestal import pedestal_force
+
+
+def revolution(b) -> None:
+    """Advance every active variant of batch ``b`` by one revolution."""
+    active = np.flatnonzero(b.ipar[:, L.I_ACTIVE] == 1)
+    for steps in np.unique(b.ipar[active, L.I_STEPS]):
+        _advance(b, active[b.ipar[active, L.I_STEPS] == steps], int(steps))
+
+
+def _forces(b, idx, x, xd, x_old_t, lam, dvdx):
+    """Fault force (G, 3), Jacobian (G, 3, 3) and [F_N, F_T, state, lifted] per variant."""
+    p, ip = b.par[idx], b.ipar[idx]
+    G = len(idx)
+    rows = np.arange(G)
+    ni, ti, sg = ip[:, L.I_N_IDX], ip[:, L.I_T_IDX], ip[:, L.I_N_SIGN].astype(float)
+    on = ip[:, L.I_RUB] == 1
+    slip = x[rows, ti] - x_old_t + p[:, L.P_SURF]
+    r = rub_force(sg * x[rows, ni], sg * xd[rows, ni], slip, b.hist[idx, L.H_F_T], lam,
+                  p[:, L.P_STOP], p[:, L.P_EPS_N], p[:, L.P_EPS_T], p[:, L.P_C_RUB],
+                  p[:, L.P_MU], dvdx)
+    F_N, F_T = np.where(on, r.F_N, 0.0), np.where(on, r.F_T, 0.0)
+    f = np.zeros((G, 3))
+    J = np.zeros((G, 3, 3))
+    f[rows, ni] += sg * F_N
+    f[rows, ti] -= F_T
+    J[rows, ni, ni] += np.where(on, r.dFN_dxn, 0.0)
+    J[rows, ti, ni] -= np.where(on, sg * r.dFT_dxn, 0.0)
+    J[rows, ti, ti] -= np.where(on, r.dFT_dxt, 0.0)
+    q = pedestal_force(x[:, 2], xd[:, 2], ip[:, L.I_LAW], p[:, L.P_K_B], p[:, L.P_C_B],
+                       p[:, L.P_K_B1], p[:, L.P_C_B1], p[:, L.P_K_B2], p[:, L.P_DELTA_1],
+                       p[:, L.P_BETA_S])
+    f[:, 2] += q.F
+    J[:, 2, 2] += q.dF_dy + q.dF_dv * dvdx
+    extra = np.stack([F_N, F_T, np.where(on, r.state, 1), q.lifted.astype(float)], axis=1)
+    return f, J, extra
+
+
+def _advance(b, idx, steps):
+    P1, P2, H = b.ops.P1[idx], b.ops.P2[idx], b.ops.H[idx]
+    wc, ws, wg = b.ops.wc[idx], b.ops.ws[idx], b.ops.wg[idx]
+    p, ip = b.par[idx], b.ipar[idx]
+    dt = p[:, L.P_DT]
+    dvdx = (2.0 / dt)[:, None]
+    HNN = H[:, :3, :]
+    u, v, fp = b.u[idx], b.v[idx], b.fnl[idx]
+    tol, max_it = p[:, L.P_NEWTON_TOL], ip[:, L.I_MAX_IT]
+    acc = ip[:, L.I_ACC] == 1
+    slot, decim = ip[:, L.I_REC], ip[:, L.I_DECIM]
+    rows = np.arange(len(idx))
+    live = np.ones(len(idx), dtype=bool)
+    for s in range(steps):
+        th0, th1 = 2 * np.pi * s / steps, 2 * np.pi * (s + 1) / steps
+        cs, sn = np.cos(th0) + np.cos(th1), np.sin(th0) + np.sin(th1)
+        ustar = (np.einsum("kij,kj->ki", P1, u) + np.einsum("kij,kj->ki", P2, v)
+                 + cs * wc - sn * ws + wg - np.einsum("kim,km->ki", H, fp))
+        xs, uo, vo = ustar[:, :3], u[:, :3], v[:, :3]
+        x_old_t = uo[rows, ip[:, L.I_T_IDX]]
+        x = xs - np.einsum("kab,kb->ka", HNN, fp)
+        lam = b.hist[idx, L.H_LAM]
+        todo = live.copy()
+        f = fp.copy()
+        extra = np.zeros((len(idx), 4))
+        iters = np.zeros(len(idx))
+        converged = np.zeros(len(idx), dtype=bool)
+        for _ in range(int(max_it.max())):
+            if not todo.any():
+                break
+            t = np.flatnonzero(todo)
+            xd = dvdx[t] * (x[t] - uo[t]) - vo[t]
+            ft, J, ex = _forces(b, idx[t], x[t], xd, x_old_t[t], lam[t], dvdx[t, 0])
+            f[t], extra[t] = ft, ex
+            r = x[t] - xs[t] + np.einsum("kab,kb->ka", HNN[t], ft)
+            iters[t] += 1
+            ok = np.max(np.abs(r), axis=1) <= tol[t]
+            converged[t[ok]] = True
+            go = t[~ok]
+            jac = np.eye(3) + np.einsum("kab,kbc->kac", HNN[go], J[~ok])
+            x[go] -= np.linalg.solve(jac, r[~ok][..., None])[..., 0]
+            todo[t[ok]] = False
+            todo &= iters < max_it
+        unew = ustar - np.einsum("kim,km->ki", H, f)
+        v = np.where(live[:, None], dvdx * (unew - u) - v, v)
+        u = np.where(live[:, None], unew, u)
+        fp = np.where(live[:, None], f, fp)
+        _bookkeeping(b, idx, live, acc, extra, iters, converged, u, s, slot, decim)
+        lim = p[:, L.P_DIV_LIMIT]
+        bad = live & ~(np.abs(x) < lim[:, None]).all(axis=1)
+        if bad.any():
+            b.stats[idx[bad], L.S_DIVERGED] = 1.0
+            b.ipar[idx[bad], L.I_ACTIVE] = 0
+            live &= ~bad
+    b.u[idx], b.v[idx], b.fnl[idx] = u, v, fp
+
+
+def _bookkeeping(b, idx, live, acc, extra, iters, converged, u, s, slot, decim):
+    k = idx[live]
+    ex, a = extra[live], acc[live]
+    st, hist = b.stats, b.hist
+    st[k, L.S_ALL_STEPS] += 1
+    st[k, L.S_NEWTON_ITERS] += iters[live]
+    st[k, L.S_NEWTON_FAIL] += ~converged[live]
+    st[k, L.S_NEWTON_MAX_IT] = np.maximum(st[k, L.S_NEWTON_MAX_IT], iters[live])
+    contact, stick = ex[:, 2] > 1.5, ex[:, 2] > 2.5
+    lifted = ex[:, 3] > 0.5
+    ka = k[a]
+    st[ka, L.S_STEPS] += 1
+    st[ka, L.S_CONTACT] += contact[a]
+    st[ka, L.S_IMPACTS] += (contact & (hist[k, L.H_STATE] < 1.5))[a]
+    st[ka, L.S_STICK] += stick[a]
+    st[ka, L.S_F_N_MAX] = np.maximum(st[ka, L.S_F_N_MAX], ex[a, 0])
+    st[ka, L.S_LIFT] += lifted[a]
+    st[ka, L.S_BASE_CONTACTS] += (~lifted & (hist[k, L.H_LIFTED] > 0.5))[a]
+    out = u[live][:, list(L.Q_OUT)][a]
+    st[ka, L.S_MIN : L.S_MIN + 5] = np.minimum(st[ka, L.S_MIN : L.S_MIN + 5], out)
+    st[ka, L.S_MAX : L.S_MAX + 5] = np.maximum(st[ka, L.S_MAX : L.S_MAX + 5], out)
+    hist[k, L.H_F_T] = ex[:, 1]
+    hist[k, L.H_F_N] = ex[:, 0]
+    hist[k, L.H_STATE] = ex[:, 2]
+    hist[k, L.H_LIFTED] = ex[:, 3]
+    hist[k, L.H_LAM] = 0.0
+    rec = live & (slot >= 0) & ((s + 1) % decim == 0)
+    if rec.any():
+        j = (s + 1) // decim[rec] - 1
+        r = np.empty((rec.sum(), L.N_REC))
+        r[:, :5] = u[rec][:, list(L.Q_OUT)]
+        r[:, 5:8] = extra[rec][:, :3]
+        b.rec[slot[rec], j] = r

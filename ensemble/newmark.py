@@ -1,0 +1,149 @@
+"""Newmark-beta (average acceleration) step operators and the time-step rule.
+
+Average acceleration (beta = 1/4, gamma = 1/2) on M q'' + C_W q' + K q = F - f(q, q'):
+
+    K_eff q_n+1 = (4 M / dt^2 + 2 C_W / dt - K) q_n + (4 M / dt) v_n + F_n + F_n+1 - f_n - f_n+1
+    v_n+1 = 2 (q_n+1 - q_n) / dt - v_n,   K_eff = K + 2 C_W / dt + 4 M / dt^2,  C_W = C + Omega G
+
+(the acceleration is eliminated with the equilibrium of step n). Everything linear is
+precomputed per variant: P1, P2, H = K_eff^-1 E_nl and the unbalance vectors w_c, w_s, so a
+step costs two n x n products and a 3-unknown Newton iteration on the fault DOFs.
+
+Time-step rule: N steps per revolution, a multiple of the history sampling, such that
+dt <= 1 / (points_per_period x f_res), with f_res the larger of the reduction's cut-off and
+the highest frequency of the reduced rotor in its stiffest state (rub contact closed at
+eps_N, pedestal pressed on its base) among the modes that store more than
+``FAULT_ENERGY_SHARE`` of their strain energy in a fault spring: the contact and pedestal
+modes. For the default rotor that is 6.67 kHz (a contact mode), so dt <= 15 us at 10 points.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+FAULT_ENERGY_SHARE = 0.10
+MIN_TRANSIENT_REVS = 100
+DECAY_E_FOLDS = 9.0  # transient: 9 e-folds of the slowest-decaying linear mode (1e-4)
+
+
+@dataclass(frozen=True)
+class IntegrationSettings:
+    """How variants are integrated; every field has a default that reaches steady state."""
+
+    points_per_period: int = 10  # steps per period of f_res (see the module docstring)
+    steps_per_rev: int | None = None  # fixes N for every variant (overrides the rule)
+    samples_per_rev: int = 128  # history samples per revolution (N is a multiple of it)
+    transient_revs: int | None = None  # None: max(100, 9 e-folds of the slowest mode)
+    record_revs: int = 128  # revolutions recorded (Poincare points, statistics, histories)
+    pedestal_law: str = "exact"  # default law of looseness variants: 'exact' | 'simplified'
+    slip: str = "nodal"  # default slip definition: 'nodal' (source) | 'surface'
+    gravity: bool = False  # gravity on (then gaps count from the static equilibrium)
+    newton_tol: float = 1e-12  # m, residual of the 3-DOF Newton iteration
+    newton_max_iter: int = 30
+    augmented: int = 0  # augmented-Lagrangian passes per step (0: pure penalty, the source)
+    augmented_tol: float = 1e-7  # m, penetration accepted by the augmented passes
+    divergence_limit: float = 0.05  # m: a fault DOF beyond this stops the variant (diverged)
+    twin: bool = False  # integrate a perturbed twin per variant (largest Lyapunov exponent)
+    twin_perturbation: float = 1e-9  # m, initial and renormalised separation of the twin
+
+    def __post_init__(self):
+        checks = [
+            ("points_per_period", self.points_per_period >= 2, ">= 2"),
+            ("samples_per_rev", self.samples_per_rev >= 1, ">= 1"),
+            ("record_revs", self.record_revs >= 1, ">= 1"),
+            ("steps_per_rev", self.steps_per_rev is None or (
+                self.steps_per_rev >= 8 and self.steps_per_rev % self.samples_per_rev == 0),
+             ">= 8 and a multiple of samples_per_rev"),
+            ("transient_revs", self.transient_revs is None or self.transient_revs >= 0, ">= 0"),
+            ("pedestal_law", self.pedestal_law in ("exact", "simplified"),
+             "'exact' or 'simplified'"),
+            ("slip", self.slip in ("nodal", "surface"), "'nodal' or 'surface'"),
+            ("newton_tol", self.newton_tol > 0, "> 0"),
+            ("newton_max_iter", self.newton_max_iter >= 1, ">= 1"),
+            ("augmented", self.augmented >= 0, ">= 0"),
+            ("divergence_limit", self.divergence_limit > 0, "> 0"),
+            ("twin_perturbation", self.twin_perturbation > 0, "> 0"),
+        ]
+        for name, ok, allowed in checks:
+            if not ok:
+                raise ValueError(f"IntegrationSettings.{name} = {getattr(self, name)!r}; "
+                                 f"allowed {allowed}")
+
+
+def resolution_frequency_hz(M, K, cutoff_hz, eps_N, k_base, rub_dof=0, ped_dof=2) -> float:
+    """f_res of the rule: the stiffest state's highest fault-spring mode, or the cut-off.
+
+    ``K`` must include the pedestal base spring k_base (pressed) at ``ped_dof``; the contact
+    spring eps_N is added at ``rub_dof``.
+    """
+    Kc = K.copy()
+    Kc[rub_dof, rub_dof] += eps_N
+    w2, phi = sla.eigh(Kc, M)
+    strain = np.einsum("ik,ij,jk->k", phi, Kc, phi)
+    share_contact = eps_N * phi[rub_dof] ** 2 / strain
+    share_base = k_base * phi[ped_dof] ** 2 / strain
+    fault = (share_contact > FAULT_ENERGY_SHARE) | (share_base > FAULT_ENERGY_SHARE)
+    f = np.sqrt(np.maximum(w2, 0.0)) / (2 * np.pi)
+    return float(max(cutoff_hz, f[fault].max() if fault.any() else 0.0))
+
+
+def steps_per_revolution(f_run_hz, f_res_hz, settings: IntegrationSettings) -> np.ndarray:
+    """N per variant: a multiple of samples_per_rev with dt <= 1 / (ppp x f_res)."""
+    if settings.steps_per_rev is not None:
+        return np.full(np.shape(f_run_hz), settings.steps_per_rev, dtype=np.int64)
+    spr = settings.samples_per_rev
+    need = settings.points_per_period * f_res_hz / np.asarray(f_run_hz, dtype=float)
+    return (spr * np.ceil(need / spr)).astype(np.int64)
+
+
+def transient_revolutions(f_run_hz, decay_rate, settings: IntegrationSettings) -> np.ndarray:
+    """Transient revolutions per variant: max(100, 9 / sigma x f_run), sigma in 1/s."""
+    if settings.transient_revs is not None:
+        return np.full(np.shape(f_run_hz), settings.transient_revs, dtype=np.int64)
+    revs = np.ceil(DECAY_E_FOLDS / np.asarray(decay_rate) * np.asarray(f_run_hz))
+    return np.maximum(MIN_TRANSIENT_REVS, revs).astype(np.int64)
+
+
+@dataclass(frozen=True)
+class StepOperators:
+    """Per-variant operators (leading axis: variant) of the step in the module docstring."""
+
+    P1: np.ndarray  # (V, n, n)
+    P2: np.ndarray  # (V, n, n)
+    H: np.ndarray  # (V, n, 3)
+    wc: np.ndarray  # (V, n): K_eff^-1 Re(f_u) s Omega^2
+    ws: np.ndarray  # (V, n): K_eff^-1 Im(f_u) s Omega^2
+    wg: np.ndarray  # (V, n): K_eff^-1 2 F_g
+
+
+def step_operators(M, K, C, G, f_u, F_g, omega, dt, scale, n_nl: int = 3) -> StepOperators:
+    """Build the operators for every variant (omega, dt, scale: arrays of length V)."""
+    omega, dt, scale = (np.asarray(a, dtype=float) for a in (omega, dt, scale))
+    a0 = (4.0 / dt**2)[:, None, None]
+    a1 = (2.0 / dt)[:, None, None]
+    CW = C[None] + omega[:, None, None] * G[None]
+    K_eff = K[None] + a1 * CW + a0 * M[None]
+    inv = np.linalg.inv(K_eff)
+    P1 = inv @ (a0 * M[None] + a1 * CW - K[None])
+    P2 = inv @ ((4.0 / dt)[:, None, None] * M[None])
+    amp = scale * omega**2
+    wc = (inv @ f_u.real) * amp[:, None]
+    ws = (inv @ f_u.imag) * amp[:, None]
+    wg = inv @ (2.0 * F_g)
+    return StepOperators(np.ascontiguousarray(P1), np.ascontiguousarray(P2),
+                         np.ascontiguousarray(inv[:, :, :n_nl]), wc, ws, wg)
+
+
+def slowest_decay_rate(M, K, C, G=None, omega: float = 0.0) -> float:
+    """sigma = min(-Re s) over the oscillatory modes (1/s) of M q'' + C q' + K q = 0."""
+    n = M.shape[0]
+    Cw = C if G is None else C + omega * G
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-K, -Cw]])
+    B = np.block([[np.eye(n), np.zeros((n, n))], [np.zeros((n, n)), M]])
+    s = sla.eig(A, B, right=False)
+    s = s[np.isfinite(s)]
+    return float(np.min(-s.real[np.abs(s.imag) > 1e-6 * np.abs(s)]))
+

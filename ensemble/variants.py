@@ -1,0 +1,187 @@
+"""Variant tables: one row a variant, validated and filled in before any kernel runs.
+
+Columns (SI; any not given takes the rotor file's value or the default below):
+
+| column | meaning | allowed |
+|---|---|---|
+| ``gamma`` | spin speed / omega_n1 (required unless ``speed_rpm``) | (0, 50] |
+| ``speed_rpm`` | spin speed in r/min, instead of gamma | (0, 50 omega_n1] |
+| ``case`` | ``rub``, ``looseness``, ``coupled`` or ``healthy``: sets ``rub`` / ``looseness`` | |
+| ``rub``, ``looseness`` | fault switches (bool) | |
+| ``gap`` | rub clearance g_0 (m) | (0, 0.01] |
+| ``eps_N``, ``eps_T`` | normal / tangential contact penalty (N/m); eps_T defaults to eps_N | > 0 |
+| ``c_rub`` | contact damping (N s/m) | >= 0 |
+| ``mu`` | Coulomb friction coefficient | [0, 10] |
+| ``kappa`` | bolt stiffness exponent, k_b1 = 2 x 10^kappa N/m, c_b1 = 2000 / 2^(8 - kappa) | [-4, 12] |
+| ``k_b1``, ``c_b1`` | lifted-pedestal stiffness (N/m) and damping (N s/m); default kappa = 4 | > 0, >= 0 |
+| ``k_b2`` | stiffness of the loosened bolts past delta_1 (N/m); default k_b - k_b1 | >= 0 |
+| ``delta_1`` | clearance of the loosened bolts (m); default inf ("delta_1 > y_p") | > 0 |
+| ``pedestal_law`` | ``exact`` [2] or ``simplified`` [3] | |
+| ``slip`` | ``nodal`` (the source's delta z_23) or ``surface`` (+ R Omega dt) | |
+| ``unbalance_scale`` | factor on the rotor file's unbalance | [0, 1000] |
+| ``record`` | keep the time history of this variant (bool) | |
+| ``variant_id`` | integer id, unique (default 0, 1, ...) | |
+
+Columns named ``study``, ``label`` or starting with ``tag_`` are carried through untouched;
+any other column is an error (a misspelt parameter must not be ignored silently).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from .model import RotorModel
+
+CASES = {"rub": (True, False), "looseness": (False, True), "coupled": (True, True),
+         "healthy": (False, False)}
+DEFAULT_KAPPA = 4.0  # the source's speed study: k_b1 = 2e4 N/m, c_b1 = 125 N s/m
+
+# column -> (low, low_open, high, unit) for the numeric checks
+RANGES = {
+    "gamma": (0.0, True, 50.0, ""),
+    "gap": (0.0, True, 0.01, " m"),
+    "eps_N": (0.0, True, math.inf, " N/m"),
+    "eps_T": (0.0, True, math.inf, " N/m"),
+    "c_rub": (0.0, False, math.inf, " N s/m"),
+    "mu": (0.0, False, 10.0, ""),
+    "kappa": (-4.0, False, 12.0, ""),
+    "k_b1": (0.0, True, math.inf, " N/m"),
+    "c_b1": (0.0, False, math.inf, " N s/m"),
+    "k_b2": (0.0, False, math.inf, " N/m"),
+    "delta_1": (0.0, True, math.inf, " m"),
+    "unbalance_scale": (0.0, False, 1000.0, ""),
+}
+CHOICES = {"pedestal_law": ("exact", "simplified"), "slip": ("nodal", "surface"),
+           "case": tuple(CASES)}
+FLAGS = ("rub", "looseness", "record")
+KNOWN = set(RANGES) | set(CHOICES) | set(FLAGS) | {"speed_rpm", "variant_id"}
+PASSTHROUGH = ("study", "label")
+
+
+class VariantError(ValueError):
+    """A variant row that cannot be run; the message names the row and the column."""
+
+
+def c_b1_of_kappa(kappa):
+    """The source's tie of damping to bolt stiffness: c_b1 = 2000 / 2^(8 - kappa) N s/m."""
+    return 2000.0 / 2.0 ** (8.0 - np.asarray(kappa, dtype=float))
+
+
+def k_b1_of_kappa(kappa):
+    """k_b1 = 2 x 10^kappa N/m (MODEL.md section 3)."""
+    return 2.0 * 10.0 ** np.asarray(kappa, dtype=float)
+
+
+def _where(df: pd.DataFrame, row: int) -> str:
+    vid = df["variant_id"].iloc[row] if "variant_id" in df else row
+    return f"variants row {row} (variant_id {vid})"
+
+
+def _check_range(df: pd.DataFrame, col: str) -> None:
+    lo, lo_open, hi, unit = RANGES[col]
+    vals = pd.to_numeric(df[col], errors="coerce").to_numpy(dtype=float)
+    bad_lo = vals <= lo if lo_open else vals < lo
+    bad = np.isnan(vals) | bad_lo | (vals > hi)
+    if col == "delta_1":
+        bad &= ~(vals == math.inf)
+    if bad.any():
+        r = int(np.flatnonzero(bad)[0])
+        rng = f"{'(' if lo_open else '['}{lo:g}, {hi:g}]{unit}"
+        raise VariantError(f"{_where(df, r)}, column {col!r}: {df[col].iloc[r]!r} is out of "
+                           f"range; allowed {rng}")
+
+
+def prepare(variants: pd.DataFrame, model: RotorModel, pedestal_law: str = "exact",
+            slip: str = "nodal") -> pd.DataFrame:
+    """Validate ``variants`` and return a full table: every parameter filled, SI units."""
+    if not isinstance(variants, pd.DataFrame) or len(variants) == 0:
+        raise VariantError("variants must be a non-empty pandas DataFrame, one row a variant")
+    df = variants.reset_index(drop=True).copy()
+    unknown = [c for c in df.columns
+               if c not in KNOWN and c not in PASSTHROUGH and not str(c).startswith("tag_")]
+    if unknown:
+        raise VariantError(f"variants column {unknown[0]!r} is not a parameter; allowed: "
+                           f"{', '.join(sorted(KNOWN))} (and study, label, tag_*)")
+    if "variant_id" not in df:
+        df.insert(0, "variant_id", np.arange(len(df)))
+    ids = pd.to_numeric(df["variant_id"], errors="coerce")
+    if ids.isna().any() or (ids != ids.round()).any() or ids.duplicated().any():
+        r = int(np.flatnonzero(ids.isna() | (ids != ids.round()) | ids.duplicated())[0])
+        raise VariantError(f"variants row {r}, column 'variant_id': ids must be unique integers")
+    df["variant_id"] = ids.astype("int64")
+    for col, allowed in CHOICES.items():
+        if col in df:
+            bad = ~df[col].isin(allowed)
+            if bad.any():
+                r = int(np.flatnonzero(bad)[0])
+                raise VariantError(f"{_where(df, r)}, column {col!r}: {df[col].iloc[r]!r}; "
+                                   f"allowed {', '.join(allowed)}")
+    _fill_speed(df, model)
+    _fill_faults(df)
+    rub = model.spec.rub
+    ped = model.spec.pedestals[0]
+    defaults = {"gap": rub.gap, "eps_N": rub.eps_N, "c_rub": rub.c_rub, "mu": rub.mu,
+                "unbalance_scale": 1.0, "delta_1": math.inf,
+                "pedestal_law": pedestal_law, "slip": slip}
+    for col, val in defaults.items():
+        df[col] = df[col].fillna(val) if col in df else val
+    df["eps_T"] = df["eps_T"].fillna(df["eps_N"]) if "eps_T" in df else (
+        rub.eps_T if rub.eps_T is not None else df["eps_N"])
+    _fill_bolts(df, ped.k_base)
+    for col in RANGES:
+        _check_range(df, col)
+    return df
+
+
+def _fill_speed(df: pd.DataFrame, model: RotorModel) -> None:
+    if "gamma" not in df and "speed_rpm" not in df:
+        raise VariantError("variants need a 'gamma' (speed / omega_n1) or 'speed_rpm' column")
+    if "speed_rpm" in df:
+        rpm = pd.to_numeric(df["speed_rpm"], errors="coerce")
+        gamma = rpm / model.omega_n1_rpm
+        if "gamma" in df:
+            both = df["gamma"].notna() & rpm.notna()
+            if both.any():
+                r = int(np.flatnonzero(both)[0])
+                raise VariantError(f"{_where(df, r)}: give 'gamma' or 'speed_rpm', not both")
+            df["gamma"] = df["gamma"].fillna(gamma)
+        else:
+            df["gamma"] = gamma
+    _check_range(df, "gamma")
+    df["gamma"] = df["gamma"].astype(float)
+    df["speed_rpm"] = df["gamma"] * model.omega_n1_rpm
+
+
+def _fill_faults(df: pd.DataFrame) -> None:
+    case = df["case"] if "case" in df else pd.Series([None] * len(df))
+    for k, col in enumerate(("rub", "looseness")):
+        from_case = case.map(lambda c, k=k: CASES[c][k] if isinstance(c, str) else None)
+        given = df[col] if col in df else pd.Series([None] * len(df))
+        clash = given.notna() & from_case.notna() & (given.astype(object) != from_case)
+        if clash.any():
+            r = int(np.flatnonzero(clash)[0])
+            raise VariantError(f"{_where(df, r)}, column {col!r}: contradicts case "
+                               f"{case.iloc[r]!r}")
+        df[col] = given.where(given.notna(), from_case).fillna(False).astype(bool)
+    df["record"] = df["record"].fillna(False).astype(bool) if "record" in df else False
+    names = {v: k for k, v in CASES.items()}
+    df["case"] = [names[(r, lo)] for r, lo in zip(df["rub"], df["looseness"], strict=True)]
+
+
+def _fill_bolts(df: pd.DataFrame, k_base: float) -> None:
+    kappa = df["kappa"] if "kappa" in df else pd.Series([np.nan] * len(df))
+    k_given = df["k_b1"] if "k_b1" in df else pd.Series([np.nan] * len(df))
+    both = kappa.notna() & k_given.notna()
+    if both.any():
+        r = int(np.flatnonzero(both)[0])
+        raise VariantError(f"{_where(df, r)}: give 'kappa' or 'k_b1', not both")
+    kappa = kappa.where(kappa.notna() | k_given.notna(), DEFAULT_KAPPA)
+    df["kappa"] = kappa.where(kappa.notna(), np.log10(k_given / 2.0)).astype(float)
+    df["k_b1"] = k_given.where(k_given.notna(), k_b1_of_kappa(df["kappa"])).astype(float)
+    c_given = df["c_b1"] if "c_b1" in df else pd.Series([np.nan] * len(df))
+    df["c_b1"] = c_given.where(c_given.notna(), c_b1_of_kappa(df["kappa"])).astype(float)
+    k2 = df["k_b2"] if "k_b2" in df else pd.Series([np.nan] * len(df))
+    df["k_b2"] = k2.where(k2.notna(), np.maximum(k_base - df["k_b1"], 0.0)).astype(float)

@@ -1,0 +1,38 @@
+"""Column layout of the flat per-variant arrays the kernels read and write.
+
+The Python side (``ensemble.engine``) packs and unpacks by these names; the kernels read
+them as compile-time constants.
+"""
+
+# par: float64 (V, N_PAR)
+P_OMEGA, P_DT, P_STOP, P_EPS_N, P_EPS_T, P_C_RUB, P_MU = range(7)
+P_K_B, P_C_B, P_K_B1, P_C_B1, P_K_B2, P_DELTA_1, P_BETA_S = range(7, 14)
+P_SURF, P_NEWTON_TOL, P_DIV_LIMIT, P_AUG_TOL = range(14, 18)
+N_PAR = 18
+
+# ipar: int32 (V, N_IPAR)
+I_RUB, I_LAW, I_N_IDX, I_T_IDX, I_N_SIGN, I_STEPS, I_REC, I_DECIM = range(8)
+I_ACTIVE, I_MAX_IT, I_AUG, I_ACC = range(8, 12)
+N_IPAR = 12
+
+# hist: float64 (V, N_HIST), carried from step to step
+H_F_T, H_LAM, H_STATE, H_LIFTED, H_F_N = range(5)
+N_HIST = 5
+
+# stats: float64 (V, N_STATS); counted over the recorded window (ACC = 1) except the
+# Newton and divergence flags, which count always
+S_STEPS, S_CONTACT, S_STICK, S_IMPACTS, S_F_N_MAX, S_LIFT, S_BASE_CONTACTS = range(7)
+S_NEWTON_FAIL, S_NEWTON_MAX_IT, S_DIVERGED, S_NEWTON_ITERS, S_ALL_STEPS = range(7, 12)
+# running minimum and maximum of y23, z23, y26, z26, y_p over the recorded window
+S_MIN = 12  # S_MIN + c, c in 0..4 (order of Q_OUT)
+S_MAX = 17
+N_STATS = 22
+
+# rec: float64 (R, samples_per_rev, N_REC), one revolution of history for recorded variants
+R_Y23, R_Z23, R_Y26, R_Z26, R_YP, R_F_N, R_F_T, R_STATE = range(8)
+N_REC = 8
+
+# Reduced coordinates: q[0:2] the rub node (y, z), q[2] the pedestal y_p, q[3:5] node 26.
+Q_RUB_Y, Q_RUB_Z, Q_PED, Q_B26_Y, Q_B26_Z = range(5)
+N_NL = 3  # nonlinear DOFs are q[0:3]
+Q_OUT = (Q_RUB_Y, Q_RUB_Z, Q_B26_Y, Q_B26_Z, Q_PED)  # output DOFs y23 z23 y26 z26 y_p

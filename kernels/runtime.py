@@ -1,0 +1,51 @@
+"""The one Taichi runtime of a process: initialised on first use, never at import."""
+
+from __future__ import annotations
+
+import os
+
+import taichi as ti
+
+_STATE: dict = {}
+
+
+def ensure_init(arch: str = "cpu", threads: int | None = None) -> str:
+    """Initialise Taichi once (f64, no fast math); later calls must ask for the same arch.
+
+    ``arch``: 'cpu', 'cuda' or 'auto' (CUDA where present, else CPU). ``threads``: CPU
+    threads (default: all cores). Returns the arch in use.
+    """
+    if _STATE:
+        clash_arch = arch not in ("auto", _STATE["arch"])
+        clash_threads = threads is not None and threads != _STATE["threads"]
+        if clash_arch or clash_threads:
+            raise RuntimeError(
+                f"Taichi is already initialised in this process with arch={_STATE['arch']!r},"
+                f" threads={_STATE['threads']}; one runtime per process")
+        return _STATE["arch"]
+    archs = {"cpu": ti.cpu, "cuda": ti.cuda, "auto": None}
+    if arch not in archs:
+        raise ValueError(f"arch {arch!r}; allowed cpu, cuda, auto")
+    kw = dict(default_fp=ti.f64, default_ip=ti.i32, fast_math=False,
+              log_level=ti.WARN, offline_cache=True)
+    if threads is not None:
+        kw["cpu_max_num_threads"] = int(threads)
+    if arch == "auto":
+        try:
+            ti.init(arch=ti.cuda, **kw)
+            used = "cuda"
+        except Exception:  # no CUDA device: fall back to the CPU
+            ti.init(arch=ti.cpu, **kw)
+            used = "cpu"
+    else:
+        ti.init(arch=archs[arch], **kw)
+        used = arch
+    actual = ti.lang.impl.current_cfg().arch
+    if used == "cuda" and actual != ti.cuda:
+        used = "cpu"  # Taichi fell back by itself
+    _STATE.update(arch=used, threads=threads, pid=os.getpid())
+    return used
+
+
+def current_arch() -> str | None:
+    return _STATE.get("arch")
