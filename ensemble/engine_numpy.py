@@ -16,6 +16,8 @@ from kernels import layout as L
 from .contact import rub_force
 from .pedestal import pedestal_force
 
+BACKTRACK_MIN = 1e-3  # as kernels.newmark.BACKTRACK_MIN
+
 
 def revolution(b) -> None:
     """Advance every active variant of batch ``b`` by one revolution."""
@@ -24,7 +26,7 @@ def revolution(b) -> None:
         _advance(b, active[b.ipar[active, L.I_STEPS] == steps], int(steps))
 
 
-def _forces(b, idx, x, xd, x_old_t, lam, dvdx):
+def _forces(b, idx, x, xd, x_old_t, y_p_old, lam, dvdx):
     """Fault force (G, 3), Jacobian (G, 3, 3) and [F_N, F_T, state, lifted] per variant."""
     p, ip = b.par[idx], b.ipar[idx]
     G = len(idx)
@@ -43,7 +45,7 @@ def _forces(b, idx, x, xd, x_old_t, lam, dvdx):
     J[rows, ni, ni] += np.where(on, r.dFN_dxn, 0.0)
     J[rows, ti, ni] -= np.where(on, sg * r.dFT_dxn, 0.0)
     J[rows, ti, ti] -= np.where(on, r.dFT_dxt, 0.0)
-    q = pedestal_force(x[:, 2], xd[:, 2], ip[:, L.I_LAW], p[:, L.P_K_B], p[:, L.P_C_B],
+    q = pedestal_force(x[:, 2], xd[:, 2], y_p_old, ip[:, L.I_LAW], p[:, L.P_K_B], p[:, L.P_C_B],
                        p[:, L.P_K_B1], p[:, L.P_C_B1], p[:, L.P_K_B2], p[:, L.P_DELTA_1],
                        p[:, L.P_BETA_S])
     f[:, 2] += q.F
@@ -79,20 +81,33 @@ def _advance(b, idx, steps):
         extra = np.zeros((len(idx), 4))
         iters = np.zeros(len(idx))
         converged = np.zeros(len(idx), dtype=bool)
+        # Newton with backtracking, as in the kernel: a step that does not lower max|r| is
+        # halved down to BACKTRACK_MIN, else a new Newton step is taken.
+        rn_prev = np.full(len(idx), np.inf)
+        x_prev, dx = x.copy(), np.zeros_like(x)
+        lam_step = np.ones(len(idx))
         for _ in range(int(max_it.max())):
             if not todo.any():
                 break
             t = np.flatnonzero(todo)
             xd = dvdx[t] * (x[t] - uo[t]) - vo[t]
-            ft, J, ex = _forces(b, idx[t], x[t], xd, x_old_t[t], lam[t], dvdx[t, 0])
+            ft, J, ex = _forces(b, idx[t], x[t], xd, x_old_t[t], uo[t, 2], lam[t], dvdx[t, 0])
             f[t], extra[t] = ft, ex
             r = x[t] - xs[t] + np.einsum("kab,kb->ka", HNN[t], ft)
             iters[t] += 1
-            ok = np.max(np.abs(r), axis=1) <= tol[t]
+            rn = np.max(np.abs(r), axis=1)
+            ok = rn <= tol[t]
             converged[t[ok]] = True
-            go = t[~ok]
-            jac = np.eye(3) + np.einsum("kab,kbc->kac", HNN[go], J[~ok])
-            x[go] -= np.linalg.solve(jac, r[~ok][..., None])[..., 0]
+            back = ~ok & (rn >= rn_prev[t]) & (lam_step[t] > BACKTRACK_MIN)
+            tb = t[back]
+            lam_step[tb] *= 0.5
+            x[tb] = x_prev[tb] - lam_step[tb, None] * dx[tb]
+            new = ~ok & ~back
+            tn = t[new]
+            jac = np.eye(3) + np.einsum("kab,kbc->kac", HNN[tn], J[new])
+            dx[tn] = np.linalg.solve(jac, r[new][..., None])[..., 0]
+            x_prev[tn], rn_prev[tn], lam_step[tn] = x[tn], rn[new], 1.0
+            x[tn] = x[tn] - dx[tn]
             todo[t[ok]] = False
             todo &= iters < max_it
         unew = ustar - np.einsum("kim,km->ki", H, f)

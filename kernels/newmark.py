@@ -88,11 +88,12 @@ ND2 = ti.types.ndarray(dtype=F64, ndim=2)
 ND3 = ti.types.ndarray(dtype=F64, ndim=3)
 IND2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
 TWO_PI = 6.283185307179586
+BACKTRACK_MIN = 1e-3  # smallest fraction of a Newton step tried before taking a full one
 
 
 @ti.func
 def fault_forces(x, xd, k, par: ti.template(), ipar: ti.template(), hist: ti.template(),
-                 x_old_t: F64, dvdx: F64, lam: F64):
+                 x_old_t: F64, y_p_old: F64, dvdx: F64, lam: F64):
     """Fault force f on q[0:3], its Jacobian df/dx (incl. the velocity terms) and extras."""
     f = ti.Vector([0.0, 0.0, 0.0], dt=F64)
     J = ti.Matrix.zero(F64, 3, 3)
@@ -113,7 +114,7 @@ def fault_forces(x, xd, k, par: ti.template(), ipar: ti.template(), hist: ti.tem
         extra[0] = r[0]
         extra[1] = r[1]
         extra[2] = r[2]
-    p = pedestal_force(x[2], xd[2], ipar[k, I_LAW], par[k, P_K_B], par[k, P_C_B],
+    p = pedestal_force(x[2], xd[2], y_p_old, ipar[k, I_LAW], par[k, P_K_B], par[k, P_C_B],
                        par[k, P_K_B1], par[k, P_C_B1], par[k, P_K_B2], par[k, P_DELTA_1],
                        par[k, P_BETA_S])
     f[2] += p[0]
@@ -175,21 +176,37 @@ def revolution(par: ND2, ipar: IND2, P1: ND3, P2: ND3, H: ND3, wc: ND2, ws: ND2,
                 while aug <= ipar[k, I_AUG]:
                     converged = 0
                     it = 0
+                    # Newton with backtracking: a step that does not lower max|r| is halved
+                    # (plain Newton can cycle across the kinks of the piecewise-linear laws).
+                    rn_prev = 1e300
+                    x_prev = x
+                    dx = ti.Vector([0.0, 0.0, 0.0], dt=F64)
+                    lam_step = 1.0
                     while it < ipar[k, I_MAX_IT]:
                         xd = dvdx * (x - uo) - vo
                         # (assign element-wise: tuple unpacking would make new locals)
-                        ff, J, ex = fault_forces(x, xd, k, par, ipar, hist, x_old_t, dvdx, lam)
+                        ff, J, ex = fault_forces(x, xd, k, par, ipar, hist, x_old_t, uo[2], dvdx,
+                                                  lam)
                         for c in ti.static(range(3)):
                             f[c] = ff[c]
                         for c in ti.static(range(4)):
                             extra[c] = ex[c]
                         r = x - xs + HNN @ ff
                         it += 1
-                        if ti.max(ti.max(ti.abs(r[0]), ti.abs(r[1])), ti.abs(r[2])) <= tol:
+                        rn = ti.max(ti.max(ti.abs(r[0]), ti.abs(r[1])), ti.abs(r[2]))
+                        if rn <= tol:
                             converged = 1
                             break
-                        jac = ti.Matrix.identity(F64, 3) + HNN @ J
-                        x -= jac.inverse() @ r
+                        if rn >= rn_prev and lam_step > BACKTRACK_MIN:
+                            lam_step *= 0.5
+                            x = x_prev - lam_step * dx
+                        else:
+                            jac = ti.Matrix.identity(F64, 3) + HNN @ J
+                            dx = jac.inverse() @ r
+                            x_prev = x
+                            rn_prev = rn
+                            lam_step = 1.0
+                            x = x - dx
                     iters += it
                     # Augmented Lagrangian: raise lambda_N until the penetration is small.
                     pen = ti.cast(ipar[k, I_N_SIGN], F64) * x[ipar[k, I_N_IDX]] - par[k, P_STOP]
