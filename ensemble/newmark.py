@@ -25,8 +25,8 @@ import numpy as np
 import scipy.linalg as sla
 
 FAULT_ENERGY_SHARE = 0.10
-MIN_TRANSIENT_REVS = 100
-DECAY_E_FOLDS = 9.0  # transient: 9 e-folds of the slowest-decaying linear mode (1e-4)
+MIN_TRANSIENT_REVS = 150
+DECAY_E_FOLDS = 18.0  # transient: 18 e-folds of the slowest linear mode (1.5e-8)
 
 
 @dataclass(frozen=True)
@@ -36,7 +36,7 @@ class IntegrationSettings:
     points_per_period: int = 10  # steps per period of f_res (see the module docstring)
     steps_per_rev: int | None = None  # fixes N for every variant (overrides the rule)
     samples_per_rev: int = 128  # history samples per revolution (N is a multiple of it)
-    transient_revs: int | None = None  # None: max(100, 9 e-folds of the slowest mode)
+    transient_revs: int | None = None  # None: max(150, 18 e-folds of the slowest mode)
     record_revs: int = 128  # revolutions recorded (Poincare points, statistics, histories)
     pedestal_law: str = "exact"  # default law of looseness variants: 'exact' | 'simplified'
     slip: str = "nodal"  # default slip definition: 'nodal' (source) | 'surface'
@@ -100,7 +100,11 @@ def steps_per_revolution(f_run_hz, f_res_hz, settings: IntegrationSettings) -> n
 
 
 def transient_revolutions(f_run_hz, decay_rate, settings: IntegrationSettings) -> np.ndarray:
-    """Transient revolutions per variant: max(100, 9 / sigma x f_run), sigma in 1/s."""
+    """Transient revolutions per variant: max(150, 18 / sigma x f_run), sigma in 1/s.
+
+    Nine e-folds (1e-4) left the coupled cases at gamma = 4-5 visibly unsettled (Poincare
+    repeat residual 7e-4 of the orbit); eighteen bring it to 5e-6.
+    """
     if settings.transient_revs is not None:
         return np.full(np.shape(f_run_hz), settings.transient_revs, dtype=np.int64)
     revs = np.ceil(DECAY_E_FOLDS / np.asarray(decay_rate) * np.asarray(f_run_hz))

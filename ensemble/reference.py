@@ -98,10 +98,15 @@ def run_reference(model: RotorModel, row: pd.Series, steps_per_rev: int, revs: i
                 f[t_idx] = -F_T
         y, yd = x[2], xd[2]
         k_b, k_b1, k_b2, d1 = ped.k_base, row["k_b1"], row["k_b2"], row["delta_1"]
-        stiff = {0: (k_b * y, k_b), 1: (k_b1 * y, k_b1),
-                 2: (k_b1 * y + k_b2 * (y - d1), k_b1 + k_b2) if law == EXACT else
-                 (k_b1 * d1 + k_b * (y - d1), k_b)}
-        Fk, kt = stiff[branch(y)]
+        b = branch(y)
+        if b == 0:
+            Fk, kt = k_b * y, k_b
+        elif b == 1:
+            Fk, kt = k_b1 * y, k_b1
+        elif law == EXACT:
+            Fk, kt = k_b1 * y + k_b2 * (y - d1), k_b1 + k_b2
+        else:
+            Fk, kt = k_b1 * d1 + k_b * (y - d1), k_b
         b0 = branch(y_p_old)  # the damping branch lags by one step (ensemble.pedestal)
         c = {0: ped.c_base + beta_s * k_b, 1: row["c_b1"] + beta_s * k_b1,
              2: ped.c_base + beta_s * (k_b1 + k_b2 if law == EXACT else k_b)}[b0]
@@ -128,7 +133,8 @@ def run_reference(model: RotorModel, row: pd.Series, steps_per_rev: int, revs: i
                 xdN = a1 * (xN - u[dofs]) - v[dofs]
                 f, J, F_N, F_T, state = forces(xN, xdN, x_old_t, u[dofs[2]], f_t)
                 R = K_eff @ un - rhs + E @ f
-                # (K_eff + E J E^T)^-1 R by Woodbury: K_eff^-1 R - KiE (I + J E^T KiE)^-1 J E^T K_eff^-1 R
+                # (K_eff + E J E^T)^-1 R by Woodbury:
+                # K_eff^-1 R - KiE (I + J E^T KiE)^-1 J E^T K_eff^-1 R
                 z = sla.lu_solve(lu, R)
                 corr = KiE @ np.linalg.solve(np.eye(3) + J @ KiE[dofs], J @ z[dofs])
                 du = z - corr

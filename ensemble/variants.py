@@ -12,8 +12,8 @@ Columns (SI; any not given takes the rotor file's value or the default below):
 | ``eps_N``, ``eps_T`` | normal / tangential contact penalty (N/m); eps_T defaults to eps_N | > 0 |
 | ``c_rub`` | contact damping (N s/m) | >= 0 |
 | ``mu`` | Coulomb friction coefficient | [0, 10] |
-| ``kappa`` | bolt stiffness exponent, k_b1 = 2 x 10^kappa N/m, c_b1 = 2000 / 2^(8 - kappa) | [-4, 12] |
-| ``k_b1``, ``c_b1`` | lifted-pedestal stiffness (N/m) and damping (N s/m); default kappa = 4 | > 0, >= 0 |
+| ``kappa`` | bolt stiffness, k_b1 = 2 x 10^kappa N/m, c_b1 = 2000 / 2^(8 - kappa) | [-4, 12] |
+| ``k_b1``, ``c_b1`` | lifted stiffness (N/m) and damping (N s/m); default kappa 4 | > 0, >= 0 |
 | ``k_b2`` | stiffness of the loosened bolts past delta_1 (N/m); default k_b - k_b1 | >= 0 |
 | ``delta_1`` | clearance of the loosened bolts (m); default inf ("delta_1 > y_p") | > 0 |
 | ``pedestal_law`` | ``exact`` [2] or ``simplified`` [3] | |
@@ -80,17 +80,22 @@ def _where(df: pd.DataFrame, row: int) -> str:
     return f"variants row {row} (variant_id {vid})"
 
 
-def _check_range(df: pd.DataFrame, col: str) -> None:
+def _check_range(df: pd.DataFrame, col: str, rows: np.ndarray | None = None) -> None:
+    """Every value of ``col`` (or of the ``rows`` given) within RANGES[col]."""
     lo, lo_open, hi, unit = RANGES[col]
     vals = pd.to_numeric(df[col], errors="coerce").to_numpy(dtype=float)
     bad_lo = vals <= lo if lo_open else vals < lo
     bad = np.isnan(vals) | bad_lo | (vals > hi)
+    if rows is not None:
+        bad &= rows
     if col == "delta_1":
         bad &= ~(vals == math.inf)
     if bad.any():
         r = int(np.flatnonzero(bad)[0])
         rng = f"{'(' if lo_open else '['}{lo:g}, {hi:g}]{unit}"
-        raise VariantError(f"{_where(df, r)}, column {col!r}: {df[col].iloc[r]!r} is out of "
+        val = df[col].iloc[r]
+        val = float(val) if isinstance(val, (int, float, np.number)) else val
+        raise VariantError(f"{_where(df, r)}, column {col!r}: {val!r} is out of "
                            f"range; allowed {rng}")
 
 
@@ -143,7 +148,9 @@ def _fill_speed(df: pd.DataFrame, model: RotorModel) -> None:
         rpm = pd.to_numeric(df["speed_rpm"], errors="coerce")
         gamma = rpm / model.omega_n1_rpm
         if "gamma" in df:
-            both = df["gamma"].notna() & rpm.notna()
+            # Both given is fine where they agree (a table that was prepared before).
+            agree = np.isclose(df["gamma"].to_numpy(float), gamma.to_numpy(float), rtol=1e-9)
+            both = df["gamma"].notna() & rpm.notna() & ~agree
             if both.any():
                 r = int(np.flatnonzero(both)[0])
                 raise VariantError(f"{_where(df, r)}: give 'gamma' or 'speed_rpm', not both")
@@ -172,6 +179,10 @@ def _fill_faults(df: pd.DataFrame) -> None:
 
 
 def _fill_bolts(df: pd.DataFrame, k_base: float) -> None:
+    for col in ("k_b1", "c_b1", "k_b2", "kappa"):
+        if col in df:  # given values are checked before anything is derived from them
+            df[col] = pd.to_numeric(df[col], errors="coerce")
+            _check_range(df, col, rows=df[col].notna().to_numpy())
     kappa = df["kappa"] if "kappa" in df else pd.Series([np.nan] * len(df))
     k_given = df["k_b1"] if "k_b1" in df else pd.Series([np.nan] * len(df))
     both = kappa.notna() & k_given.notna()

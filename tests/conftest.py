@@ -1,7 +1,28 @@
-"""Shared test set-up: BLAS on one thread (the machine has 2 cores; see the README)."""
+"""Shared test set-up.
+
+BLAS on one thread (the machine has 2 cores, and Taichi's threads need them); one Taichi
+runtime for the whole session, initialised by the first test that asks for it.
+"""
 
 import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def taichi_cpu():
+    from kernels.runtime import ensure_init
+
+    return ensure_init("cpu")
+
+
+@pytest.fixture(scope="session")
+def engine(taichi_cpu):
+    """The default rotor's engine with default settings (shared: its set-up costs ~1 s)."""
+    from ensemble.engine import Ensemble
+
+    return Ensemble()

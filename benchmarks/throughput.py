@@ -1,0 +1,120 @@
+"""Throughput of the ensemble engine against a NumPy implementation of the same step.
+
+    python benchmarks/throughput.py [--gamma 5.0] [--revs 2] [--threads N] [--quick]
+
+Measures variant-steps per second (one Newmark-Newton step of one variant) of the Taichi
+kernel for batches of 1, 100, 1000 and 4000 coupled-fault variants (rub + loosened
+pedestal, the source's kappa = 4, a spread of gaps), of ``ensemble.engine_numpy`` (the same
+reduced step vectorised over variants in NumPy) on the same batches, and of the full-order
+NumPy reference (``ensemble.reference``, one variant, 105 DOFs). All on this machine, in this
+run, after a warm-up launch that pays for the kernel compilation. Also prints the peak
+memory of the process and the wall time of one variant of the source's speed study.
+
+The last line reads ``RESULT variant_steps_per_s=<x> numpy_ratio=<y>`` for the
+1000-variant coupled batch.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+
+from ensemble.batch import build_batch  # noqa: E402
+from ensemble.engine import Ensemble  # noqa: E402
+from ensemble.engine_numpy import revolution as numpy_revolution  # noqa: E402
+from ensemble.newmark import IntegrationSettings  # noqa: E402
+from ensemble.reference import run_reference  # noqa: E402
+from kernels import layout as L  # noqa: E402
+
+
+def peak_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def coupled_batch(ens: Ensemble, n: int, gamma: float):
+    rng = np.random.default_rng(0)
+    df = pd.DataFrame({"gamma": gamma, "case": "coupled", "kappa": 4.0,
+                       "gap": rng.uniform(50e-6, 80e-6, n)})
+    table = ens.prepare(df)
+    b = build_batch(table, ens.linear, ens.model.omega_n1, ens.model.spec.rub.direction,
+                    ens.decay_rate, ens.settings)
+    b.ipar[:, L.I_ACC] = 1
+    return table, b
+
+
+def time_revolutions(step, b, revs: int) -> float:
+    t = time.perf_counter()
+    for _ in range(revs):
+        step(b)
+    return time.perf_counter() - t
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--gamma", type=float, default=5.0, help="speed of the batch (default 5)")
+    p.add_argument("--revs", type=int, default=2, help="revolutions timed per batch")
+    p.add_argument("--threads", type=int, default=None, help="Taichi CPU threads")
+    p.add_argument("--sizes", default="1,100,1000,4000", help="batch sizes")
+    p.add_argument("--quick", action="store_true", help="smaller NumPy runs (for CI smoke)")
+    a = p.parse_args(argv)
+
+    ens = Ensemble(settings=IntegrationSettings(), threads=a.threads)
+    taichi_step = ens._stepper()
+    print(f"machine: {os.cpu_count()} cores; arch {ens.arch}; reduced size {ens.reduced.n}; "
+          f"coupled fault at gamma = {a.gamma}")
+    _, warm = coupled_batch(ens, 8, a.gamma)
+    t = time.perf_counter()
+    taichi_step(warm)
+    print(f"warm-up launch (compile or cache load): {time.perf_counter() - t:.2f} s")
+
+    sizes = [int(s) for s in a.sizes.split(",")]
+    rows = []
+    for n in sizes:
+        table, b = coupled_batch(ens, n, a.gamma)
+        steps = int(b.steps[0])
+        taichi_step(b)  # settle the batch past the start-up
+        el = time_revolutions(taichi_step, b, a.revs)
+        rate_ti = n * steps * a.revs / el
+        # NumPy twin on a copy of the same state, fewer steps when the batch is large.
+        _, bn = coupled_batch(ens, n, a.gamma)
+        numpy_revs = 1
+        bn.ipar[:, L.I_STEPS] = steps if not a.quick else 128
+        el_np = time_revolutions(numpy_revolution, bn, numpy_revs)
+        rate_np = n * int(bn.ipar[0, L.I_STEPS]) * numpy_revs / el_np
+        rows.append((n, steps, rate_ti, rate_np, peak_mb()))
+        print(f"batch {n:5d}: taichi {rate_ti:10.3e} variant-steps/s   numpy {rate_np:10.3e}"
+              f"   ratio {rate_ti / rate_np:6.1f}   peak memory {peak_mb():7.1f} MB", flush=True)
+
+    # Full-order reference: one variant, the same speed and steps per revolution.
+    table, _ = coupled_batch(ens, 1, a.gamma)
+    steps = rows[0][1]
+    t = time.perf_counter()
+    run_reference(ens.model, table.iloc[0], steps, 1)
+    rate_ref = steps / (time.perf_counter() - t)
+    print(f"full-order reference (105 DOFs, one variant): {rate_ref:10.3e} steps/s")
+
+    # One variant of the source's speed study (coupled, gamma = 1, default settings).
+    study = pd.DataFrame({"gamma": [1.0], "case": ["coupled"], "kappa": [4.0]})
+    t = time.perf_counter()
+    res = ens.run(study)
+    el_engine = time.perf_counter() - t
+    total_steps = int(res.table.steps_per_rev[0]) * int(res.table.transient_revs[0]
+                                                       + res.table.record_revs[0])
+    print(f"speed study, coupled, gamma = 1 ({total_steps} steps): engine {el_engine:.2f} s; "
+          f"full-order reference {total_steps / rate_ref:.0f} s (from its step rate above)")
+
+    k = sizes.index(1000) if 1000 in sizes else len(sizes) - 1
+    print(f"RESULT variant_steps_per_s={rows[k][2]:.4g} numpy_ratio={rows[k][2] / rows[k][3]:.3g}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,36 @@
+"""Engine with both faults off against the frequency-domain unbalance response."""
+
+import numpy as np
+import pandas as pd
+
+from ensemble.harmonic import unbalance_response
+from ensemble.newmark import IntegrationSettings
+
+
+def _fit_1x(t, x, omega):
+    """Complex amplitude U of x = Re(U e^{i Omega t}) by least squares over whole turns."""
+    A = np.column_stack([np.cos(omega * t), -np.sin(omega * t)])
+    (a, b), *_ = np.linalg.lstsq(A, x, rcond=None)
+    return a + 1j * b
+
+
+def test_healthy_steady_state_matches_frequency_domain(taichi_cpu):
+    from ensemble.engine import Ensemble
+
+    gammas = [0.5, 1.0, 2.5, 6.0]
+    ens = Ensemble(settings=IntegrationSettings(record_revs=2))
+    res = ens.run(pd.DataFrame({"gamma": gammas, "case": "healthy", "record": True}))
+    model = ens.model
+    U = unbalance_response(model.matrices(), model.unbalance, np.array(gammas) * model.omega_n1)
+    dofs = {"y23": model.dof(23, "y"), "z23": model.dof(23, "z"), "y26": model.dof(26, "y"),
+            "z26": model.dof(26, "z"), "y_p": model.pedestal_dof()}
+    for k, g in enumerate(gammas):
+        h = res.histories[k]
+        last = h.iloc[-ens.settings.samples_per_rev:]  # the last revolution
+        for name, j in dofs.items():
+            got = _fit_1x(last.t_s.to_numpy(), last[name].to_numpy(), g * model.omega_n1)
+            # Issue 3: amplitude and phase within 0.5 %. The budget: the reduction (0.07 %
+            # at nodes 23 and 26, see test_craig_bampton), Newmark's phase error
+            # (Omega dt)^2 / 12 < 1e-5, and the transient left after 9 e-folds (1e-4).
+            assert abs(got - U[k, j]) / abs(U[k, j]) < 5e-3, (g, name, got, U[k, j])
+    assert not res.table.rub_contact.any() and (res.table.newton_failures == 0).all()

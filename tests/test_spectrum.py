@@ -1,0 +1,109 @@
+"""Hann amplitude spectrum, peak naming and the 1x fit against signals with known answers."""
+
+import numpy as np
+import pytest
+
+from ensemble.spectrum import (
+    amplitude_spectrum,
+    fit_1x,
+    fit_harmonics,
+    name_frequency,
+    spectrum_peaks,
+)
+
+F_RUN = 50.0  # Hz
+OMEGA = 2 * np.pi * F_RUN
+SPR = 64  # samples per revolution
+DT = 1.0 / (F_RUN * SPR)
+# (order, amplitude, phase): x = sum A cos(order Omega t + phase)
+COMPONENTS = ((1.0, 1.0, 0.7), (0.5, 0.3, -1.1), (1 / 3, 0.2, 2.0))
+
+
+def harmonic_sum(n_rev, t0=0.0, components=COMPONENTS):
+    t = t0 + DT * np.arange(int(round(n_rev * SPR)))
+    return t, sum(a * np.cos(o * OMEGA * t + ph) for o, a, ph in components)
+
+
+def test_sine_amplitude_on_and_between_bins():
+    # A pure sine reads its amplitude at a bin centre exactly (coherent gain 0.5 divided out);
+    # between bins the two-bin Hann interpolation is exact for an isolated tone, up to the
+    # leakage of the negative-frequency image (~1/(pi k^3) ~ 1e-6 at k ~ 60 bins): tol 1e-4.
+    n = 4096
+    for k_true in (64.0, 64.37, 64.5):
+        x = 2.5 * np.cos(2 * np.pi * k_true * np.arange(n) / n + 0.4)
+        df = spectrum_peaks(x, 1.0 / n)
+        assert df.freq_hz[0] == pytest.approx(k_true, abs=1e-3)  # within 0.001 bin
+        assert df.amplitude[0] == pytest.approx(2.5, rel=1e-4)
+    raw = amplitude_spectrum(2.5 * np.sin(2 * np.pi * 64 * np.arange(n) / n) + 7.0, 1.0 / n)
+    assert raw.amplitude.max() == pytest.approx(2.5, rel=1e-12)  # bin centre: exact
+    assert raw.mean == pytest.approx(7.0) and raw.amplitude[0] == 0.0  # mean removed
+
+
+@pytest.mark.parametrize("n_rev", [60, 61.37])
+def test_harmonic_sum_peaks_are_named_with_amplitudes(n_rev):
+    # 60 revolutions puts 1x, 1x/2, 1x/3 on bin centres; 61.37 puts them between bins. Lines
+    # are >= 10 bins apart, where the Hann leakage of a neighbour is < 5e-4 of its amplitude,
+    # so amplitudes are checked to 0.5 % and frequencies to 0.05 bin.
+    _, x = harmonic_sum(n_rev)
+    df = spectrum_peaks(x, DT, F_RUN)
+    df_res = 1.0 / (x.size * DT)
+    assert list(df.label[:3]) == ["1x", "1x/2", "1x/3"]
+    for (order, amp, _), row in zip(COMPONENTS, df.itertuples(), strict=False):
+        assert row.amplitude == pytest.approx(amp, rel=5e-3)
+        assert row.freq_hz == pytest.approx(order * F_RUN, abs=0.05 * df_res)
+        assert row.order == pytest.approx(order, abs=0.05 * df_res / F_RUN)
+    assert (df.amplitude[3:] < 1e-2).all()  # nothing else of any size
+
+
+def test_name_frequency_rationals_and_combinations():
+    tol = 0.1  # Hz
+    assert name_frequency(100.0, F_RUN, tol)[0] == "2x"
+    assert name_frequency(4 / 3 * F_RUN + 0.05, F_RUN, tol)[0] == "4x/3"
+    assert name_frequency(F_RUN / 12, F_RUN, tol)[0] == "1x/12"
+    assert name_frequency(5 / 12 * F_RUN, F_RUN, tol)[0] == "5x/12"
+    assert name_frequency(F_RUN / 13, F_RUN, tol)[0] == ""  # denominator above 12
+    assert name_frequency(F_RUN * 0.6180339887, F_RUN, tol)[0] == ""  # golden mean: no match
+    fn = (23.0,)
+    assert name_frequency(23.0, F_RUN, tol, natural_hz=fn)[0] == "fn1"
+    assert name_frequency(27.0, F_RUN, tol, natural_hz=fn)[0] == "1x-fn1"
+    assert name_frequency(123.0, F_RUN, tol, natural_hz=fn)[0] == "2x+fn1"
+    # the simplest candidate wins (complexity q for p/q, 1 for fn_i, 1 + m for m x +- fn_i):
+    # 25 Hz with fn1 = 60.02 Hz: '1x/2' (2) beats 'fn1-1x' = 10.02 (no) and '2x-fn1' = 39.98 (no)
+    assert name_frequency(25.0, F_RUN, tol, natural_hz=(60.02,))[0] == "1x/2"
+    # equal complexity (1x/2 and fn1-1x = 25.02 Hz with fn1 = 75.02 Hz): the closest wins
+    assert name_frequency(25.0, F_RUN, tol, natural_hz=(75.02,))[0] == "1x/2"
+    assert name_frequency(25.02, F_RUN, tol, natural_hz=(75.02,))[0] == "fn1-1x"
+    # a natural frequency (complexity 1) outranks the subharmonic 1x/2 within tolerance
+    assert name_frequency(25.0, F_RUN, tol, natural_hz=(24.98,))[0] == "fn1"
+
+
+def test_peaks_with_natural_frequency_combination():
+    # 1x and a 1x - fn1 line at fn1 = 17.3 Hz (not a rational of 50 Hz with q <= 12 within
+    # half a bin: df = 50/200 Hz, tolerance 0.125 Hz)
+    t = DT * np.arange(200 * SPR)
+    x = np.cos(OMEGA * t) + 0.1 * np.cos(2 * np.pi * (F_RUN - 17.3) * t)
+    df = spectrum_peaks(x, DT, F_RUN, natural_hz=(17.3,))
+    assert list(df.label[:2]) == ["1x", "1x-fn1"]
+    assert df.amplitude[1] == pytest.approx(0.1, rel=5e-3)
+
+
+def test_fit_1x_amplitude_and_phase():
+    # With the other orders in the model the least-squares fit is exact (round-off ~1e-12);
+    # t0 != 0 checks that the phase refers to absolute time, x = A cos(Omega t + phase).
+    t0 = 0.0137
+    t, x = harmonic_sum(37.3, t0=t0)
+    fit = fit_1x(x, DT, OMEGA, t0=t0, other_orders=(0.5, 1 / 3))
+    assert fit.amplitude == pytest.approx(1.0, abs=1e-10)
+    assert fit.phase == pytest.approx(0.7, abs=1e-10)
+    assert fit.n_rev == pytest.approx(36.0)  # integer number of common periods of 1x, 1x/2, 1x/3
+    fits = fit_harmonics(x, DT, OMEGA, t0=t0, orders=(1.0, 0.5, 1 / 3))
+    for (_, amp, ph), f in zip(COMPONENTS, fits, strict=True):
+        assert f.amplitude == pytest.approx(amp, abs=1e-10)
+        assert np.angle(np.exp(1j * (f.phase - ph))) == pytest.approx(0.0, abs=1e-10)
+    # pure 1x over whole revolutions, alone: exact; a sine is cos(. - pi/2)
+    t = DT * np.arange(10 * SPR)
+    fit = fit_1x(3.0 * np.sin(OMEGA * t) + 0.5, DT, OMEGA)
+    assert (fit.amplitude, fit.phase, fit.mean) == pytest.approx((3.0, -np.pi / 2, 0.5),
+                                                                 abs=1e-10)
+    with pytest.raises(ValueError):
+        fit_1x(np.ones(10), DT, OMEGA)  # shorter than one revolution

@@ -1,0 +1,68 @@
+"""Variant tables: defaults from the rotor file, the source's kappa rule, clear errors."""
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from ensemble.model import RotorModel
+from ensemble.variants import VariantError, c_b1_of_kappa, prepare
+
+
+@pytest.fixture(scope="module")
+def model():
+    return RotorModel()
+
+
+def test_defaults_and_kappa_rule(model):
+    t = prepare(pd.DataFrame({"gamma": [1.0, 2.0], "case": ["rub", "coupled"],
+                              "kappa": [4, 0]}), model)
+    assert t.gap.tolist() == [80e-6, 80e-6] and t.mu.tolist() == [0.3, 0.3]
+    assert t.eps_T.tolist() == t.eps_N.tolist() == [8e7, 8e7]
+    assert t.k_b1.tolist() == [2e4, 2.0] and t.c_b1.tolist() == [125.0, 2000 / 256]
+    assert t.k_b2.tolist() == [2e8 - 2e4, 2e8 - 2.0] and t.delta_1.tolist() == [math.inf] * 2
+    assert t.rub.tolist() == [True, True] and t.looseness.tolist() == [False, True]
+    assert t.speed_rpm.tolist() == [1680.0, 3360.0]
+    # MODEL.md's table: c_b1 halves per step of kappa.
+    np.testing.assert_allclose(c_b1_of_kappa(np.arange(9)),
+                               [7.8125, 15.625, 31.25, 62.5, 125, 250, 500, 1000, 2000])
+
+
+def test_speed_rpm_instead_of_gamma(model):
+    t = prepare(pd.DataFrame({"speed_rpm": [3360.0]}), model)
+    assert t.gamma[0] == pytest.approx(2.0) and t.case[0] == "healthy"
+
+
+BAD = [
+    ({"gamma": [1.0, -1.0]}, "row 1 (variant_id 1), column 'gamma'", "(0, 50]"),
+    ({"gamma": [1.0], "gap": [-1e-5]}, "column 'gap'", "(0, 0.01] m"),
+    ({"gamma": [1.0], "mu": [-0.1]}, "column 'mu'", "[0, 10]"),
+    ({"gamma": [1.0], "k_b1": [0.0]}, "column 'k_b1'", "out of range"),
+    ({"gamma": [1.0], "case": ["bent"]}, "column 'case'", "allowed rub, looseness"),
+    ({"gamma": [1.0], "mu_f": [0.3]}, "column 'mu_f' is not a parameter", "allowed:"),
+    ({"gamma": [1.0], "kappa": [4], "k_b1": [2e4]}, "give 'kappa' or 'k_b1'", ""),
+    ({"gamma": [1.0], "case": ["rub"], "rub": [False]}, "contradicts case 'rub'", ""),
+    ({"variant_id": [3, 3], "gamma": [1.0, 2.0]}, "ids must be unique", ""),
+    ({"case": ["rub"]}, "'gamma'", "'speed_rpm'"),
+    ({"gamma": [1.0], "pedestal_law": ["approx"]}, "pedestal_law", "exact, simplified"),
+]
+
+
+@pytest.mark.parametrize("cols,where,allowed", BAD, ids=[b[1][:30] for b in BAD])
+def test_bad_variants(model, cols, where, allowed):
+    with pytest.raises(VariantError) as exc:
+        prepare(pd.DataFrame(cols), model)
+    assert where in str(exc.value) and allowed in str(exc.value)
+
+
+def test_errors_come_before_any_kernel(model, monkeypatch):
+    import ensemble.batch as batch
+    from ensemble.engine import Ensemble
+
+    def boom(*a, **k):  # pragma: no cover - must not be reached
+        raise AssertionError("a kernel input was built for a bad table")
+
+    monkeypatch.setattr(batch, "build_batch", boom)
+    with pytest.raises(VariantError, match="column 'gap'"):
+        Ensemble(model, backend="numpy").run(pd.DataFrame({"gamma": [1.0], "gap": [0.0]}))
