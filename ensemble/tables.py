@@ -1,0 +1,137 @@
+"""Tidy result tables of a run: one row per variant, and long tables behind them.
+
+``analyse(results)`` labels every variant and returns :class:`Tables`:
+
+- ``variants``: parameters, engine measures (``ensemble.results``), and
+  ``motion``/``period`` judged from the whole recorded state (the Poincare samples of
+  y23, z23, y26, z26, y_p and their velocities), ``motion_y23``/``motion_y26`` judged from
+  that node's vertical displacement and velocity alone (the way the source reads its
+  spectra), each with ``decided_by`` and the indicator values (``*_steady``,
+  ``*_period_residual``, ``*_zero_one_K``, ``*_lyapunov_per_rev``, ``*_broadband``), the
+  peak-to-peak amplitudes ``pp_y23``/``pp_y26`` (m) and, for variants with a history, the
+  1x amplitude (m) and phase (deg, x = A cos(Omega t + phase)) at y23 and y26;
+- ``poincare``: variant_id, rev, the 10 channels (m, m/s);
+- ``peaks``: spectrum peaks of recorded variants: variant_id, dof, freq_hz, amplitude_m,
+  order (f / f_run), label ('1x', '1x/2', '2x+fn1', ...), snr;
+- ``histories``: variant_id, t_s, y23 ... y_p (m), F_N, F_T (N), state.
+
+Channel scales for the period tolerance come from the engine's peak-to-peak amplitudes
+(velocities: Omega x that), so a channel that is ~0 at the section does not pass noise off
+as aperiodic motion.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from .classify import Classification, classify_channel, classify_motion
+from .results import OUT_DOFS, Results
+from .spectrum import fit_1x, spectrum_peaks
+
+PP_COLS = [f"pp_{d}_m" for d in OUT_DOFS]
+INDICATORS = {"steady": "steady", "period": "period_residual", "zero_one": "zero_one_K",
+              "lyapunov": "lyapunov_per_rev", "spectrum": "broadband"}
+
+
+@dataclass
+class Tables:
+    variants: pd.DataFrame
+    poincare: pd.DataFrame
+    peaks: pd.DataFrame
+    histories: pd.DataFrame
+    meta: dict = field(default_factory=dict)
+
+
+def _columns(prefix: str, c: Classification | None, reason: str = "") -> dict:
+    out = {f"{prefix}": c.motion if c else reason,
+           f"period{prefix[6:]}": c.period if c else None,
+           f"decided_by{prefix[6:]}": c.decided_by if c else reason}
+    for name, col in INDICATORS.items():
+        ind = c.indicators.get(name) if c else None
+        out[f"{prefix}_{col}"] = ind.value if ind is not None else np.nan
+    return out
+
+
+def classify_row(row: pd.Series, samples: np.ndarray, omega: float, twin=None,
+                 twin_d0=None, max_period: int = 12) -> dict:
+    """Labels and indicators of one variant (see the module docstring)."""
+    if bool(row.get("diverged", False)):
+        return {**_columns("motion", None, "diverged"), **_columns("motion_y23", None, "diverged"),
+                **_columns("motion_y26", None, "diverged")}
+    pp = row[PP_COLS].to_numpy(float)
+    scale = np.concatenate([pp, omega * pp])
+    kw = dict(max_period=max_period)
+    twin_kw = {}
+    if twin is not None and np.isfinite(twin).all():
+        twin_kw = dict(twin_log_separation=twin + np.log(twin_d0), twin_renormalised=True,
+                       twin_d0=twin_d0)
+    out = {}
+    for prefix, fn in (("motion", lambda: classify_motion(samples, channel_scale=scale, **kw,
+                                                          **twin_kw)),
+                       ("motion_y23", lambda: classify_channel(
+                           samples[:, 0], samples[:, 5], channel_scale=scale[[0, 5]], **kw)),
+                       ("motion_y26", lambda: classify_channel(
+                           samples[:, 2], samples[:, 7], channel_scale=scale[[2, 7]], **kw))):
+        try:
+            out.update(_columns(prefix, fn()))
+        except ValueError as err:  # a record too short for the indicators
+            out.update(_columns(prefix, None, "transient"))
+            out[f"decided_by{prefix[6:]}"] = f"unclassified: {err}"
+    return out
+
+
+def _spectra(res: Results, natural_hz) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Peaks of y23 and y26 and the 1x fit, for every variant with a history."""
+    peaks, fits = [], []
+    omega_n1 = res.meta["omega_n1_rpm"] * 2 * np.pi / 60
+    for vid, h in res.histories.items():
+        row = res.row(vid)
+        omega = row.gamma * omega_n1
+        t = h.t_s.to_numpy()
+        dt = float(t[1] - t[0])
+        fit = {"variant_id": vid}
+        for dof in ("y23", "y26"):
+            x = h[dof].to_numpy()
+            p = spectrum_peaks(x, dt, omega / (2 * np.pi), natural_hz=natural_hz)
+            peaks.append(p.rename(columns={"amplitude": "amplitude_m"}).assign(
+                variant_id=vid, dof=dof))
+            one = fit_1x(x, dt, omega, t0=float(t[0]))
+            fit[f"amp_1x_{dof}_m"] = one.amplitude
+            fit[f"phase_1x_{dof}_deg"] = np.rad2deg(one.phase)
+        fits.append(fit)
+    cols = ["variant_id", "dof", "freq_hz", "amplitude_m", "order", "label", "snr"]
+    peaks_df = (pd.concat(peaks, ignore_index=True)[cols] if peaks
+                else pd.DataFrame(columns=cols))
+    return peaks_df, pd.DataFrame(fits, columns=["variant_id", "amp_1x_y23_m",
+                                                 "phase_1x_y23_deg", "amp_1x_y26_m",
+                                                 "phase_1x_y26_deg"])
+
+
+def analyse(res: Results, max_period: int = 12, natural_hz=()) -> Tables:
+    """Label every variant of ``res`` and build the tables of the module docstring."""
+    t = res.table.reset_index(drop=True)
+    omega_n1 = res.meta["omega_n1_rpm"] * 2 * np.pi / 60
+    d0 = res.meta["settings"].get("twin_perturbation")
+    labels = []
+    for k, row in t.iterrows():
+        twin = None if res.twin_log_separation is None else res.twin_log_separation[k]
+        labels.append(classify_row(row, res.poincare[k], row.gamma * omega_n1, twin, d0,
+                                   max_period))
+    lab = pd.DataFrame(labels)
+    for col in ("period", "period_y23", "period_y26"):
+        lab[col] = pd.array(lab[col], dtype="Int64")
+    variants = pd.concat([t, lab], axis=1)
+    variants["pp_y23"] = variants["pp_y23_m"]
+    variants["pp_y26"] = variants["pp_y26_m"]
+    variants["gap_um"] = variants["gap"] * 1e6
+    peaks, fits = _spectra(res, natural_hz)
+    variants = variants.merge(fits, on="variant_id", how="left")
+    histories = (pd.concat([h.assign(variant_id=vid) for vid, h in res.histories.items()],
+                           ignore_index=True) if res.histories else
+                 pd.DataFrame(columns=["variant_id", "t_s"]))
+    if len(histories):
+        histories = histories[["variant_id"] + [c for c in histories if c != "variant_id"]]
+    return Tables(variants, res.poincare_frame(), peaks, histories, dict(res.meta))
