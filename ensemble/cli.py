@@ -6,10 +6,12 @@ import argparse
 import sys
 
 from . import __version__
-from .commands import modal
+from .commands import export, modal, report, run
 from .rotor_file import RotorFileError
+from .sweep import SweepError
+from .variants import VariantError
 
-COMMANDS = {"modal": modal}
+COMMANDS = {"run": run, "report": report, "export": export, "modal": modal}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -28,7 +30,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return COMMANDS[args.command].run(args)
-    except RotorFileError as exc:
+    except (RotorFileError, SweepError, VariantError, FileNotFoundError) as exc:
         print(f"rotor-ensemble: error: {exc}", file=sys.stderr)
         return 2
 

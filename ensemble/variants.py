@@ -185,12 +185,15 @@ def _fill_bolts(df: pd.DataFrame, k_base: float) -> None:
             _check_range(df, col, rows=df[col].notna().to_numpy())
     kappa = df["kappa"] if "kappa" in df else pd.Series([np.nan] * len(df))
     k_given = df["k_b1"] if "k_b1" in df else pd.Series([np.nan] * len(df))
-    both = kappa.notna() & k_given.notna()
+    agree = np.isclose(k_b1_of_kappa(kappa.to_numpy(float)), k_given.to_numpy(float),
+                       rtol=1e-9)  # a table prepared before carries both
+    both = kappa.notna() & k_given.notna() & ~agree
     if both.any():
         r = int(np.flatnonzero(both)[0])
         raise VariantError(f"{_where(df, r)}: give 'kappa' or 'k_b1', not both")
     kappa = kappa.where(kappa.notna() | k_given.notna(), DEFAULT_KAPPA)
-    df["kappa"] = kappa.where(kappa.notna(), np.log10(k_given / 2.0)).astype(float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        df["kappa"] = kappa.where(kappa.notna(), np.log10(k_given / 2.0)).astype(float)
     df["k_b1"] = k_given.where(k_given.notna(), k_b1_of_kappa(df["kappa"])).astype(float)
     c_given = df["c_b1"] if "c_b1" in df else pd.Series([np.nan] * len(df))
     df["c_b1"] = c_given.where(c_given.notna(), c_b1_of_kappa(df["kappa"])).astype(float)

@@ -1,0 +1,50 @@
+"""``rotor-ensemble run``: run sweep files into a run folder, then write the report."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+HELP = "run one or more sweep files (or built-in sweeps by name) into --out"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("sweeps", nargs="+", metavar="SWEEP",
+                   help="sweep file(s), or built-in names: paper_speed, paper_bolt_small_lift, "
+                        "paper_bolt_large_lift, atlas_gamma_kappa, atlas_gamma_delta")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="run folder (with several sweeps: one sub-folder per sweep)")
+    p.add_argument("--dask", metavar="ADDRESS",
+                   help="send chunks to a Dask scheduler at ADDRESS, or 'local:N' for a local "
+                        "cluster of N worker processes (default: this process)")
+    p.add_argument("--threads", type=int, default=None, help="Taichi CPU threads in-process")
+    p.add_argument("--chunk-size", type=int, default=None, metavar="N",
+                   help="variants per chunk (default: the sweep file's)")
+    p.add_argument("--no-report", action="store_true", help="tables only, no figures")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..runner import print_summary, run_sweep
+    from ..sweep import load_sweep
+
+    sweeps = [load_sweep(s) for s in args.sweeps]  # every file checked before any runs
+    out = Path(args.out)
+    for sw in sweeps:
+        if args.chunk_size:
+            sw.chunk_size = args.chunk_size
+        target = out / sw.name if len(sweeps) > 1 else out
+        print(f"{sw.name}: {sw.title} ({len(sw.variants)} variants) -> {target}")
+        tables, summary = run_sweep(sw, target, dask=args.dask, progress=not args.quiet,
+                                    threads=args.threads)
+        print_summary(summary, target)
+        if not args.no_report:
+            from ..report import write_report
+
+            index = write_report(target, tables)
+            print(f"  report: {index}")
+    if len(sweeps) > 1 and not args.no_report:
+        from ..report import write_parent_index
+
+        print(f"report of all sweeps: {write_parent_index(out, [s.name for s in sweeps])}")
+    return 0

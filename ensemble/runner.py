@@ -1,0 +1,153 @@
+"""Run a sweep in chunks, in this process or on a Dask cluster, into a run folder.
+
+In-process (the default) one :class:`~ensemble.engine.Ensemble` steps each chunk with all
+cores. With ``dask`` (a scheduler address, or ``"local:N"`` for a local cluster of N worker
+processes) each pending chunk is a task; a worker process builds its own engine once (one
+Taichi runtime per process, CPU threads = cores / workers on a local cluster) and sends the
+chunk's tables back, and this process writes them, so workers need no shared disk. Either
+way the files are the same and a finished chunk is never run twice.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .engine import Ensemble
+from .modal import modes
+from .newmark import IntegrationSettings
+from .rotor_file import load_rotor
+from .store import RunDir, chunk_hash
+from .sweep import Sweep
+from .tables import Tables, analyse
+
+_WORKER_ENGINES: dict = {}  # one engine per (rotor, settings) in each worker process
+
+
+def natural_frequencies(ens: Ensemble, n: int = 3) -> tuple[float, ...]:
+    """fn1..fnn (Hz) of the healthy rotor at rest, one per y/z pair, for peak names."""
+    f = modes(ens.model.matrices(), 0.0, damped=False).freq_hz
+    return tuple(float(x) for x in f[::2][:n])
+
+
+def _engine(rotor: str | None, settings: dict, threads: int | None) -> Ensemble:
+    key = (rotor, tuple(sorted(settings.items())), threads)
+    if key not in _WORKER_ENGINES:
+        spec = load_rotor(rotor)
+        _WORKER_ENGINES[key] = Ensemble(spec, IntegrationSettings(**settings), threads=threads)
+    return _WORKER_ENGINES[key]
+
+
+def run_chunk(rotor: str | None, settings: dict, rows: pd.DataFrame, threads: int | None = None,
+              progress: Callable | None = None) -> Tables:
+    """Integrate and label one chunk (runs in a Dask worker or in this process)."""
+    ens = _engine(rotor, settings, threads)
+    res = ens.run(rows, progress=progress)
+    return analyse(res, natural_hz=natural_frequencies(ens))
+
+
+def _client(dask: str):
+    from dask.distributed import Client, LocalCluster
+
+    if dask.startswith("local:"):
+        n = int(dask.split(":", 1)[1])
+        threads = max(1, (os.cpu_count() or 1) // n)
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=None)
+        return Client(cluster), threads
+    return Client(dask), None
+
+
+def run_sweep(sweep: Sweep, out, dask: str | None = None, progress: bool = True,
+              threads: int | None = None) -> tuple[Tables, dict]:
+    """Run every pending chunk of ``sweep`` into ``out``; returns the tables and a summary."""
+    t0 = time.perf_counter()
+    ens = Ensemble(load_rotor(sweep.rotor), sweep.settings, threads=threads)
+    table = ens.prepare(sweep.variants)  # every row checked before anything runs
+    settings = dataclasses.asdict(sweep.settings)
+    _WORKER_ENGINES[(sweep.rotor, tuple(sorted(settings.items())), threads)] = ens
+    rotor_text = ens.model.spec.text
+    run = RunDir(out)
+    run.prepare(sweep.text)
+    starts = range(0, len(table), sweep.chunk_size)
+    keys = []
+    for i, s in enumerate(starts):
+        rows = table.iloc[s : s + sweep.chunk_size]
+        keys.append((i, chunk_hash(rows, settings, rotor_text), rows))
+    pending = [(i, h, rows) for i, h, rows in keys if not run.done(i, h)]
+    bar = _bar(len(table), len(table) - sum(len(r) for *_, r in pending), progress, sweep.name)
+    if dask:
+        client, worker_threads = _client(dask)
+        try:
+            from dask.distributed import as_completed
+
+            futures = {client.submit(run_chunk, sweep.rotor, settings, rows, worker_threads,
+                                     pure=False): (i, h, len(rows)) for i, h, rows in pending}
+            for fut in as_completed(futures):
+                i, h, n = futures[fut]
+                run.write_chunk(i, h, _with_sweep(fut.result(), sweep))
+                bar.update(n)
+        finally:
+            client.close()
+    else:
+        for i, h, rows in pending:
+            base = bar.n
+            tab = run_chunk(sweep.rotor, settings, rows, threads,
+                            progress=_ticker(bar, base, len(rows)))
+            run.write_chunk(i, h, _with_sweep(tab, sweep))
+            bar.update(base + len(rows) - bar.n)
+    bar.close()
+    tables = run.assemble([(i, h) for i, h, _ in keys])
+    return tables, summary(tables, time.perf_counter() - t0, len(pending), len(keys))
+
+
+def _ticker(bar, base: float, n: int) -> Callable[[int, int], None]:
+    """Progress within a chunk: revolutions done / revolutions in all, as variants."""
+
+    def tick(revs: int, total: int) -> None:
+        bar.update(base + n * revs / total - bar.n)
+
+    return tick
+
+
+def _with_sweep(tab: Tables, sweep: Sweep) -> Tables:
+    tab.meta.update(sweep=sweep.name, sweep_title=sweep.title, sweep_toml=sweep.text,
+                    axes={k: list(v) for k, v in sweep.axes.items()}, report=sweep.report)
+    return tab
+
+
+def _bar(total: int, initial: int, show: bool, name: str):
+    from tqdm import tqdm
+
+    fmt = ("{desc}: {percentage:3.0f}%|{bar}| {n:.0f}/{total} variants "
+           "[{elapsed}<{remaining}, {rate_fmt}]")
+    return tqdm(total=total, initial=initial, unit="variant", desc=name, disable=not show,
+                smoothing=0.1, mininterval=1.0, bar_format=fmt)
+
+
+def summary(tables: Tables, wall_s: float, ran: int, chunks: int) -> dict:
+    v = tables.variants
+    steps = float((v.steps_per_rev * (v.transient_revs + v.record_revs)).sum())
+    counts = v.groupby(["case", "motion"]).size().unstack(fill_value=0)
+    return {"variants": len(v), "chunks_run": ran, "chunks": chunks, "wall_s": wall_s,
+            "variant_steps": steps, "variant_steps_per_s": steps / wall_s if ran else np.nan,
+            "diverged": int(v.diverged.sum()), "newton_failures": int(v.newton_failures.sum()),
+            "motion_counts": counts}
+
+
+def print_summary(s: dict, out: Path) -> None:
+    print(f"\n{s['variants']} variants in {s['chunks']} chunks ({s['chunks_run']} run now, "
+          f"{s['chunks'] - s['chunks_run']} already done) in {s['wall_s']:.1f} s")
+    if s["chunks_run"]:
+        print(f"  {s['variant_steps']:.3g} variant-steps, {s['variant_steps_per_s']:.3g} per "
+              f"second (integration, labelling and writing)")
+    print(f"  diverged: {s['diverged']}, steps with Newton not converged: {s['newton_failures']}")
+    print("  motion types by case:")
+    print("    " + s["motion_counts"].to_string().replace("\n", "\n    "))
+    print(f"  tables: {Path(out) / 'variants.parquet'} (+ poincare, peaks, histories)")

@@ -1,0 +1,210 @@
+"""Sweep files: a declarative TOML description of a set of variants.
+
+    name = "paper_speed"              # also the output folder's name
+    title = "Speed study (section 3.1)"
+    rotor = "default"                 # or a rotor file, relative to the sweep file
+    grid = "full"                     # "full": every combination of the axes; "zip": in step
+    chunk_size = 256                  # variants per chunk (the unit of crash safety)
+    record = true                     # histories: true, false, or a table of axis values
+    [settings]                        # ensemble.newmark.IntegrationSettings fields
+    record_revs = 256
+    [fixed]                           # every variant (any variant-table column)
+    gap = 80e-6
+    [[cases]]                         # one block per case, with its own overrides
+    case = "looseness"
+    delta_1 = 1e-3
+    [axes]                            # lists, or {start, stop, step} (stop included)
+    gamma = { start = 0.5, stop = 6.0, step = 0.5 }
+    [report]                          # figure choices (ensemble.report)
+
+A shorthand ``cases = ["rub", "coupled"]`` is accepted. Errors name the key (and the line,
+for TOML syntax errors) and what is allowed; the variant table is then validated by
+``ensemble.variants.prepare`` before anything runs.
+"""
+
+from __future__ import annotations
+
+import itertools
+import re
+import tomllib
+from dataclasses import dataclass, field, fields
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .newmark import IntegrationSettings
+from .variants import CASES, KNOWN
+
+TOP_KEYS = {"name", "title", "rotor", "grid", "chunk_size", "record", "settings", "fixed",
+            "cases", "axes", "report", "description"}
+MAX_VARIANTS = 1_000_000
+
+
+class SweepError(ValueError):
+    """A sweep file that cannot be run; the message names the key."""
+
+
+@dataclass
+class Sweep:
+    name: str
+    title: str
+    rotor: str | None  # None: the built-in rotor
+    settings: IntegrationSettings
+    variants: pd.DataFrame  # raw variant table (validated later against the rotor)
+    axes: dict[str, list]
+    chunk_size: int
+    report: dict = field(default_factory=dict)
+    source: str = ""
+    text: str = ""
+
+
+def builtin_sweeps() -> dict[str, Path]:
+    """Sweep files shipped with the package (the ``sweeps`` folder), by name."""
+    root = resources.files("sweeps")
+    return {Path(p.name).stem: Path(str(p)) for p in root.iterdir() if p.name.endswith(".toml")}
+
+
+def resolve(name_or_path: str) -> Path:
+    p = Path(name_or_path)
+    if p.is_file():
+        return p
+    shipped = builtin_sweeps()
+    if name_or_path in shipped:
+        return shipped[name_or_path]
+    raise SweepError(f"sweep {name_or_path!r}: no such file, and not a built-in sweep "
+                     f"(built-in: {', '.join(sorted(shipped))})")
+
+
+def _axis_values(key: str, spec) -> list:
+    if isinstance(spec, list):
+        if not spec:
+            raise SweepError(f"[axes].{key}: empty list")
+        return spec
+    if isinstance(spec, dict):
+        extra = set(spec) - {"start", "stop", "step"}
+        if extra or not {"start", "stop", "step"} <= set(spec):
+            raise SweepError(f"[axes].{key}: a range needs exactly start, stop, step")
+        start, stop, step = (float(spec[k]) for k in ("start", "stop", "step"))
+        if step <= 0 or stop < start:
+            raise SweepError(f"[axes].{key}: need step > 0 and stop >= start")
+        n = int(np.floor((stop - start) / step + 1e-9)) + 1
+        return [round(start + i * step, 12) for i in range(n)]
+    raise SweepError(f"[axes].{key}: a list of values or {{start, stop, step}}")
+
+
+def _cases(raw) -> list[dict]:
+    if raw is None:
+        return [{}]
+    items = [{"case": c} if isinstance(c, str) else c for c in raw]
+    for i, c in enumerate(items):
+        if not isinstance(c, dict) or c.get("case") not in CASES:
+            got = c.get("case") if isinstance(c, dict) else c
+            raise SweepError(f"[[cases]] #{i + 1}.case: {got!r}; allowed {', '.join(CASES)}")
+        bad = set(c) - KNOWN
+        if bad:
+            raise SweepError(f"[[cases]] #{i + 1}.{sorted(bad)[0]}: not a variant parameter")
+    return items
+
+
+def load_sweep(name_or_path: str) -> Sweep:
+    """Read, check and expand a sweep file (or a built-in sweep's name)."""
+    path = resolve(name_or_path)
+    text = path.read_text()
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:  # the message carries line and column
+        raise SweepError(f"{path}: not valid TOML: {exc}") from None
+    try:
+        return _build(data, path, text)
+    except SweepError as exc:
+        line = _line_of(text, str(exc))
+        raise SweepError(f"{path}{f', line {line}' if line else ''}: {exc}") from None
+
+
+def _line_of(text: str, message: str) -> int | None:
+    """Line of the key a message starts with ('[axes].gama: ...' -> the line of 'gama')."""
+    key = re.match(r"^(\[\[?[\w ]+\]?\](?: #\d+)?\.)?(\w+)", message)
+    if not key:
+        return None
+    name = key.group(2)
+    for i, line in enumerate(text.splitlines(), start=1):
+        if re.match(rf"^\s*{re.escape(name)}\s*=", line) or line.strip() == f"[{name}]":
+            return i
+    return None
+
+
+def _build(data: dict, path: Path, text: str) -> Sweep:
+    unknown = set(data) - TOP_KEYS
+    if unknown:
+        raise SweepError(f"{sorted(unknown)[0]}: unknown key; allowed "
+                         f"{', '.join(sorted(TOP_KEYS))}")
+    allowed_settings = {f.name for f in fields(IntegrationSettings)}
+    st = data.get("settings", {})
+    bad = set(st) - allowed_settings
+    if bad:
+        raise SweepError(f"[settings].{sorted(bad)[0]}: unknown; allowed "
+                         f"{', '.join(sorted(allowed_settings))}")
+    try:
+        settings = IntegrationSettings(**st)
+    except (TypeError, ValueError) as exc:
+        raise SweepError(f"[settings]: {exc}") from None
+    fixed = data.get("fixed", {})
+    bad = set(fixed) - KNOWN
+    if bad:
+        raise SweepError(f"[fixed].{sorted(bad)[0]}: not a variant parameter")
+    axes_raw = data.get("axes", {})
+    if not axes_raw:
+        raise SweepError("[axes]: at least one swept axis is needed")
+    bad = set(axes_raw) - KNOWN
+    if bad:
+        raise SweepError(f"[axes].{sorted(bad)[0]}: not a variant parameter")
+    axes = {k: _axis_values(k, v) for k, v in axes_raw.items()}
+    grid = data.get("grid", "full")
+    if grid == "full":
+        combos = list(itertools.product(*axes.values()))
+    elif grid == "zip":
+        lengths = {len(v) for v in axes.values()}
+        if len(lengths) != 1:
+            raise SweepError("grid = 'zip': every axis needs the same number of values")
+        combos = list(zip(*axes.values(), strict=True))
+    else:
+        raise SweepError(f"grid: {grid!r}; allowed 'full' or 'zip'")
+    cases = _cases(data.get("cases"))
+    rows = []
+    for case in cases:
+        for combo in combos:
+            rows.append({**fixed, **case, **dict(zip(axes, combo, strict=True))})
+    if len(rows) > MAX_VARIANTS:
+        raise SweepError(f"{len(rows)} variants; allowed at most {MAX_VARIANTS}")
+    df = pd.DataFrame(rows)
+    df.insert(0, "variant_id", np.arange(len(df)))
+    df["record"] = _record(data.get("record", len(df) <= 200), df)
+    chunk = data.get("chunk_size", 256)
+    if not isinstance(chunk, int) or chunk < 1:
+        raise SweepError(f"chunk_size: {chunk!r}; allowed integers >= 1")
+    rotor = data.get("rotor", "default")
+    rotor_path = None if rotor == "default" else str((path.parent / rotor).resolve())
+    if rotor_path is not None and not Path(rotor_path).is_file():
+        raise SweepError(f"rotor: {rotor!r} is not 'default' or a rotor file")
+    return Sweep(data.get("name", path.stem), data.get("title", path.stem), rotor_path,
+                 settings, df, axes, chunk, data.get("report", {}), str(path), text)
+
+
+def _record(spec, df: pd.DataFrame) -> np.ndarray:
+    if isinstance(spec, bool):
+        return np.full(len(df), spec)
+    if isinstance(spec, dict):
+        mask = np.ones(len(df), dtype=bool)
+        for k, vals in spec.items():
+            if k not in df:
+                raise SweepError(f"[record].{k}: not a column of the sweep")
+            vals = vals if isinstance(vals, list) else [vals]
+            if df[k].dtype == object:
+                mask &= df[k].isin(vals).to_numpy()
+            else:
+                mask &= np.isin(np.round(df[k].astype(float), 12),
+                                np.round(np.asarray(vals, float), 12))
+        return mask
+    raise SweepError("record: true, false, or a table of axis values")

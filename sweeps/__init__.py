@@ -1,0 +1,1 @@
+"""Sweep files shipped with rotor-ensemble (TOML; see ensemble.sweep)."""

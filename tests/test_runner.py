@@ -1,0 +1,95 @@
+"""Sweep runs: a killed run resumes with every variant exactly once; Dask gives the same."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from ensemble.store import load_run
+
+TINY = """
+name = "tiny"
+cases = ["rub", "coupled"]
+record = false
+chunk_size = 1
+[fixed]
+gap = 60e-6
+[axes]
+gamma = [{gammas}]
+[settings]
+transient_revs = {transient}
+record_revs = 8
+"""
+
+
+def _write(tmp_path, gammas="5.5, 6.0", transient=5):
+    p = tmp_path / "tiny.toml"
+    p.write_text(TINY.format(gammas=gammas, transient=transient))
+    return p
+
+
+def _cli(*args, **kw):
+    return subprocess.Popen([sys.executable, "-m", "ensemble.cli", *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, **kw)
+
+
+def test_killed_sweep_resumes_with_every_variant_once(tmp_path):
+    # Eight variants at gamma = 1 (2432 steps per revolution), one per chunk, ~0.3 s each.
+    sweep = _write(tmp_path, ", ".join(["1.0", "1.05", "1.1", "1.15"]), transient=120)
+    out = tmp_path / "run"
+    proc = _cli("run", str(sweep), "--out", str(out), "--quiet", "--no-report")
+    chunks = out / "chunks"
+    deadline = time.time() + 120
+    while time.time() < deadline and not list(chunks.glob("*.variants.parquet")):
+        time.sleep(0.01)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    done = sorted(chunks.glob("*.variants.parquet"))
+    assert 1 <= len(done) < 8, "the kill should land mid-run"
+    assert not (out / "variants.parquet").exists()
+    for f in done:  # every chunk marked done is whole and readable
+        pd.read_parquet(f)
+    # Resume: the finished chunks are skipped, the rest run.
+    again = _cli("run", str(sweep), "--out", str(out), "--quiet", "--no-report")
+    log = again.communicate(timeout=300)[0]
+    assert again.returncode == 0, log
+    assert f"{8 - len(done)} run now, {len(done)} already done" in log
+    v = load_run(out).variants
+    assert sorted(v.variant_id) == list(range(8))  # every variant exactly once
+    assert not list(chunks.glob("*.tmp")) and len(list(chunks.glob("*.parquet"))) == 8 * 4
+
+
+def test_rerun_of_a_finished_sweep_runs_nothing(tmp_path):
+    sweep = _write(tmp_path)
+    out = tmp_path / "run"
+    for expected in ("4 run now, 0 already done", "0 run now, 4 already done"):
+        p = _cli("run", str(sweep), "--out", str(out), "--quiet", "--no-report")
+        log = p.communicate(timeout=300)[0]
+        assert p.returncode == 0 and expected in log, log
+
+
+@pytest.mark.filterwarnings("ignore::DeprecationWarning", "ignore::ResourceWarning")
+def test_local_dask_cluster_gives_the_same_table(tmp_path):
+    from ensemble.runner import run_sweep
+    from ensemble.sweep import load_sweep
+
+    sweep = load_sweep(str(_write(tmp_path)))
+    here, _ = run_sweep(sweep, tmp_path / "here", progress=False)
+    there, summary = run_sweep(sweep, tmp_path / "dask", dask="local:2", progress=False)
+    assert summary["chunks_run"] == 4
+    pd.testing.assert_frame_equal(here.variants, there.variants)
+    pd.testing.assert_frame_equal(here.poincare, there.poincare)
+
+
+def test_bad_sweep_fails_before_running(tmp_path):
+    bad = Path(tmp_path) / "bad.toml"
+    bad.write_text("[axes]\ngamma = [1.0, -2.0]\n")
+    p = _cli("run", str(bad), "--out", str(tmp_path / "x"), "--quiet")
+    log = p.communicate(timeout=120)[0]
+    assert p.returncode == 2 and "row 1 (variant_id 1), column 'gamma'" in log, log
+    assert not (tmp_path / "x").exists()
