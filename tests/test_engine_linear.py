@@ -34,3 +34,26 @@ def test_healthy_steady_state_matches_frequency_domain(taichi_cpu):
             # (Omega dt)^2 / 12 < 1e-5, and the transient left after 9 e-folds (1e-4).
             assert abs(got - U[k, j]) / abs(U[k, j]) < 5e-3, (g, name, got, U[k, j])
     assert not res.table.rub_contact.any() and (res.table.newton_failures == 0).all()
+
+
+def test_gravity_reading_starts_from_the_static_equilibrium(taichi_cpu):
+    from ensemble.engine import Ensemble
+
+    ens = Ensemble(settings=IntegrationSettings(gravity=True, record_revs=4,
+                                                transient_revs=150))
+    res = ens.run(pd.DataFrame({"gamma": [0.5, 0.5], "case": ["healthy", "rub"],
+                                "unbalance_scale": [0.0, 0.0]}))
+    model = ens.model
+    g = np.zeros(model.n_dof)
+    g[0 : 4 * model.n_nodes : 4] = -9.80665
+    g[-1] = -9.80665
+    u_static = np.linalg.solve(model.K, model.M @ g)  # full model, pedestal on its base
+    p = res.poincare
+    # Without unbalance the rotor rests at its static sag (a few tenths of a mm), the
+    # reduction represents the distributed weight to 0.1 %, the pedestal is pressed, and
+    # the stop, 80 um above the equilibrium, is never touched.
+    np.testing.assert_allclose(p[:, -1, 0], u_static[model.dof(23, "y")], rtol=1e-3)
+    np.testing.assert_allclose(p[:, -1, 4], u_static[model.pedestal_dof()], rtol=1e-3)
+    assert u_static[model.dof(23, "y")] < -1e-4 and (p[:, -1, 4] < 0).all()
+    assert not res.table.rub_contact.any()
+    assert "gravity on" in res.meta["reading"]
