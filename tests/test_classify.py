@@ -1,29 +1,21 @@
 """End-to-end motion labels on maps and oscillators with known motion types."""
 
 import math
-from functools import cache
 
 import numpy as np
 import pytest
 
+from ensemble import testing as known
 from ensemble.classify import classify_channel, classify_motion
 
 OMEGA = 2 * np.pi * 50.0  # rad/s
 GOLDEN = (math.sqrt(5) - 1) / 2
-SPP = 256  # RK4 steps per forcing period of the Duffing oscillator
 
 
 def logistic(r, n=400, n_trans=3000, x0=0.1234):
     # r = 3.83 sits just above the period-3 saddle-node (3.8284), where the approach to P3 is
     # slow (multiplier ~0.5 but intermittent laminar phases), hence the long transient
-    x = x0
-    for _ in range(n_trans):
-        x = r * x * (1 - x)
-    out = np.empty(n)
-    for i in range(n):
-        x = r * x * (1 - x)
-        out[i] = x
-    return out
+    return known.logistic(r, n, n_trans, x0)
 
 
 def harmonic_poincare(components, n_rev=200):
@@ -37,42 +29,10 @@ def harmonic_poincare(components, n_rev=200):
 H1, H2, H3 = (1.0, 1.0, 0.7), (0.5, 0.3, -1.1), (1 / 3, 0.2, 2.0)
 
 
-def _rk4(x, v, t, h, b):
-    """One RK4 step of x'' + 0.05 x' + x^3 = b cos t (x * x * x: platform-exact products)."""
-    c0, c1, c2 = b * math.cos(t), b * math.cos(t + 0.5 * h), b * math.cos(t + h)
-    k1x, k1v = v, -0.05 * v - x * x * x + c0
-    xa, va = x + 0.5 * h * k1x, v + 0.5 * h * k1v
-    k2x, k2v = va, -0.05 * va - xa * xa * xa + c1
-    xa, va = x + 0.5 * h * k2x, v + 0.5 * h * k2v
-    k3x, k3v = va, -0.05 * va - xa * xa * xa + c1
-    xa, va = x + h * k3x, v + h * k3v
-    k4x, k4v = va, -0.05 * va - xa * xa * xa + c2
-    return (x + h / 6 * (k1x + 2 * k2x + 2 * k3x + k4x),
-            v + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v))
-
-
-@cache
 def duffing(b, n_rec, n_trans=100, twin_d0=0.0):
-    """(x, v) at t = 2 pi k after n_trans periods from (3, 4); twin separations renormalised to
-    twin_d0 once per period (empty if twin_d0 = 0)."""
-    h = 2 * math.pi / SPP
-    x, v = 3.0, 4.0
-    for i in range(n_trans * SPP):
-        x, v = _rk4(x, v, i * h, h, b)
-    xt, vt = x + twin_d0, v
-    sec, sep = [], []
-    for k in range(n_rec):
-        sec.append((x, v))
-        for i in range(SPP):
-            t = (n_trans + k) * 2 * math.pi + i * h
-            x, v = _rk4(x, v, t, h, b)
-            if twin_d0:
-                xt, vt = _rk4(xt, vt, t, h, b)
-        if twin_d0:
-            d = math.hypot(xt - x, vt - v)
-            sep.append(d)
-            xt, vt = x + (xt - x) * twin_d0 / d, v + (vt - v) * twin_d0 / d
-    return np.array(sec), np.array(sep)
+    """(x, v) at t = 2 pi k after n_trans periods, and the renormalised twin separations."""
+    sec, _, sep = known.duffing(b, n_rec, n_trans, twin_d0)
+    return sec, sep
 
 
 def with_noise(s, rel, seed=11):
