@@ -7,12 +7,11 @@ allowed, raised before any computation. Units are SI throughout the file.
 from __future__ import annotations
 
 import math
+import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
-
-import tomllib
 
 
 class RotorFileError(ValueError):

@@ -1,0 +1,238 @@
+"""Figures drawn from one small shared engine run: files written, labels with units, legends,
+cascade normalisation and frequencies, regime-map legend, HTML index."""
+
+import matplotlib.image as mpimg
+import numpy as np
+import pandas as pd
+import pytest
+
+from ensemble.figures import bifurcation, cascade, html, regime, waveforms
+from ensemble.figures.style import save
+
+SPEEDS = [0.5, 1.0, 1.5, 2.0, 2.5, 3.0]
+
+
+@pytest.fixture(scope="module")
+def run(taichi_cpu):
+    """6 speeds x (rub, coupled), 3 healthy speeds, and a 3 x 3 gamma-kappa grid (coupled),
+    all in one engine run of 32 recorded revolutions."""
+    from ensemble.classify import classify_motion
+    from ensemble.engine import Ensemble
+    from ensemble.newmark import IntegrationSettings
+
+    ens = Ensemble(settings=IntegrationSettings(record_revs=32))
+    rows = [{"gamma": g, "case": c, "gap": 80e-6, "kappa": 4, "record": True, "study": "speed"}
+            for c in ("rub", "coupled") for g in SPEEDS]
+    rows += [{"gamma": g, "case": "healthy", "gap": 80e-6, "kappa": 4, "record": True,
+              "study": "healthy"} for g in (0.5, 1.5, 2.5)]
+    rows += [{"gamma": g, "case": "coupled", "gap": 50e-6, "kappa": k, "record": True,
+              "study": "grid"} for k in (0, 2, 4) for g in (0.5, 1.0, 1.5)]
+    res = ens.run(pd.DataFrame(rows))
+    v = res.table.copy()
+    motion = []
+    for k in range(len(v)):
+        pp = v.loc[k, ["pp_y23_m", "pp_z23_m", "pp_y26_m", "pp_z26_m", "pp_y_p_m"]]
+        pp = pp.to_numpy(float)
+        om = v["gamma"].iloc[k] * ens.model.omega_n1
+        try:
+            motion.append(classify_motion(res.poincare[k], max_period=4,
+                                          channel_scale=np.concatenate([pp, pp * om / 2])
+                                          ).motion)
+        except ValueError:
+            motion.append("transient")
+    v["motion"] = motion
+    v["period"] = [int(m[1:]) if m.startswith("P") else np.nan for m in motion]
+    hist = pd.concat([h.assign(variant_id=k) for k, h in res.histories.items()],
+                     ignore_index=True)
+    return {"variants": v, "poincare": res.poincare_frame(), "histories": hist}
+
+
+def _speed(run):
+    v = run["variants"]
+    return v[v["study"] == "speed"]
+
+
+def _check_png(path, min_width=900):
+    assert path.exists() and path.stat().st_size > 20_000
+    img = mpimg.imread(path)
+    assert img.shape[1] >= min_width  # ~6 in at 200 dpi
+    assert img[..., :3].std() > 0.05  # not a blank page
+
+
+def _labels(fig):
+    return [ax.get_xlabel() + " | " + ax.get_ylabel() for ax in fig.axes]
+
+
+def test_cascade_table_healthy_1x(run):
+    v = run["variants"]
+    t = cascade.cascade_table(v[v["case"] == "healthy"], run["histories"])
+    assert {"gamma", "variant_id", "freq_hz", "amplitude", "amplitude_norm"} <= set(t)
+    assert t["amplitude_norm"].max() == 1.0
+    assert t["freq_hz"].max() <= 3.5 * 2.5 * 28.0 + 1e-9
+    for g, r in t.groupby("gamma"):
+        df = r["freq_hz"].diff().median()
+        f_peak = r["freq_hz"].iloc[int(r["amplitude"].to_numpy().argmax())]
+        assert abs(f_peak - g * 28.0) <= df  # the 1x line, gamma x 28 Hz, is the largest
+        assert np.isclose(r["f_run_hz"].iloc[0], g * 28.0)
+
+
+def test_cascade_figures(run, tmp_path):
+    t = cascade.cascade_table(_speed(run), run["histories"], case="coupled")
+    assert t["amplitude_norm"].max() == 1.0
+    with pytest.raises(ValueError, match="several cases"):
+        cascade.cascade_table(_speed(run), run["histories"])
+    fig = cascade.cascade_heatmap(t)
+    ax = fig.axes[0]
+    assert ax.get_xlabel() == "Frequency (Hz)" and "(-)" in ax.get_ylabel()
+    assert "(-)" in fig.axes[1].get_ylabel()  # colour bar
+    texts = {c.get_text() for c in ax.texts}
+    assert {"1x", "2x", "1x/2"} <= texts
+    save(fig, tmp_path / "heat.png")
+    _check_png(tmp_path / "heat.png")
+    save(cascade.cascade_heatmap(t, log=False), tmp_path / "heat_lin.png")
+    _check_png(tmp_path / "heat_lin.png")
+    fig = cascade.waterfall_figure(t)
+    ax = fig.axes[0]
+    assert "(Hz)" in ax.get_xlabel() and "(-)" in ax.get_zlabel()
+    assert ax.get_legend() is not None
+    save(fig, tmp_path / "waterfall.png")
+    _check_png(tmp_path / "waterfall.png")
+
+
+def test_cascade_over_kappa(run, tmp_path):
+    v = run["variants"]
+    grid = v[(v["study"] == "grid") & (v["gamma"] == 1.0)]
+    t = cascade.cascade_table(grid, run["histories"], sweep="kappa")
+    assert sorted(t["kappa"].unique()) == [0, 2, 4]
+    assert t["amplitude_norm"].max() == 1.0
+    fig = cascade.cascade_heatmap(t, sweep="kappa")
+    assert "kappa" in fig.axes[0].get_ylabel()
+    save(fig, tmp_path / "kappa.png")
+    _check_png(tmp_path / "kappa.png")
+    save(cascade.waterfall_figure(t, sweep="kappa"), tmp_path / "kappa3d.png")
+    _check_png(tmp_path / "kappa3d.png")
+
+
+@pytest.mark.parametrize("time_unit", ["rev", "s"])
+def test_comparison_figure(run, tmp_path, time_unit):
+    fig = waveforms.comparison_figure(_speed(run), run["histories"], 1.0, time_unit=time_unit)
+    ax_y, ax_o, ax_f, ax_s = fig.axes
+    assert "(µm)" in ax_y.get_ylabel() and "(µm)" in ax_o.get_xlabel()
+    assert "(µm)" in ax_o.get_ylabel() and "(N)" in ax_f.get_ylabel()
+    unit = "(revolutions)" if time_unit == "rev" else "(s)"
+    assert all(unit in ax.get_xlabel() for ax in (ax_y, ax_f, ax_s))
+    assert [t.get_text() for t in ax_s.get_yticklabels()] == ["no contact", "sliding",
+                                                               "sticking"]
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "single rub" in labels and "coupled" in labels
+    save(fig, tmp_path / "cmp.png")
+    _check_png(tmp_path / "cmp.png")
+
+
+def test_pedestal_figure(run, tmp_path):
+    fig = waveforms.pedestal_figure(_speed(run), run["histories"], 1.0,
+                                    cases=("rub", "coupled"))
+    ax_p, ax_o = fig.axes
+    assert "(µm)" in ax_p.get_ylabel() and "(µm)" in ax_o.get_xlabel()
+    labels = " ".join(t.get_text() for t in fig.legends[0].get_texts())
+    assert "base" in labels and "lifted" in labels
+    assert any(abs(line.get_ydata()[0]) == 0 for line in ax_p.lines)  # the base y_p = 0
+    assert len(ax_p.patches) > 0  # the lifted intervals of the coupled case
+    save(fig, tmp_path / "ped.png")
+    _check_png(tmp_path / "ped.png")
+
+
+def test_pick_variant_errors(run):
+    with pytest.raises(ValueError, match="no variant"):
+        waveforms.pick_variant(_speed(run), "looseness", 1.0)
+
+
+@pytest.mark.parametrize("panels", [False, True])
+def test_bifurcation(run, tmp_path, panels):
+    v, p = _speed(run), run["poincare"]
+    fig = bifurcation.bifurcation_figure(v, p, panels=panels)
+    assert len(fig.axes) == (2 if panels else 1)
+    assert all("(µm)" in ax.get_ylabel() for ax in fig.axes)
+    assert "(-)" in fig.axes[-1].get_xlabel()
+    n = sum(len(line.get_xdata()) for ax in fig.axes for line in ax.lines)
+    assert n == len(p[p["variant_id"].isin(v["variant_id"])])  # every Poincare sample
+    if not panels:
+        assert fig.axes[0].get_legend() is not None
+    shown = {t.get_text() for ax in fig.axes for t in ax.texts}
+    assert {bifurcation.motion_abbreviation(m) for m in v["motion"]} <= shown
+    save(fig, tmp_path / "bif.png")
+    _check_png(tmp_path / "bif.png")
+
+
+def test_motion_categories():
+    assert regime.motion_category("P7") == "P5-P12"
+    assert regime.motion_category("P7", group_high=False) == "P7"
+    assert regime.motion_category("chaotic") == "chaotic"
+    assert regime.motion_category("odd") == "other"
+    assert regime.motion_category(np.nan) is None
+    labels = ["P1", "P2", "P3", "P4", *[f"P{n}" for n in range(5, 13)], "quasi-periodic",
+              "chaotic", "transient", "diverged"]
+    assert set(labels) <= set(regime.MOTION_COLOURS)
+
+
+def _motion_legend(fig):
+    leg = [a for a in fig.axes[0].get_children() if type(a).__name__ == "Legend"]
+    motion = next(lg for lg in leg if lg.get_title().get_text() == "Motion")
+    return [t.get_text().split(" (")[0] for t in motion.get_texts()], leg
+
+
+def test_regime_map(run, tmp_path):
+    v = run["variants"]
+    grid = v[v["study"] == "grid"].copy()
+    fig = regime.regime_map(grid, x="gamma", y="kappa")
+    names, legends = _motion_legend(fig)
+    present = {regime.motion_category(m) for m in grid["motion"]}
+    assert set(names) == present and len(names) == len(present)
+    ax = fig.axes[0]
+    assert "(-)" in ax.get_xlabel() and "N/m" in ax.get_ylabel()
+    if grid["rub_contact"].any():
+        marks = " ".join(t.get_text() for lg in legends for t in lg.get_texts())
+        assert "touches" in marks
+    save(fig, tmp_path / "regime.png")
+    _check_png(tmp_path / "regime.png")
+
+
+def test_regime_map_missing_and_labels(run, tmp_path):
+    grid = run["variants"].query("study == 'grid'").copy()
+    grid["motion"] = ["P1", "P2", "P7", "chaotic", "quasi-periodic", "P1", "transient",
+                      "diverged", "P1"]
+    fig = regime.regime_map(grid.iloc[1:], group_high=False, contact_mark="dot")
+    names, legends = _motion_legend(fig)
+    assert names == ["P1", "P2", "P7", "quasi-periodic", "chaotic", "transient", "diverged"]
+    marks = " ".join(t.get_text() for lg in legends for t in lg.get_texts())
+    assert "not computed" in marks
+    save(fig, tmp_path / "regime_missing.png")
+    _check_png(tmp_path / "regime_missing.png")
+    fig = regime.regime_map(grid.assign(delta_1=[1e-3, np.inf, 2.5e-4] * 3).iloc[:6],
+                            x="delta_1", y="kappa")
+    assert [t.get_text() for t in fig.axes[0].get_xticklabels()] == ["0.25", "1", "∞"]
+    with pytest.raises(ValueError, match="share"):
+        regime.regime_map(pd.concat([grid, grid]))
+
+
+def test_write_index(run, tmp_path):
+    v = run["variants"]
+    figs = []
+    for k, g in enumerate((0.5, 1.0)):
+        name = f"cmp_{k}.png"
+        save(waveforms.comparison_figure(_speed(run), run["histories"], g), tmp_path / name)
+        figs.append((f"Rub against coupled, gamma = {g}", name, "Waveform, orbit, F_N, state."))
+    sub = tmp_path / "sub"
+    sub.mkdir()
+    save(regime.regime_map(v[v["study"] == "grid"]), sub / "regime.png")
+    figs.append(("Regime map", sub / "regime.png", "Coupled case <gamma, kappa>."))
+    path = html.write_index(tmp_path, figs, v)
+    text = path.read_text(encoding="utf-8")
+    assert path.name == "index.html"
+    for src in ('src="cmp_0.png"', 'src="cmp_1.png"', 'src="sub/regime.png"'):
+        assert src in text
+    assert "&lt;gamma, kappa&gt;" in text  # captions are escaped
+    assert '<table id="variants">' in text and text.count("<tr>") == len(v) + 1
+    for m in v["motion"].unique():
+        assert m in text
+    assert "<script" not in text
