@@ -116,13 +116,23 @@ def write_report(out, tables: Tables) -> Path:
 
 
 def write_parent_index(out, names: list[str]) -> Path:
-    """An index of several run folders (one per sweep) under ``out``."""
+    """An index of several run folders (one per sweep) under ``out``, with the count of
+    motion types per case of each."""
+    from .store import load_run
+
     out = Path(out)
-    items = "\n".join(f'<li><a href="{html.escape(n)}/index.html">{html.escape(n)}</a></li>'
-                      for n in names)
-    page = (f"<!doctype html><html><head><meta charset='utf-8'><title>rotor-ensemble "
-            f"studies</title></head><body style='font-family:sans-serif;max-width:60em;"
-            f"margin:2em auto'><h1>rotor-ensemble studies</h1><ul>{items}</ul></body></html>")
+    parts = []
+    for name in names:
+        t = load_run(out / name)
+        counts = t.variants.groupby(["case", "motion"]).size().unstack(fill_value=0)
+        parts.append(f'<h2><a href="{html.escape(name)}/index.html">'
+                     f'{html.escape(t.meta.get("sweep_title", name))}</a></h2>'
+                     f'<p>{len(t.variants)} variants; motion types by case:</p>'
+                     + counts.to_html(border=0))
+    page = ("<!doctype html><html><head><meta charset='utf-8'><title>rotor-ensemble studies"
+            "</title><style>body{font-family:sans-serif;max-width:60em;margin:2em auto}"
+            "td,th{padding:0.2em 0.6em;text-align:right}</style></head><body>"
+            "<h1>rotor-ensemble studies</h1>" + "".join(parts) + "</body></html>")
     path = out / "index.html"
     path.write_text(page)
     return path
