@@ -75,6 +75,9 @@ class Ensemble:
         self.decay_rate = slowest_decay_rate(healthy.M, healthy.K, healthy.C)
         if backend not in ("taichi", "numpy"):
             raise ValueError(f"backend {backend!r}; allowed 'taichi' or 'numpy'")
+        if backend == "numpy" and self.settings.augmented:
+            raise ValueError("the NumPy backend steps the pure penalty law only "
+                             "(IntegrationSettings.augmented must be 0)")
         self.backend = backend
         self.arch = arch
         self.threads = threads

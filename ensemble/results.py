@@ -5,7 +5,7 @@ and what the engine measured over the recorded window:
 
 - ``contact_fraction``: share of steps in contact (state 2 or 3); ``stick_fraction``: share
   of the contact steps that stick; ``impacts_per_rev``: contact onsets per revolution;
-  ``max_normal_force_N``;
+  ``max_normal_force_N``; ``max_penetration_m``: deepest reach past the stop;
 - ``liftoff_fraction``: share of steps with the pedestal lifted (y_p > 0);
   ``base_contacts_per_rev``: pedestal landings on its base per revolution;
 - ``pp_<dof>_m``: peak-to-peak displacement (m) of y23, z23, y26, z26, y_p;
@@ -54,6 +54,10 @@ class Results:
         out["impacts_per_rev"] = st[:, L.S_IMPACTS] / s.record_revs
         out["max_normal_force_N"] = st[:, L.S_F_N_MAX]
         out["rub_contact"] = st[:, L.S_CONTACT] > 0
+        n_idx, sign = int(batch.ipar[0, L.I_N_IDX]), float(batch.ipar[0, L.I_N_SIGN])
+        reach = st[:V, L.S_MAX + n_idx] if sign > 0 else -st[:V, L.S_MIN + n_idx]
+        out["max_penetration_m"] = np.where(out["rub"], np.maximum(
+            reach - batch.par[:V, L.P_STOP], 0.0), np.nan)
         out["liftoff_fraction"] = st[:, L.S_LIFT] / steps_rec
         out["base_contacts_per_rev"] = st[:, L.S_BASE_CONTACTS] / s.record_revs
         for c, name in enumerate(OUT_DOFS):
@@ -64,7 +68,7 @@ class Results:
         out["newton_iters_mean"] = st[:, L.S_NEWTON_ITERS] / np.maximum(st[:, L.S_ALL_STEPS], 1)
         # A diverged variant has no meaningful window: blank its measures, keep the flag.
         measured = [c for c in out.columns if c.startswith(("pp_", "contact_", "stick_",
-                                                            "impacts_", "max_normal",
+                                                            "impacts_", "max_",
                                                             "liftoff_", "base_contacts"))]
         out.loc[diverged, measured] = np.nan
         poincare[diverged] = np.nan

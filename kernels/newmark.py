@@ -209,9 +209,14 @@ def revolution(par: ND2, ipar: IND2, P1: ND3, P2: ND3, H: ND3, wc: ND2, ws: ND2,
                             x = x - dx
                     iters += it
                     # Augmented Lagrangian: raise lambda_N until the penetration is small.
-                    pen = ti.cast(ipar[k, I_N_SIGN], F64) * x[ipar[k, I_N_IDX]] - par[k, P_STOP]
+                    # Uzawa's update lambda += eps_N g converges by eps_N H_nn / (1 + eps_N
+                    # H_nn) per pass (3 % here: the step's inertia 4 M / dt^2 dwarfs eps_N);
+                    # with the step's own contact stiffness 1 / H_nn + eps_N it is exact for
+                    # the normal DOF alone and takes a pass or two with the coupling.
+                    ni = ipar[k, I_N_IDX]
+                    pen = ti.cast(ipar[k, I_N_SIGN], F64) * x[ni] - par[k, P_STOP]
                     if extra[0] > 0.0 and pen > par[k, P_AUG_TOL] and aug < ipar[k, I_AUG]:
-                        lam = extra[0]
+                        lam = extra[0] + pen / HNN[ni, ni]
                         aug += 1
                     else:
                         aug = ipar[k, I_AUG] + 1

@@ -80,3 +80,21 @@ def test_bad_settings_and_rotor_are_refused():
         IntegrationSettings(record_revs=0)
     with pytest.raises(ValueError, match=r"\[rub\] table and one pedestal"):
         Ensemble(uniform_beam(0.5, 0.02, 4))
+
+
+def test_augmented_lagrangian_shrinks_the_penetration(taichi_cpu):
+    from ensemble.engine import Ensemble
+
+    df = pd.DataFrame({"gamma": [2.0], "case": ["rub"]})
+    pen = {}
+    for aug in (0, 8):
+        s = IntegrationSettings(augmented=aug, augmented_tol=1e-8, transient_revs=150,
+                                record_revs=8)
+        t = Ensemble(settings=s).run(df).table.iloc[0]
+        assert t.rub_contact and t.newton_failures == 0
+        pen[aug] = t.max_penetration_m
+    # Pure penalty: F_N / eps_N ~ 1 um at 80 N; the passes bring it to the tolerance.
+    assert pen[0] == pytest.approx(80.6 / 8e7, rel=0.2)
+    assert pen[8] < 0.1 * pen[0]
+    with pytest.raises(ValueError, match="pure penalty"):
+        Ensemble(settings=IntegrationSettings(augmented=2), backend="numpy")
