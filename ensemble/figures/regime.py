@@ -55,6 +55,9 @@ def category_order(group_high: bool = True) -> list[str]:
             + ["quasi-periodic", "chaotic", "transient", "diverged", "other"])
 
 
+DENSE = 15  # cells a side above which the cells carry no text and no white edges
+
+
 def _ticks(vals: np.ndarray, col: str) -> list[str]:
     k = sweep_factor(col)
     return ["∞" if np.isinf(v) else f"{v * k:.3g}" for v in vals]
@@ -63,13 +66,14 @@ def _ticks(vals: np.ndarray, col: str) -> list[str]:
 def regime_map(variants: pd.DataFrame, x: str = "gamma", y: str = "kappa",
                case: str | None = None, motion_col: str = "motion", group_high: bool = True,
                contact_col: str = "rub_contact", contact_mark: str | None = "hatch",
-               boundary: bool = True, labels: bool = True, fig=None):
+               boundary: bool = True, labels: bool | None = None, fig=None):
     """Cells of the (``x``, ``y``) grid coloured by motion type, for one ``case``.
 
     The axes are categorical (one column / row per distinct value, ticks at the values, in
     the axis units of :func:`~.waveforms.sweep_label`), so unevenly spaced or infinite values
     (delta_1 = inf) are drawn as equal cells. ``labels``: the abbreviated motion in each
-    cell (readable in grey-scale print). ``contact_mark``: 'hatch', 'dot' (a black dot in
+    cell (readable in grey-scale print; default: only on grids of at most DENSE cells a
+    side, where the text still fits). ``contact_mark``: 'hatch', 'dot' (a black dot in
     the cell's corner) or None for the cells that touch the stop. Legends: the motion types
     present (abbreviation in brackets), then the markers.
     """
@@ -81,6 +85,8 @@ def regime_map(variants: pd.DataFrame, x: str = "gamma", y: str = "kappa",
     if v.duplicated([x, y]).any():
         raise ValueError(f"several variants share an ({x}, {y}) point: filter the table")
     xs, ys = np.sort(v[x].unique()), np.sort(v[y].unique())
+    dense = max(len(xs), len(ys)) > DENSE
+    labels = not dense if labels is None else labels
     ix = pd.Index(xs).get_indexer(v[x])
     iy = pd.Index(ys).get_indexer(v[y])
     order = category_order(group_high)
@@ -100,7 +106,7 @@ def regime_map(variants: pd.DataFrame, x: str = "gamma", y: str = "kappa",
         norm = BoundaryNorm(np.arange(len(order) + 1) - 0.5, len(order))
         ex, ey = np.arange(len(xs) + 1) - 0.5, np.arange(len(ys) + 1) - 0.5
         ax.pcolormesh(ex, ey, np.ma.masked_less(code, 0), cmap=cmap, norm=norm,
-                      edgecolors="white", linewidth=0.6)
+                      edgecolors="none" if dense else "white", linewidth=0.6)
         ax.set_facecolor("white")
         for j, i in zip(*np.nonzero(code < 0), strict=True):
             ax.add_patch(Rectangle((i - 0.5, j - 0.5), 1, 1, facecolor=MISSING_COLOUR,
@@ -129,6 +135,7 @@ def regime_map(variants: pd.DataFrame, x: str = "gamma", y: str = "kappa",
         ax.set_xticks(np.arange(len(xs)), _ticks(xs, x))
         ax.set_yticks(np.arange(len(ys)), _ticks(ys, y))
         _thin(ax.xaxis, len(xs))
+        _thin(ax.yaxis, len(ys), most=11)
         ax.set_xlim(ex[0], ex[-1])
         ax.set_ylim(ey[0], ey[-1])
         ax.grid(False)
