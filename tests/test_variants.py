@@ -41,7 +41,7 @@ BAD = [
     ({"gamma": [1.0], "k_b1": [0.0]}, "column 'k_b1'", "out of range"),
     ({"gamma": [1.0], "case": ["bent"]}, "column 'case'", "allowed rub, looseness"),
     ({"gamma": [1.0], "mu_f": [0.3]}, "column 'mu_f' is not a parameter", "allowed:"),
-    ({"gamma": [1.0], "kappa": [4], "k_b1": [2e4]}, "give 'kappa' or 'k_b1'", ""),
+    ({"gamma": [1.0], "kappa": [4], "k_b1": [3e4]}, "give 'kappa' or 'k_b1'", ""),
     ({"gamma": [1.0], "case": ["rub"], "rub": [False]}, "contradicts case 'rub'", ""),
     ({"variant_id": [3, 3], "gamma": [1.0, 2.0]}, "ids must be unique", ""),
     ({"case": ["rub"]}, "'gamma'", "'speed_rpm'"),
