@@ -66,3 +66,9 @@ def test_errors_come_before_any_kernel(model, monkeypatch):
     monkeypatch.setattr(batch, "build_batch", boom)
     with pytest.raises(VariantError, match="column 'gap'"):
         Ensemble(model, backend="numpy").run(pd.DataFrame({"gamma": [1.0], "gap": [0.0]}))
+
+
+def test_a_prepared_table_prepares_to_itself(model):
+    t = prepare(pd.DataFrame({"gamma": [1.0, 3.0], "case": ["coupled", "rub"],
+                              "kappa": [2.5, 4]}), model)
+    pd.testing.assert_frame_equal(prepare(t, model), t)
