@@ -17,6 +17,7 @@ from kernels import layout as L
 from .contact import SLIP_NODAL, SLIP_SURFACE, axes
 from .craig_bampton import ReducedModel
 from .newmark import (
+    DECAY_E_FOLDS,
     IntegrationSettings,
     StepOperators,
     resolution_frequency_hz,
@@ -25,6 +26,10 @@ from .newmark import (
     transient_revolutions,
 )
 from .pedestal import EXACT, HEALTHY, SIMPLIFIED
+from .rotor_file import rub_radius
+from .variants import VariantError
+
+MAX_TRANSIENT_REVS = 20_000
 
 G_ACCEL = 9.80665  # m/s^2
 
@@ -63,9 +68,7 @@ def linear_part(model, red: ReducedModel, gravity: bool) -> LinearPart:
         g[4 * model.n_nodes :] = -G_ACCEL
         F_g = red.T.T @ (model.M @ g)
         q_static = np.linalg.solve(red.K, F_g)  # pedestal pressed: the healthy base spring
-    node = model.spec.rub.node
-    el = min(node - 1, model.spec.shaft.n_elements - 1)
-    radius = model.spec.rub.radius or model.spec.shaft.outer_diameters[el] / 2
+    radius = rub_radius(model.spec)
     return LinearPart(red.M, K, C, red.G, red.unbalance, F_g, ped.k_base, ped.c_base, beta_s,
                       ped.mass, q_static, red.cutoff_hz, radius)
 
@@ -99,16 +102,32 @@ def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction
     omega = table["gamma"].to_numpy(float) * omega_n1
     f_run = omega / (2 * np.pi)
     eps_N = table["eps_N"].to_numpy(float)
-    K_pressed = lin.K.copy()
-    K_pressed[L.Q_PED, L.Q_PED] += lin.k_base
-    f_res = {e: resolution_frequency_hz(lin.M, K_pressed, lin.cutoff_hz, e, lin.k_base)
-             for e in np.unique(eps_N)}
-    steps = steps_per_revolution(f_run, np.array([f_res[e] for e in eps_N]), settings)
-    dt = 2 * np.pi / (omega * steps)
     loose = table["looseness"].to_numpy(bool)
+    exact = table["pedestal_law"].to_numpy() == "exact"
+    # The stiffest pedestal state: pressed (k_b), or past delta_1 under the exact law.
+    k_top = np.where(loose & exact & np.isfinite(table["delta_1"].to_numpy(float)),
+                     np.maximum(lin.k_base, table["k_b1"] + table["k_b2"]), lin.k_base)
+    f_res = np.empty(V)
+    for e, k in set(zip(eps_N, k_top, strict=True)):
+        K_top = lin.K.copy()
+        K_top[L.Q_PED, L.Q_PED] += k
+        f_res[(eps_N == e) & (k_top == k)] = resolution_frequency_hz(lin.M, K_top,
+                                                                     lin.cutoff_hz, e, k)
+    steps = steps_per_revolution(f_run, f_res, settings)
+    dt = 2 * np.pi / (omega * steps)
     sigma_ped = (table["c_b1"].to_numpy(float) + lin.beta_s * table["k_b1"].to_numpy(float)) / (
         2 * lin.m_ped)
     sigma = np.where(loose, np.minimum(decay_rate, sigma_ped), decay_rate)
+    if settings.transient_revs is None:
+        bad = ~(sigma > 0) | (DECAY_E_FOLDS / np.where(sigma > 0, sigma, 1.0) * f_run
+                              > MAX_TRANSIENT_REVS)
+        if bad.any():
+            r = int(np.flatnonzero(bad)[0])
+            raise VariantError(
+                f"variants row {r} (variant_id {table['variant_id'].iloc[r]}): the loosened "
+                f"pedestal is (nearly) undamped (c_b1 + beta k_b1 = {sigma[r] * 2 * lin.m_ped:g}"
+                f" N s/m), so no transient length follows from its decay; give c_b1 > 0 or "
+                f"IntegrationSettings.transient_revs")
     transient = transient_revolutions(f_run, sigma, settings)
 
     n_idx, t_idx, n_sign, s_sign = axes(direction)
@@ -176,4 +195,4 @@ def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction
                  fnl=fnl, hist=hist, stats=stats,
                  rec=np.zeros((n_rec, settings.samples_per_rev, L.N_REC)), steps=steps,
                  transient=transient, rec_slots=rec_slots, n_variants=V,
-                 extra={"f_res_hz": np.array([f_res[e] for e in eps_N]), "dt": dt[:V]})
+                 extra={"f_res_hz": f_res, "dt": dt[:V]})

@@ -123,6 +123,8 @@ class Ensemble:
         with _threadpool_limit():
             for r in range(R):
                 live = (r < total) & (batch.stats[:, L.S_DIVERGED] == 0)
+                if s.twin:
+                    live[V:] &= live[:V]  # a twin stops with its variant
                 batch.ipar[:, L.I_ACTIVE] = live
                 window = r - batch.transient
                 batch.ipar[:, L.I_ACC] = window >= 0
@@ -134,7 +136,8 @@ class Ensemble:
                 w = window[idx]
                 poincare[idx, w, :5] = batch.u[idx][:, OUT_Q]
                 poincare[idx, w, 5:] = batch.v[idx][:, OUT_Q]
-                rec_now = slots[idx] >= 0
+                # A variant that diverged writes no more history: keep its NaN prefill.
+                rec_now = (slots[idx] >= 0) & (batch.stats[idx, L.S_DIVERGED] == 0)
                 histories[slots[idx][rec_now], w[rec_now]] = batch.rec[slots[idx][rec_now]]
                 if s.twin:
                     self._renormalise_twins(batch, V, d0, idx, w, twin_log, live)
@@ -150,7 +153,8 @@ class Ensemble:
         dv = batch.v[V:] - batch.v[:V]
         d = np.sqrt(np.sum(du[:, OUT_Q] ** 2, axis=1) + np.sum((dv[:, OUT_Q] / omega) ** 2,
                                                                 axis=1))
-        ok = live[:V] & live[V:] & (d > 0) & np.isfinite(d)
+        calm = batch.stats[:, L.S_DIVERGED] == 0  # after this revolution's launch
+        ok = live[:V] & live[V:] & calm[:V] & calm[V:] & (d > 0) & np.isfinite(d)
         twin_log[idx, w] = np.where(ok[idx], np.log(np.where(d[idx] > 0, d[idx], 1.0) / d0),
                                     np.nan)
         fac = np.where(ok, d0 / np.where(ok, d, 1.0), 1.0)[:, None]

@@ -12,11 +12,10 @@ from __future__ import annotations
 import numpy as np
 
 from kernels import layout as L
+from kernels.layout import BACKTRACK_MIN
 
 from .contact import rub_force
 from .pedestal import pedestal_force
-
-BACKTRACK_MIN = 1e-3  # as kernels.newmark.BACKTRACK_MIN
 
 
 def revolution(b) -> None:

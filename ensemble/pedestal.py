@@ -28,7 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-HEALTHY, EXACT, SIMPLIFIED = 0, 1, 2
+from kernels.layout import EXACT, HEALTHY, SIMPLIFIED  # noqa: F401 (re-exported)
+
 LAWS = {"exact": EXACT, "simplified": SIMPLIFIED}
 
 

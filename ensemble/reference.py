@@ -23,6 +23,7 @@ import scipy.linalg as sla
 from .contact import axes
 from .model import RotorModel
 from .pedestal import EXACT, HEALTHY, SIMPLIFIED
+from .rotor_file import rub_radius
 
 
 @dataclass
@@ -62,7 +63,7 @@ def run_reference(model: RotorModel, row: pd.Series, steps_per_rev: int, revs: i
     KiE = sla.lu_solve(lu, E)
     f_u = model.unbalance * float(row["unbalance_scale"]) * omega**2
     n_idx, t_idx, n_sign, s_sign = axes(spec.rub.direction)
-    surf = s_sign * (spec.rub.radius or spec.shaft.outer_diameters[node - 1] / 2) * omega * dt
+    surf = s_sign * rub_radius(spec) * omega * dt
     surf = surf if row["slip"] == "surface" else 0.0
     law = HEALTHY if not row["looseness"] else {"exact": EXACT,
                                                 "simplified": SIMPLIFIED}[row["pedestal_law"]]

@@ -74,7 +74,7 @@ class Results:
         poincare[diverged] = np.nan
         hist = {}
         ids = table["variant_id"].to_numpy()
-        for k in np.flatnonzero(batch.rec_slots[:V] >= 0):
+        for k in np.flatnonzero((batch.rec_slots[:V] >= 0) & ~diverged):
             h = histories[batch.rec_slots[k]].reshape(-1, L.N_REC)
             n = h.shape[0]
             dt_sample = 2 * np.pi / batch.par[k, L.P_OMEGA] / s.samples_per_rev
@@ -111,7 +111,8 @@ class Results:
         return frame
 
     def row(self, variant_id: int) -> pd.Series:
-        return self.table.set_index("variant_id").loc[variant_id]
+        k = int(np.flatnonzero(self.table["variant_id"].to_numpy() == variant_id)[0])
+        return self.table.iloc[k]
 
     def poincare_of(self, variant_id: int) -> np.ndarray:
         k = int(np.flatnonzero(self.table["variant_id"].to_numpy() == variant_id)[0])

@@ -364,6 +364,14 @@ def _parse_rub(r: dict, n_nodes: int) -> Rub:
                _number(r, key, "radius", lo=0.0, default=None))
 
 
+def rub_radius(spec: RotorSpec) -> float:
+    """Contact radius R_c (m) of the rub: [rub].radius, else the shaft's radius there."""
+    if spec.rub.radius is not None:
+        return spec.rub.radius
+    el = min(spec.rub.node - 1, spec.shaft.n_elements - 1)
+    return spec.shaft.outer_diameters[el] / 2
+
+
 def load_rotor(path: str | Path | None = None) -> RotorSpec:
     """Read and validate a rotor file; ``None`` gives the built-in default rotor."""
     if path is None:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import time
+import tomllib
 from collections.abc import Callable
 from pathlib import Path
 
@@ -22,7 +23,7 @@ import pandas as pd
 from .engine import Ensemble
 from .modal import modes
 from .newmark import IntegrationSettings
-from .rotor_file import load_rotor
+from .rotor_file import load_rotor, parse_rotor
 from .store import RunDir, chunk_hash
 from .sweep import Sweep
 from .tables import Tables, analyse
@@ -36,18 +37,23 @@ def natural_frequencies(ens: Ensemble, n: int = 3) -> tuple[float, ...]:
     return tuple(float(x) for x in f[::2][:n])
 
 
-def _engine(rotor: str | None, settings: dict, threads: int | None) -> Ensemble:
-    key = (rotor, tuple(sorted(settings.items())), threads)
+def _key(rotor_text: str, settings: dict, threads: int | None) -> tuple:
+    return (rotor_text, tuple(sorted(settings.items())), threads)
+
+
+def _engine(rotor_text: str, settings: dict, threads: int | None) -> Ensemble:
+    key = _key(rotor_text, settings, threads)
     if key not in _WORKER_ENGINES:
-        spec = load_rotor(rotor)
+        spec = parse_rotor(tomllib.loads(rotor_text), "rotor of the sweep", rotor_text)
         _WORKER_ENGINES[key] = Ensemble(spec, IntegrationSettings(**settings), threads=threads)
     return _WORKER_ENGINES[key]
 
 
-def run_chunk(rotor: str | None, settings: dict, rows: pd.DataFrame, threads: int | None = None,
-              progress: Callable | None = None) -> Tables:
-    """Integrate and label one chunk (runs in a Dask worker or in this process)."""
-    ens = _engine(rotor, settings, threads)
+def run_chunk(rotor_text: str, settings: dict, rows: pd.DataFrame,
+              threads: int | None = None, progress: Callable | None = None) -> Tables:
+    """Integrate and label one chunk (runs in a Dask worker or in this process). The rotor
+    travels as its TOML text, so a worker needs no access to the client's files."""
+    ens = _engine(rotor_text, settings, threads)
     res = ens.run(rows, progress=progress)
     return analyse(res, natural_hz=natural_frequencies(ens))
 
@@ -60,8 +66,8 @@ def _client(dask: str):
         threads = max(1, (os.cpu_count() or 1) // n)
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                dashboard_address=None)
-        return Client(cluster), threads
-    return Client(dask), None
+        return Client(cluster), cluster, threads
+    return Client(dask), None, None
 
 
 def run_sweep(sweep: Sweep, out, dask: str | None = None, progress: bool = True,
@@ -71,8 +77,8 @@ def run_sweep(sweep: Sweep, out, dask: str | None = None, progress: bool = True,
     ens = Ensemble(load_rotor(sweep.rotor), sweep.settings, threads=threads)
     table = ens.prepare(sweep.variants)  # every row checked before anything runs
     settings = dataclasses.asdict(sweep.settings)
-    _WORKER_ENGINES[(sweep.rotor, tuple(sorted(settings.items())), threads)] = ens
     rotor_text = ens.model.spec.text
+    _WORKER_ENGINES[_key(rotor_text, settings, threads)] = ens
     run = RunDir(out)
     run.prepare(sweep.text)
     starts = range(0, len(table), sweep.chunk_size)
@@ -83,11 +89,11 @@ def run_sweep(sweep: Sweep, out, dask: str | None = None, progress: bool = True,
     pending = [(i, h, rows) for i, h, rows in keys if not run.done(i, h)]
     bar = _bar(len(table), len(table) - sum(len(r) for *_, r in pending), progress, sweep.name)
     if dask:
-        client, worker_threads = _client(dask)
+        client, cluster, worker_threads = _client(dask)
         try:
             from dask.distributed import as_completed
 
-            futures = {client.submit(run_chunk, sweep.rotor, settings, rows, worker_threads,
+            futures = {client.submit(run_chunk, rotor_text, settings, rows, worker_threads,
                                      pure=False): (i, h, len(rows)) for i, h, rows in pending}
             for fut in as_completed(futures):
                 i, h, n = futures[fut]
@@ -95,16 +101,19 @@ def run_sweep(sweep: Sweep, out, dask: str | None = None, progress: bool = True,
                 bar.update(n)
         finally:
             client.close()
+            if cluster is not None:
+                cluster.close()
     else:
         for i, h, rows in pending:
             base = bar.n
-            tab = run_chunk(sweep.rotor, settings, rows, threads,
+            tab = run_chunk(rotor_text, settings, rows, threads,
                             progress=_ticker(bar, base, len(rows)))
             run.write_chunk(i, h, _with_sweep(tab, sweep))
             bar.update(base + len(rows) - bar.n)
     bar.close()
-    tables = run.assemble([(i, h) for i, h, _ in keys])
-    return tables, summary(tables, time.perf_counter() - t0, len(pending), len(keys))
+    tables = run.assemble([(i, h) for i, h, _ in keys], meta=_sweep_meta(sweep))
+    ran = set(np.concatenate([rows.variant_id.to_numpy() for *_, rows in pending] or [[]]))
+    return tables, summary(tables, time.perf_counter() - t0, len(pending), len(keys), ran)
 
 
 def _ticker(bar, base: float, n: int) -> Callable[[int, int], None]:
@@ -116,9 +125,13 @@ def _ticker(bar, base: float, n: int) -> Callable[[int, int], None]:
     return tick
 
 
+def _sweep_meta(sweep: Sweep) -> dict:
+    return dict(sweep=sweep.name, sweep_title=sweep.title, sweep_toml=sweep.text,
+                axes={k: list(v) for k, v in sweep.axes.items()}, report=sweep.report)
+
+
 def _with_sweep(tab: Tables, sweep: Sweep) -> Tables:
-    tab.meta.update(sweep=sweep.name, sweep_title=sweep.title, sweep_toml=sweep.text,
-                    axes={k: list(v) for k, v in sweep.axes.items()}, report=sweep.report)
+    tab.meta.update(_sweep_meta(sweep))
     return tab
 
 
@@ -131,9 +144,11 @@ def _bar(total: int, initial: int, show: bool, name: str):
                 smoothing=0.1, mininterval=1.0, bar_format=fmt)
 
 
-def summary(tables: Tables, wall_s: float, ran: int, chunks: int) -> dict:
+def summary(tables: Tables, wall_s: float, ran: int, chunks: int, ran_ids=()) -> dict:
+    """Counts and rates; the steps counted are those of the variants run now (ran_ids)."""
     v = tables.variants
-    steps = float((v.steps_per_rev * (v.transient_revs + v.record_revs)).sum())
+    now = v[v.variant_id.isin(list(ran_ids))]
+    steps = float((now.steps_per_rev * (now.transient_revs + now.record_revs)).sum())
     counts = v.groupby(["case", "motion"]).size().unstack(fill_value=0)
     return {"variants": len(v), "chunks_run": ran, "chunks": chunks, "wall_s": wall_s,
             "variant_steps": steps, "variant_steps_per_s": steps / wall_s if ran else np.nan,

@@ -42,7 +42,12 @@ class RunDir:
         return self.chunks / f"c{index:05d}-{h}.{table}.parquet"
 
     def prepare(self, sweep_text: str) -> None:
+        """Make the folder; the assembled tables of an earlier run are removed (variants
+        first), so that a run stopped before its ``assemble`` never leaves an old
+        variants table beside newer long tables."""
         self.chunks.mkdir(parents=True, exist_ok=True)
+        for name in reversed(TABLES):
+            (self.out / f"{name}.parquet").unlink(missing_ok=True)
         (self.out / "sweep.toml").write_text(sweep_text)
 
     def done(self, index: int, h: str) -> bool:
@@ -61,15 +66,16 @@ class RunDir:
             parts[name], meta = read_parquet(self._path(index, h, name))
         return Tables(**parts, meta=meta)
 
-    def assemble(self, keys: list[tuple[int, str]]) -> Tables:
-        """Concatenate the chunks ``keys`` into the run's tables and write them."""
+    def assemble(self, keys: list[tuple[int, str]], meta: dict | None = None) -> Tables:
+        """Concatenate the chunks ``keys`` into the run's tables and write them, with the
+        chunks' provenance updated by ``meta`` (the sweep as run now: title, report...)."""
         chunks = [self.read_chunk(i, h) for i, h in keys]
         parts = {}
         for name in TABLES:
             frames = [getattr(c, name) for c in chunks if len(getattr(c, name))]
             parts[name] = (pd.concat(frames, ignore_index=True) if frames
                            else getattr(chunks[0], name))
-        tables = Tables(**parts, meta=chunks[0].meta)
+        tables = Tables(**parts, meta={**chunks[0].meta, **(meta or {})})
         for name in TABLES:
             write_parquet(parts[name], self.out / f"{name}.parquet", tables.meta)
         return tables

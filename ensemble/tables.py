@@ -88,6 +88,8 @@ def _spectra(res: Results, natural_hz) -> tuple[pd.DataFrame, pd.DataFrame]:
     peaks, fits = [], []
     omega_n1 = res.meta["omega_n1_rpm"] * 2 * np.pi / 60
     for vid, h in res.histories.items():
+        if not np.isfinite(h[["y23", "y26"]].to_numpy()).all():
+            continue
         row = res.row(vid)
         omega = row.gamma * omega_n1
         t = h.t_s.to_numpy()

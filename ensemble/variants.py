@@ -133,8 +133,8 @@ def prepare(variants: pd.DataFrame, model: RotorModel, pedestal_law: str = "exac
                 "pedestal_law": pedestal_law, "slip": slip}
     for col, val in defaults.items():
         df[col] = df[col].fillna(val) if col in df else val
-    df["eps_T"] = df["eps_T"].fillna(df["eps_N"]) if "eps_T" in df else (
-        rub.eps_T if rub.eps_T is not None else df["eps_N"])
+    eps_T = rub.eps_T if rub.eps_T is not None else df["eps_N"]  # rotor file, else eps_N
+    df["eps_T"] = df["eps_T"].fillna(eps_T) if "eps_T" in df else eps_T
     _fill_bolts(df, ped.k_base)
     for col in RANGES:
         _check_range(df, col)

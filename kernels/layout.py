@@ -32,6 +32,12 @@ N_STATS = 22
 R_Y23, R_Z23, R_Y26, R_Z26, R_YP, R_F_N, R_F_T, R_STATE = range(8)
 N_REC = 8
 
+# Pedestal laws (ensemble.pedestal, kernels.pedestal)
+HEALTHY, EXACT, SIMPLIFIED = 0, 1, 2
+
+# Newton: smallest fraction of a step tried by the backtracking before a new full step
+BACKTRACK_MIN = 1e-3
+
 # Reduced coordinates: q[0:2] the rub node (y, z), q[2] the pedestal y_p, q[3:5] node 26.
 Q_RUB_Y, Q_RUB_Z, Q_PED, Q_B26_Y, Q_B26_Z = range(5)
 N_NL = 3  # nonlinear DOFs are q[0:3]

@@ -18,6 +18,7 @@ import taichi as ti
 
 from .contact import rub_force
 from .layout import (
+    BACKTRACK_MIN,
     H_F_N,
     H_F_T,
     H_LAM,
@@ -88,7 +89,6 @@ ND2 = ti.types.ndarray(dtype=F64, ndim=2)
 ND3 = ti.types.ndarray(dtype=F64, ndim=3)
 IND2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
 TWO_PI = 6.283185307179586
-BACKTRACK_MIN = 1e-3  # smallest fraction of a Newton step tried before taking a full one
 
 
 @ti.func
@@ -215,8 +215,11 @@ def revolution(par: ND2, ipar: IND2, P1: ND3, P2: ND3, H: ND3, wc: ND2, ws: ND2,
                     # the normal DOF alone and takes a pass or two with the coupling.
                     ni = ipar[k, I_N_IDX]
                     pen = ti.cast(ipar[k, I_N_SIGN], F64) * x[ni] - par[k, P_STOP]
-                    if extra[0] > 0.0 and pen > par[k, P_AUG_TOL] and aug < ipar[k, I_AUG]:
-                        lam = extra[0] + pen / HNN[ni, ni]
+                    # Both ways: a multiplier carried from the last step that pushes the rotor
+                    # off the stop (pen < 0 with F_N > 0) is lowered again.
+                    if (extra[0] > 0.0 and ti.abs(pen) > par[k, P_AUG_TOL]
+                            and aug < ipar[k, I_AUG]):
+                        lam = ti.max(0.0, extra[0] + pen / HNN[ni, ni])
                         aug += 1
                     else:
                         aug = ipar[k, I_AUG] + 1

@@ -2,7 +2,7 @@
 
 import taichi as ti
 
-HEALTHY, EXACT, SIMPLIFIED = 0, 1, 2
+from .layout import EXACT, HEALTHY
 
 
 @ti.func

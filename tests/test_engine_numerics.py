@@ -51,8 +51,10 @@ def test_a_diverging_variant_is_flagged_and_leaves_neighbours_alone(taichi_cpu):
     calm = pd.DataFrame({"gamma": [5.5, 5.5, 5.5], "case": "coupled"})
     wild = calm.copy()
     wild.loc[1, "unbalance_scale"] = 1000.0  # 1000 x the unbalance: mm-scale whirl
+    wild["record"] = True
     a, b = ens.run(calm), ens.run(wild)
     assert b.table.diverged.tolist() == [False, True, False]
+    assert sorted(b.histories) == [0, 2]  # no stale history for the diverged one
     assert np.isnan(b.poincare[1]).all() and np.isnan(b.table.pp_y23_m[1])
     for k in (0, 2):
         np.testing.assert_array_equal(a.poincare[k], b.poincare[k])
@@ -85,14 +87,18 @@ def test_bad_settings_and_rotor_are_refused():
 def test_augmented_lagrangian_shrinks_the_penetration(taichi_cpu):
     from ensemble.engine import Ensemble
 
-    df = pd.DataFrame({"gamma": [2.0], "case": ["rub"]})
+    df = pd.DataFrame({"gamma": [2.0, 1.5], "case": ["rub", "rub"], "record": True})
     pen = {}
     for aug in (0, 8):
         s = IntegrationSettings(augmented=aug, augmented_tol=1e-8, transient_revs=150,
                                 record_revs=8)
-        t = Ensemble(settings=s).run(df).table.iloc[0]
+        res = Ensemble(settings=s).run(df)
+        t = res.table.iloc[0]
         assert t.rub_contact and t.newton_failures == 0
         pen[aug] = t.max_penetration_m
+        for h in res.histories.values():  # no force at a distance from the stop
+            touching = h[h.state > 1]
+            assert len(touching) and (touching.y23 - 80e-6 > -1e-7).all()
     # Pure penalty: F_N / eps_N ~ 1 um at 80 N; the passes bring it to the tolerance.
     assert pen[0] == pytest.approx(80.6 / 8e7, rel=0.2)
     assert pen[8] < 0.1 * pen[0]

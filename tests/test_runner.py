@@ -71,6 +71,11 @@ def test_rerun_of_a_finished_sweep_runs_nothing(tmp_path):
         p = _cli("run", str(sweep), "--out", str(out), "--quiet", "--no-report")
         log = p.communicate(timeout=300)[0]
         assert p.returncode == 0 and expected in log, log
+    # A new title reuses every chunk, and the tables carry the sweep as run now.
+    sweep.write_text(sweep.read_text().replace('name = "tiny"', 'name = "tiny"\ntitle = "New"'))
+    p = _cli("run", str(sweep), "--out", str(out), "--quiet", "--no-report")
+    assert "0 run now, 4 already done" in p.communicate(timeout=300)[0]
+    assert load_run(out).meta["sweep_title"] == "New"
 
 
 @pytest.mark.filterwarnings("ignore::DeprecationWarning", "ignore::ResourceWarning")

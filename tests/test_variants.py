@@ -68,6 +68,25 @@ def test_errors_come_before_any_kernel(model, monkeypatch):
         Ensemble(model, backend="numpy").run(pd.DataFrame({"gamma": [1.0], "gap": [0.0]}))
 
 
+def test_eps_T_gaps_take_the_rotor_default(model):
+    import dataclasses
+
+    from ensemble.model import RotorModel
+
+    spec = model.spec
+    m = RotorModel(dataclasses.replace(spec, rub=dataclasses.replace(spec.rub, eps_T=1e6)))
+    t = prepare(pd.DataFrame({"gamma": [1.0, 1.0], "eps_T": [2e6, None]}), m)
+    assert t.eps_T.tolist() == [2e6, 1e6]
+
+
+def test_an_undamped_loose_pedestal_is_refused(model):
+    from ensemble.engine import Ensemble
+
+    with pytest.raises(VariantError, match=r"row 1 \(variant_id 1\).*nearly\) undamped"):
+        Ensemble(model, backend="numpy").run(pd.DataFrame(
+            {"gamma": [1.0, 1.0], "case": "looseness", "kappa": [4, 0], "c_b1": [125, 0]}))
+
+
 def test_a_prepared_table_prepares_to_itself(model):
     t = prepare(pd.DataFrame({"gamma": [1.0, 3.0], "case": ["coupled", "rub"],
                               "kappa": [2.5, 4]}), model)
