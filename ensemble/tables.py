@@ -83,8 +83,12 @@ def classify_row(row: pd.Series, samples: np.ndarray, omega: float, twin=None,
     return out
 
 
-def _spectra(res: Results, natural_hz) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Peaks of y23 and y26 and the 1x fit, for every variant with a history."""
+def _spectra(res: Results, natural_hz, periods: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Peaks of y23 and y26 and the 1x fit, for every variant with a history.
+
+    A periodic variant's lines all sit at multiples of 1x / period, so its peaks are named
+    as such (1x/3, 2x/3, ...), not as natural-frequency combinations that may coincide with
+    them (at gamma = 3, 1x/3 is fn1); aperiodic variants get the combination names too."""
     peaks, fits = [], []
     omega_n1 = res.meta["omega_n1_rpm"] * 2 * np.pi / 60
     for vid, h in res.histories.items():
@@ -97,7 +101,9 @@ def _spectra(res: Results, natural_hz) -> tuple[pd.DataFrame, pd.DataFrame]:
         fit = {"variant_id": vid}
         for dof in ("y23", "y26"):
             x = h[dof].to_numpy()
-            p = spectrum_peaks(x, dt, omega / (2 * np.pi), natural_hz=natural_hz)
+            periodic = pd.notna(periods.get(vid))
+            p = spectrum_peaks(x, dt, omega / (2 * np.pi),
+                               natural_hz=() if periodic else natural_hz)
             peaks.append(p.rename(columns={"amplitude": "amplitude_m"}).assign(
                 variant_id=vid, dof=dof))
             one = fit_1x(x, dt, omega, t0=float(t[0]))
@@ -129,7 +135,8 @@ def analyse(res: Results, max_period: int = 12, natural_hz=()) -> Tables:
     variants["pp_y23"] = variants["pp_y23_m"]
     variants["pp_y26"] = variants["pp_y26_m"]
     variants["gap_um"] = variants["gap"] * 1e6
-    peaks, fits = _spectra(res, natural_hz)
+    peaks, fits = _spectra(res, natural_hz, dict(zip(variants.variant_id, variants.period,
+                                                     strict=True)))
     variants = variants.merge(fits, on="variant_id", how="left")
     histories = (pd.concat([h.assign(variant_id=vid) for vid, h in res.histories.items()],
                            ignore_index=True) if res.histories else

@@ -53,8 +53,10 @@ def test_spectra_agree_with_labels(tables):
         n = int(row.period)
         strong = p[p.amplitude_m > 1e-3 * strongest.amplitude_m]
         assert np.allclose(strong.order * n, np.round(strong.order * n), atol=0.01 * n)
-        if n > 1:  # and the subharmonic line is there
+        if n > 1:  # and the subharmonic line is there, named as such (at gamma = 3 it
+            # coincides with fn1: a periodic orbit's lines are named as multiples of 1x/n)
             assert (np.abs(strong.order - 1 / n) < 0.01).any()
+            assert f"1x/{n}" in set(strong.label)
         # The 1x line's amplitude is the least-squares 1x amplitude.
         assert strongest.amplitude_m == pytest.approx(row.amp_1x_y23_m, rel=0.01)
 
