@@ -25,15 +25,15 @@ def revolution(b) -> None:
         _advance(b, active[b.ipar[active, L.I_STEPS] == steps], int(steps))
 
 
-def _forces(b, idx, x, xd, x_old_t, y_p_old, lam, dvdx):
-    """Fault force (G, 3), Jacobian (G, 3, 3) and [F_N, F_T, state, lifted] per variant."""
-    p, ip = b.par[idx], b.ipar[idx]
-    G = len(idx)
+def _forces(p, ip, f_t_prev, x, xd, x_old_t, y_p_old, lam, dvdx):
+    """Fault force (G, 3), Jacobian (G, 3, 3) and [F_N, F_T, state, lifted] per variant;
+    p, ip: the variants' rows of par and ipar; f_t_prev: their last friction force."""
+    G = len(p)
     rows = np.arange(G)
     ni, ti, sg = ip[:, L.I_N_IDX], ip[:, L.I_T_IDX], ip[:, L.I_N_SIGN].astype(float)
     on = ip[:, L.I_RUB] == 1
     slip = x[rows, ti] - x_old_t + p[:, L.P_SURF]
-    r = rub_force(sg * x[rows, ni], sg * xd[rows, ni], slip, b.hist[idx, L.H_F_T], lam,
+    r = rub_force(sg * x[rows, ni], sg * xd[rows, ni], slip, f_t_prev, lam,
                   p[:, L.P_STOP], p[:, L.P_EPS_N], p[:, L.P_EPS_T], p[:, L.P_C_RUB],
                   p[:, L.P_MU], dvdx)
     F_N, F_T = np.where(on, r.F_N, 0.0), np.where(on, r.F_T, 0.0)
@@ -75,6 +75,7 @@ def _advance(b, idx, steps):
         x_old_t = uo[rows, ip[:, L.I_T_IDX]]
         x = xs - np.einsum("kab,kb->ka", HNN, fp)
         lam = b.hist[idx, L.H_LAM]
+        f_t_prev = b.hist[idx, L.H_F_T]
         todo = live.copy()
         f = fp.copy()
         extra = np.zeros((len(idx), 4))
@@ -90,7 +91,8 @@ def _advance(b, idx, steps):
                 break
             t = np.flatnonzero(todo)
             xd = dvdx[t] * (x[t] - uo[t]) - vo[t]
-            ft, J, ex = _forces(b, idx[t], x[t], xd, x_old_t[t], uo[t, 2], lam[t], dvdx[t, 0])
+            ft, J, ex = _forces(p[t], ip[t], f_t_prev[t], x[t], xd, x_old_t[t], uo[t, 2],
+                                lam[t], dvdx[t, 0])
             f[t], extra[t] = ft, ex
             r = x[t] - xs[t] + np.einsum("kab,kb->ka", HNN[t], ft)
             iters[t] += 1

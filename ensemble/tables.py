@@ -46,9 +46,11 @@ class Tables:
 
 
 def _columns(prefix: str, c: Classification | None, reason: str = "") -> dict:
+    """'motion' / 'motion_y23' ... and their period, decided_by and indicator columns."""
+    sfx = prefix.removeprefix("motion")  # '' or '_y23'
     out = {f"{prefix}": c.motion if c else reason,
-           f"period{prefix[6:]}": c.period if c else None,
-           f"decided_by{prefix[6:]}": c.decided_by if c else reason}
+           f"period{sfx}": c.period if c else None,
+           f"decided_by{sfx}": c.decided_by if c else reason}
     for name, col in INDICATORS.items():
         ind = c.indicators.get(name) if c else None
         out[f"{prefix}_{col}"] = ind.value if ind is not None else np.nan
@@ -79,7 +81,7 @@ def classify_row(row: pd.Series, samples: np.ndarray, omega: float, twin=None,
             out.update(_columns(prefix, fn()))
         except ValueError as err:  # a record too short for the indicators
             out.update(_columns(prefix, None, "transient"))
-            out[f"decided_by{prefix[6:]}"] = f"unclassified: {err}"
+            out[f"decided_by{prefix.removeprefix('motion')}"] = f"unclassified: {err}"
     return out
 
 
