@@ -164,6 +164,8 @@ def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction
     ipar[:, L.I_ACTIVE] = 1
     ipar[:, L.I_MAX_IT] = settings.newton_max_iter
     ipar[:, L.I_AUG] = settings.augmented
+    ipar[:, L.I_SWITCH] = (L.SWITCH_LOCATED if settings.switching == "located"
+                           else L.SWITCH_ENDPOINT)
     record = table["record"].to_numpy(bool)
     rec_slots = np.where(record, np.cumsum(record) - 1, -1)
     ipar[:, L.I_REC] = -1

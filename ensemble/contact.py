@@ -13,8 +13,27 @@ pushing the rotor back (-n). Tangential, with delta_g_T the slip increment of th
     else slip (F_T = mu F_N F_T* / |F_T*|);   F_T acts on the rotor along +t.
 
 Contact state per step, coded as in the source: 1 no contact, 2 sliding, 3 sticking.
+
+Two step treatments (``IntegrationSettings.switching``):
+
+- :func:`rub_step_force` (``located``, the default): the mean forces over a time step along
+  its path x(tau) = x0 + tau (x1 - x0), tau in [0, 1], with the contact onset or release and
+  the stick/slip switches located on it. Along the path every rate is constant: the elastic
+  normal force e(tau) = lambda_N + eps_N p(tau) and the friction limit L(tau) = mu F_N(tau)
+  are linear in tau, the trial friction force changes at r_e = -eps_T delta_g_T per unit
+  tau, and the contact damping force is c_rub times the path velocity (x_n1 - x_n0) / dt.
+  So the step splits into at most a free piece, a sticking piece and a sliding piece, each
+  linear in tau, and the means are exact for that path: F_N_bar = int F_N dtau (the
+  discrete gradient of the penalty energy when c_rub = 0, so an impact neither gains nor
+  loses energy), F_T_bar = int F_T dtau. A sticking piece ends where |F_T| reaches L; a
+  sliding one (F_T = +-L) stays sliding while the elastic rate pushes outwards at least as
+  fast as L grows; contact ends where the normal force reaches zero.
+- :func:`rub_force` (``endpoint``, the former scheme): the forces at the step's end; the
+  step then uses the trapezoid of the forces at its two ends, which misplaces a switch by
+  up to a step.
+
 All functions are vectorised over variants (NumPy arrays of equal shape).
-The Taichi twin of :func:`rub_force` is ``kernels.contact.rub_force``.
+The Taichi twins are in ``kernels.contact``.
 """
 
 from __future__ import annotations
@@ -23,7 +42,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-NO_CONTACT, SLIDING, STICKING = 1, 2, 3
+from kernels.layout import NO_CONTACT, SLIDING, STICKING  # noqa: F401 (re-exported)
+
 SLIP_NODAL, SLIP_SURFACE = 0, 1  # delta_g_T = delta x_t  |  delta x_t + s R Omega dt
 
 
@@ -75,3 +95,77 @@ def axes(direction: str) -> tuple[int, int, float, float]:
     table = {"+y": (0, 1, 1.0, 1.0), "-y": (0, 1, -1.0, -1.0),
              "+z": (1, 0, 1.0, -1.0), "-z": (1, 0, -1.0, 1.0)}
     return table[direction]
+
+
+@dataclass(frozen=True)
+class RubStep:
+    """Mean and end-of-step forces of the rub over one step (vectorised)."""
+
+    F_N: np.ndarray  # N, mean normal force over the step (acts on the rotor along -n)
+    F_T: np.ndarray  # N, mean friction force over the step (acts on the rotor along +t)
+    F_N_end: np.ndarray  # N, normal force at the end of the step
+    F_T_end: np.ndarray  # N, friction force at the end of the step (the next step's history)
+    state: np.ndarray  # contact state at the end of the step: 1, 2 or 3
+    event: np.ndarray  # bool: contact begins or ends, or stick/slip switches, inside the step
+    dFN_dxn: np.ndarray  # N/m, d F_N / d x_n1 where no event (else use differences)
+    dFT_dxn: np.ndarray  # N/m
+    dFT_dxt: np.ndarray  # N/m
+
+
+def rub_step_force(x_n0, x_n1, slip, F_T_prev, lam, g0, eps_N, eps_T, c_rub, mu,
+                   dt) -> RubStep:
+    """Mean rub forces over a step (module doc, ``located``).
+
+    x_n0, x_n1: displacement towards the stop at the start and end of the step (m); slip:
+    tangential slip increment of the step (m); F_T_prev: friction force at the start of
+    the step (N; 0 unless in contact); lam: multiplier lambda_N (N); dt: step (s).
+    """
+    x_n0, x_n1, slip, F_T_prev = (np.asarray(a, float) for a in (x_n0, x_n1, slip, F_T_prev))
+    vbar = (x_n1 - x_n0) / dt
+    e0 = lam + eps_N * (x_n0 - g0)
+    e1 = lam + eps_N * (x_n1 - g0)
+    de = e1 - e0
+    # In contact where e(tau) > e_min: the penalty pushes and F_N = e + c_rub vbar > 0.
+    e_min = np.maximum(0.0, -c_rub * vbar)
+    in0, in1 = e0 > e_min, e1 > e_min
+    safe = np.where(de != 0, de, 1.0)
+    cross = np.clip((e_min - e0) / safe, 0.0, 1.0)
+    ta = np.where(in0, 0.0, np.where(in1, cross, 0.0))
+    tb = np.where(in1, 1.0, np.where(in0, cross, 0.0))
+    touching = in0 | in1
+
+    def normal(tau):
+        return np.where(touching, e0 + de * tau + c_rub * vbar, 0.0)
+
+    Na, Nb = normal(ta), normal(tb)
+    F_N = (tb - ta) * 0.5 * (Na + Nb)
+    La, Lb, l1 = mu * Na, mu * Nb, mu * de
+    r_e = -eps_T * slip
+    F0 = np.where(in0, np.clip(F_T_prev, -La, La), 0.0)
+    sig0 = np.where(F0 != 0, np.sign(F0), np.sign(r_e))
+    at_limit = np.abs(F0) >= La
+    slide_through = touching & at_limit & (sig0 * r_e >= l1)
+    # Sticking from ta: F = F0 + r_e (tau - ta) until |F| reaches L(tau) = La + l1 (tau - ta).
+    up, down = r_e - l1, -r_e - l1
+    t_up = np.where(up > 0, ta + (La - F0) / np.where(up > 0, up, 1.0), np.inf)
+    t_dn = np.where(down > 0, ta + (La + F0) / np.where(down > 0, down, 1.0), np.inf)
+    t_hit = np.minimum(t_up, t_dn)
+    ts = np.where(slide_through, ta, np.where(touching, np.clip(t_hit, ta, tb), tb))
+    sig = np.where(slide_through, sig0, np.where(t_up <= t_dn, 1.0, -1.0))
+    Fs = F0 + r_e * (ts - ta)  # friction force where sticking ends
+    Ls = La + l1 * (ts - ta)
+    stick_part = np.where(slide_through, 0.0, (ts - ta) * 0.5 * (F0 + Fs))
+    slide_part = sig * (tb - ts) * 0.5 * (Ls + Lb)
+    F_T = np.where(touching, stick_part + slide_part, 0.0)
+    sliding_end = touching & (ts < tb)
+    contact_end = in1
+    F_T_end = np.where(contact_end, np.where(sliding_end, sig * Lb, Fs), 0.0)
+    state = np.where(contact_end, np.where(sliding_end, SLIDING, STICKING), NO_CONTACT)
+    switch = touching & ~slide_through & (ts > ta) & (ts < tb)
+    event = (in0 != in1) | switch
+    both = in0 & in1 & ~event
+    dFN = np.where(both, 0.5 * eps_N + c_rub / dt, 0.0)
+    dFT_dxt = np.where(both & ~slide_through, -0.5 * eps_T, 0.0)
+    dFT_dxn = np.where(both & slide_through, sig * mu * dFN, 0.0)
+    return RubStep(F_N, F_T, np.where(contact_end, Nb, 0.0), F_T_end, state, event, dFN,
+                   dFT_dxn, dFT_dxt)

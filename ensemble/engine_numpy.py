@@ -14,20 +14,27 @@ import numpy as np
 from kernels import layout as L
 from kernels.layout import BACKTRACK_MIN
 
-from .contact import rub_force
-from .pedestal import pedestal_force
+from .contact import rub_force, rub_step_force
+from .pedestal import pedestal_force, pedestal_step_force
 
 
 def revolution(b) -> None:
     """Advance every active variant of batch ``b`` by one revolution."""
     active = np.flatnonzero(b.ipar[:, L.I_ACTIVE] == 1)
-    for steps in np.unique(b.ipar[active, L.I_STEPS]):
-        _advance(b, active[b.ipar[active, L.I_STEPS] == steps], int(steps))
+    groups = b.ipar[active][:, [L.I_STEPS, L.I_SWITCH]]
+    for steps, switching in np.unique(groups, axis=0):
+        sel = active[(groups[:, 0] == steps) & (groups[:, 1] == switching)]
+        _advance(b, sel, int(steps), int(switching) == L.SWITCH_LOCATED)
 
 
-def _forces(p, ip, f_t_prev, x, xd, x_old_t, y_p_old, lam, dvdx):
-    """Fault force (G, 3), Jacobian (G, 3, 3) and [F_N, F_T, state, lifted] per variant;
-    p, ip: the variants' rows of par and ipar; f_t_prev: their last friction force."""
+def _forces(p, ip, f_t_prev, x, xo, vo, lam):
+    """Endpoint treatment: fault force g = f(x) (G, 3), Jacobian (G, 3, 3) and [F_N, F_T,
+    state, lifted] per variant; p, ip: the variants' rows of par and ipar; xo, vo: the
+    fault DOFs and velocities at the step's start; f_t_prev: their last friction force."""
+    dvdx = (2.0 / p[:, L.P_DT])
+    xd = dvdx[:, None] * (x - xo) - vo
+    x_old_t = xo[np.arange(len(p)), ip[:, L.I_T_IDX]]
+    y_p_old = xo[:, 2]
     G = len(p)
     rows = np.arange(G)
     ni, ti, sg = ip[:, L.I_N_IDX], ip[:, L.I_T_IDX], ip[:, L.I_N_SIGN].astype(float)
@@ -53,7 +60,49 @@ def _forces(p, ip, f_t_prev, x, xd, x_old_t, y_p_old, lam, dvdx):
     return f, J, extra
 
 
-def _advance(b, idx, steps):
+def _rub_means(p, xn0, xn1, slip, f_t_prev, lam):
+    return rub_step_force(xn0, xn1, slip, f_t_prev, lam, p[:, L.P_STOP], p[:, L.P_EPS_N],
+                          p[:, L.P_EPS_T], p[:, L.P_C_RUB], p[:, L.P_MU], p[:, L.P_DT])
+
+
+def _step_forces(p, ip, f_t_prev, x, xo, vo, lam):
+    """Located treatment: g = 2 x the step's mean fault force along xo -> x (G, 3), dg/dx
+    (analytic, or forward differences where a switch falls inside the step, as in the
+    kernel) and [F_N, F_T, state, lifted] at the step's end."""
+    G = len(p)
+    rows = np.arange(G)
+    ni, ti, sg = ip[:, L.I_N_IDX], ip[:, L.I_T_IDX], ip[:, L.I_N_SIGN].astype(float)
+    on = ip[:, L.I_RUB] == 1
+    xn0, xn1 = sg * xo[rows, ni], sg * x[rows, ni]
+    slip = x[rows, ti] - xo[rows, ti] + p[:, L.P_SURF]
+    r = _rub_means(p, xn0, xn1, slip, f_t_prev, lam)
+    dfn, dft_n, dft_t = r.dFN_dxn, r.dFT_dxn, r.dFT_dxt
+    ev = r.event
+    if ev.any():
+        h = 1e-8 * (np.abs(xn1 - xn0) + np.abs(slip)) + 1e-15
+        rn = _rub_means(p, xn0, xn1 + h, slip, f_t_prev, lam)
+        rt = _rub_means(p, xn0, xn1, slip + h, f_t_prev, lam)
+        dfn = np.where(ev, (rn.F_N - r.F_N) / h, dfn)
+        dft_n = np.where(ev, (rn.F_T - r.F_T) / h, dft_n)
+        dft_t = np.where(ev, (rt.F_T - r.F_T) / h, dft_t)
+    g = np.zeros((G, 3))
+    J = np.zeros((G, 3, 3))
+    g[rows, ni] += np.where(on, 2 * sg * r.F_N, 0.0)
+    g[rows, ti] -= np.where(on, 2 * r.F_T, 0.0)
+    J[rows, ni, ni] += np.where(on, 2 * dfn, 0.0)
+    J[rows, ti, ni] -= np.where(on, 2 * sg * dft_n, 0.0)
+    J[rows, ti, ti] -= np.where(on, 2 * dft_t, 0.0)
+    q = pedestal_step_force(xo[:, 2], x[:, 2], p[:, L.P_DT], ip[:, L.I_LAW], p[:, L.P_K_B],
+                            p[:, L.P_C_B], p[:, L.P_K_B1], p[:, L.P_C_B1], p[:, L.P_K_B2],
+                            p[:, L.P_DELTA_1], p[:, L.P_BETA_S])
+    g[:, 2] += 2 * q.F
+    J[:, 2, 2] += 2 * q.dF_dy1
+    extra = np.stack([np.where(on, r.F_N_end, 0.0), np.where(on, r.F_T_end, 0.0),
+                      np.where(on, r.state, 1), q.lifted.astype(float)], axis=1)
+    return g, J, extra
+
+
+def _advance(b, idx, steps, located):
     P1, P2, H = b.ops.P1[idx], b.ops.P2[idx], b.ops.H[idx]
     wc, ws, wg = b.ops.wc[idx], b.ops.ws[idx], b.ops.wg[idx]
     p, ip = b.par[idx], b.ipar[idx]
@@ -64,15 +113,16 @@ def _advance(b, idx, steps):
     tol, max_it = p[:, L.P_NEWTON_TOL], ip[:, L.I_MAX_IT]
     acc = ip[:, L.I_ACC] == 1
     slot, decim = ip[:, L.I_REC], ip[:, L.I_DECIM]
-    rows = np.arange(len(idx))
     live = np.ones(len(idx), dtype=bool)
+    forces = _step_forces if located else _forces
     for s in range(steps):
         th0, th1 = 2 * np.pi * s / steps, 2 * np.pi * (s + 1) / steps
         cs, sn = np.cos(th0) + np.cos(th1), np.sin(th0) + np.sin(th1)
         ustar = (np.einsum("kij,kj->ki", P1, u) + np.einsum("kij,kj->ki", P2, v)
-                 + cs * wc - sn * ws + wg - np.einsum("kim,km->ki", H, fp))
+                 + cs * wc - sn * ws + wg)
+        if not located:  # the trapezoid f_n + f_n+1: f_n is known
+            ustar = ustar - np.einsum("kim,km->ki", H, fp)
         xs, uo, vo = ustar[:, :3], u[:, :3], v[:, :3]
-        x_old_t = uo[rows, ip[:, L.I_T_IDX]]
         x = xs - np.einsum("kab,kb->ka", HNN, fp)
         lam = b.hist[idx, L.H_LAM]
         f_t_prev = b.hist[idx, L.H_F_T]
@@ -90,9 +140,7 @@ def _advance(b, idx, steps):
             if not todo.any():
                 break
             t = np.flatnonzero(todo)
-            xd = dvdx[t] * (x[t] - uo[t]) - vo[t]
-            ft, J, ex = _forces(p[t], ip[t], f_t_prev[t], x[t], xd, x_old_t[t], uo[t, 2],
-                                lam[t], dvdx[t, 0])
+            ft, J, ex = forces(p[t], ip[t], f_t_prev[t], x[t], uo[t], vo[t], lam[t])
             f[t], extra[t] = ft, ex
             r = x[t] - xs[t] + np.einsum("kab,kb->ka", HNN[t], ft)
             iters[t] += 1

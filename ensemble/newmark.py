@@ -40,6 +40,7 @@ class IntegrationSettings:
     record_revs: int = 128  # revolutions recorded (Poincare points, statistics, histories)
     pedestal_law: str = "exact"  # default law of looseness variants: 'exact' | 'simplified'
     slip: str = "nodal"  # default slip definition: 'nodal' (source) | 'surface'
+    switching: str = "located"  # law switches located inside the step | 'endpoint' (trapezoid)
     gravity: bool = False  # gravity on (then gaps count from the static equilibrium)
     newton_tol: float = 1e-12  # m, residual of the 3-DOF Newton iteration
     newton_max_iter: int = 30
@@ -61,6 +62,8 @@ class IntegrationSettings:
             ("pedestal_law", self.pedestal_law in ("exact", "simplified"),
              "'exact' or 'simplified'"),
             ("slip", self.slip in ("nodal", "surface"), "'nodal' or 'surface'"),
+            ("switching", self.switching in ("located", "endpoint"),
+             "'located' or 'endpoint'"),
             ("newton_tol", self.newton_tol > 0, "> 0"),
             ("newton_max_iter", self.newton_max_iter >= 1, ">= 1"),
             ("augmented", self.augmented >= 0, ">= 0"),

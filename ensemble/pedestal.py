@@ -13,13 +13,24 @@ Restoring force on the pedestal, F = F_k(y_p) + c_eff(y_p) y_p', with
 and damping [4] c_b1 on [0, delta_1), c_b elsewhere, plus beta times the tangent stiffness
 of the branch when Rayleigh's beta acts on the whole structure (``beta_s`` = beta, else 0).
 
-The damping branch is that of ``y_prev``, the pedestal's position at the start of the time
-step. The law's damping jumps at the branch edges (c_b + beta k_b = 19 kN s/m pressed,
-127 N s/m lifted for kappa = 4), and an implicit step across such a jump can have no root
-(the discrete equations ask for y_p = 0 exactly with a force between the two branches'
-values; Newton then cycles). Lagging the damping branch by one step is first order at a
-switch only; the stiffness, continuous in y_p, is taken at the new position.
-Vectorised over variants; the Taichi twin is ``kernels.pedestal.pedestal_force``.
+Two step treatments (``IntegrationSettings.switching``):
+
+- ``pedestal_step_force`` (``located``, the default): the mean force over a time step whose
+  path y(tau) = y0 + tau (y1 - y0), tau in [0, 1], crosses the branch edges at located
+  instants. The stiffness part is the mean of F_k along the path, split at the crossed
+  edges (each piece is linear, so its mean is exact): F_k_bar = sum_i w_i (F_k(a_i) +
+  F_k(a_i+1)) / 2, w_i the share of the path in piece i; this is the discrete gradient
+  (V(y1) - V(y0)) / (y1 - y0) of the spring energy V, so the step conserves energy across an
+  edge. The damping part is exact for any path: c(y) y' = d D(y) / dt with D(y) the integral
+  of the branch coefficient, so its impulse over the step is D(y1) - D(y0) and its mean
+  (D(y1) - D(y0)) / dt, i.e. the secant coefficient [D(y1) - D(y0)] / (y1 - y0) times the
+  step's mean velocity. Both are continuous in y1, so the implicit step always has a root.
+- ``pedestal_force`` (``endpoint``, the former scheme): the force at the step's end with the
+  damping branch of ``y_prev``, the position at the start of the step (an implicit step
+  across the damping jump c_b + beta k_b = 19 kN s/m pressed, 127 N s/m lifted at kappa = 4
+  can have no root with the end branch). First order at a switch.
+
+Vectorised over variants; the Taichi twins are in ``kernels.pedestal``.
 """
 
 from __future__ import annotations
@@ -49,12 +60,8 @@ def _branches(y, law, delta_1):
     return below, gap, loose & ~below & ~gap
 
 
-def pedestal_force(y, v, y_prev, law, k_b, c_b, k_b1, c_b1, k_b2, delta_1,
-                   beta_s) -> PedestalForce:
-    """Restoring force of the pedestal base at displacement y (m) and velocity v (m/s);
-    the damping branch is that of y_prev (m), the position at the start of the step."""
-    y, v, law = np.asarray(y, float), np.asarray(v, float), np.asarray(law)
-    loose = law != HEALTHY
+def _spring(y, law, k_b, k_b1, k_b2, delta_1):
+    """(F_k, tangent stiffness) of the base spring at y: the force laws of the module doc."""
     below, gap, above = _branches(y, law, delta_1)
     exact_above = above & (law == EXACT)
     d1 = np.where(np.isfinite(delta_1), delta_1, 0.0)  # delta_1 = inf: never "above"
@@ -63,7 +70,70 @@ def pedestal_force(y, v, y_prev, law, k_b, c_b, k_b1, c_b1, k_b2, delta_1,
     Fk = np.where(exact_above, k_b1 * y + k_b2 * (y - d1), Fk)
     Fk = np.where(above & ~exact_above, k_b1 * d1 + k_b * (y - d1), Fk)
     kt = np.where(gap, k_b1, np.where(exact_above, k_b1 + k_b2, k_b))
+    return Fk, kt
+
+
+def _damping(gap, above, law, c_b, c_b1, k_b, k_b1, k_b2, beta_s):
+    """Damping coefficient (N s/m) of a branch: c_b1 in the gap, c_b elsewhere, plus beta_s
+    times the branch's tangent stiffness."""
+    kt = np.where(gap, k_b1, np.where(above & (law == EXACT), k_b1 + k_b2, k_b))
+    return np.where(gap, c_b1, c_b) + beta_s * kt
+
+
+def pedestal_force(y, v, y_prev, law, k_b, c_b, k_b1, c_b1, k_b2, delta_1,
+                   beta_s) -> PedestalForce:
+    """Restoring force of the pedestal base at displacement y (m) and velocity v (m/s);
+    the damping branch is that of y_prev (m), the position at the start of the step."""
+    y, v, law = np.asarray(y, float), np.asarray(v, float), np.asarray(law)
+    loose = law != HEALTHY
+    Fk, kt = _spring(y, law, k_b, k_b1, k_b2, delta_1)
     _, gap0, above0 = _branches(np.asarray(y_prev, float), law, delta_1)
-    kt0 = np.where(gap0, k_b1, np.where(above0 & (law == EXACT), k_b1 + k_b2, k_b))
-    c = np.where(gap0, c_b1, c_b) + beta_s * kt0
+    c = _damping(gap0, above0, law, c_b, c_b1, k_b, k_b1, k_b2, beta_s)
     return PedestalForce(Fk + c * v, kt, c, loose & (y > 0))
+
+
+@dataclass(frozen=True)
+class PedestalStep:
+    F: np.ndarray  # N, mean restoring force over the step (stiffness and damping parts)
+    dF_dy1: np.ndarray  # N/m, its derivative with respect to the end position y1
+    lifted: np.ndarray  # bool, lifted at the end of the step
+    event: np.ndarray  # bool, the step crosses a branch edge
+
+
+def pedestal_step_force(y0, y1, dt, law, k_b, c_b, k_b1, c_b1, k_b2, delta_1,
+                        beta_s) -> PedestalStep:
+    """Mean base force over a step from y0 to y1 (m) of length dt (s), the branch edges
+    0 and delta_1 located on the path (module doc, ``located``)."""
+    y0, y1, law = np.asarray(y0, float), np.asarray(y1, float), np.asarray(law)
+    loose = law != HEALTHY
+    lo, hi = np.minimum(y0, y1), np.maximum(y0, y1)
+    # Path pieces [lo, p1] pressed, [p1, p2] in the gap, [p2, hi] past delta_1 (a healthy
+    # pedestal is pressed throughout).
+    p1 = np.where(loose, np.clip(0.0, lo, hi), hi)
+    p2 = np.where(loose, np.clip(np.asarray(delta_1, float), lo, hi), hi)
+    F = [_spring(p, law, k_b, k_b1, k_b2, delta_1)[0] for p in (lo, p1, p2, hi)]
+    length = hi - lo
+    pieces = ((p1 - lo) * (F[0] + F[1]) + (p2 - p1) * (F[1] + F[2])
+              + (hi - p2) * (F[2] + F[3]))
+    F1, kt1 = _spring(y1, law, k_b, k_b1, k_b2, delta_1)
+    crossed = length > 0
+    Fk = np.where(crossed, 0.5 * pieces / np.where(crossed, length, 1.0), F1)
+    none = np.zeros_like(length, dtype=bool)
+    c_below = _damping(none, none, law, c_b, c_b1, k_b, k_b1, k_b2, beta_s)
+    c_gap = _damping(~none, none, law, c_b, c_b1, k_b, k_b1, k_b2, beta_s)
+    c_above = _damping(none, ~none, law, c_b, c_b1, k_b, k_b1, k_b2, beta_s)
+    dD = np.sign(y1 - y0) * ((p1 - lo) * c_below + (p2 - p1) * c_gap + (hi - p2) * c_above)
+    b0, b1 = _branch_index(y0, law, delta_1), _branch_index(y1, law, delta_1)
+    event = b0 != b1
+    # d Fk_bar / d y1: k_t / 2 within a branch; (F_k(y1) - Fk_bar) / (y1 - y0) across edges.
+    wide = event & (length > 1e-12 * (np.abs(y0) + np.abs(y1) + 1e-12))
+    dFk = np.where(wide, (F1 - Fk) / np.where(wide, y1 - y0, 1.0), 0.5 * kt1)
+    _, gap1, above1 = _branches(y1, law, delta_1)
+    c1 = _damping(gap1, above1, law, c_b, c_b1, k_b, k_b1, k_b2, beta_s)
+    return PedestalStep(Fk + dD / dt, dFk + c1 / dt, loose & (y1 > 0), event)
+
+
+def _branch_index(y, law, delta_1):
+    """0 pressed (or healthy), 1 in the gap, 2 past delta_1."""
+    _, gap, above = _branches(y, law, delta_1)
+    return np.where(gap, 1, np.where(above, 2, 0))

@@ -7,9 +7,16 @@ Newmark's average acceleration in its textbook form, carrying the acceleration,
     R(u) = M a(u) + (C + Omega G) v(u) + K u + E f(E^T u, E^T v(u)) - F_n+1 = 0,
 
 solved by Newton's method with the exact tangent K_eff + E J_f E^T (Woodbury identity on a
-factorised K_eff); E picks y_rub, z_rub and y_p. The fault laws are written out again in
-scalar form, so that a slip in the vectorised laws would show up as a disagreement. It is
-slow (thousands of steps per second) and exists to check the engine, not to replace it.
+factorised K_eff); E picks y_rub, z_rub and y_p. That is the ``endpoint`` treatment of the
+laws' switches. With ``switching = "located"`` (the engine's default) the step is written in
+its momentum form instead, with the fault forces' mean over the step's straight path:
+
+    K_eff u = (4 M / dt^2 + 2 C_W / dt - K) u_n + 4 M / dt v_n + F_n + F_n+1 - 2 E f_bar(u),
+
+and its tangent by forward differences of f_bar. The fault laws, endpoint and located, are
+written out again in scalar form (the located ones walk the step's path piece by piece), so
+that a slip in the vectorised laws would show up as a disagreement. It is slow (thousands
+of steps per second) and exists to check the engine, not to replace it.
 """
 
 from __future__ import annotations
@@ -36,10 +43,14 @@ class ReferenceRun:
 
 def run_reference(model: RotorModel, row: pd.Series, steps_per_rev: int, revs: int,
                   record_from: int = 0, samples_per_rev: int = 0,
-                  newton_tol: float = 1e-12, max_iter: int = 30) -> ReferenceRun:
+                  newton_tol: float = 1e-12, max_iter: int = 30,
+                  switching: str = "located") -> ReferenceRun:
     """Integrate one prepared variant row (``ensemble.variants.prepare``) for ``revs``
     revolutions from rest; Poincare samples are kept from revolution ``record_from`` on,
-    and ``samples_per_rev`` > 0 also keeps a history over that window."""
+    and ``samples_per_rev`` > 0 also keeps a history over that window. ``switching``:
+    'located' or 'endpoint' (module doc)."""
+    if switching not in ("located", "endpoint"):
+        raise ValueError(f"switching {switching!r}; allowed 'located' or 'endpoint'")
     row = {k: (v.item() if hasattr(v, "item") else v) for k, v in row.items()}  # plain floats
     spec = model.spec
     ped = spec.pedestals[0]
@@ -115,6 +126,86 @@ def run_reference(model: RotorModel, row: pd.Series, steps_per_rev: int, revs: i
         J[2, 2] = kt + c * a1
         return f, J, F_N, F_T, state
 
+    def c_branch(b):
+        return {0: ped.c_base + beta_s * ped.k_base, 1: row["c_b1"] + beta_s * row["k_b1"],
+                2: ped.c_base + beta_s * (row["k_b1"] + row["k_b2"] if law == EXACT
+                                          else ped.k_base)}[b]
+
+    def spring(y):
+        k_b, k_b1, k_b2, d1 = ped.k_base, row["k_b1"], row["k_b2"], row["delta_1"]
+        b = branch(y)
+        if b == 0:
+            return k_b * y
+        if b == 1:
+            return k_b1 * y
+        return k_b1 * y + k_b2 * (y - d1) if law == EXACT else k_b1 * d1 + k_b * (y - d1)
+
+    def pedestal_mean(y0, y1):
+        """Mean base force along y0 -> y1: the path cut at the branch edges it crosses;
+        spring pieces by their trapezoid (exact: linear), damping by its exact impulse."""
+        if y1 == y0:
+            return spring(y1)
+        edges = [e for e in ((0.0, row["delta_1"]) if law != HEALTHY else ())
+                 if min(y0, y1) < e < max(y0, y1)]
+        pts = [y0, *sorted(edges, reverse=bool(y1 < y0)), y1]
+        Fk = impulse = 0.0
+        for a, b in zip(pts[:-1], pts[1:], strict=True):
+            Fk += (b - a) * 0.5 * (spring(a) + spring(b))
+            impulse += (b - a) * c_branch(branch(0.5 * (a + b)))
+        return Fk / (y1 - y0) + impulse / dt
+
+    def rub_mean(xn0, xn1, slip, f_t_prev):
+        """(F_N_bar, F_T_bar, F_N end, F_T end, state end) along the path tau = 0..1: a free
+        piece, then a sticking piece until |F_T| reaches mu F_N, then a sliding one."""
+        vbar = (xn1 - xn0) / dt
+        e0 = row["eps_N"] * (xn0 - row["gap"])
+        de = row["eps_N"] * (xn1 - xn0)
+        e_min = max(0.0, -row["c_rub"] * vbar)
+        in0, in1 = e0 > e_min, e0 + de > e_min
+        if not (in0 or in1):
+            return 0.0, 0.0, 0.0, 0.0, 1
+        cross = min(max((e_min - e0) / de, 0.0), 1.0) if de != 0 else 0.0
+        ta, tb = (0.0 if in0 else cross), (1.0 if in1 else cross)
+
+        def normal(tau):
+            return e0 + de * tau + row["c_rub"] * vbar
+
+        mu = row["mu"]
+        fn_bar = (tb - ta) * 0.5 * (normal(ta) + normal(tb))
+        rate = -row["eps_T"] * slip  # dF_T/dtau while sticking
+        grow = mu * de  # d(mu F_N)/dtau
+        F = min(max(f_t_prev, -mu * normal(ta)), mu * normal(ta)) if in0 else 0.0
+        side = np.sign(F) if F != 0 else np.sign(rate)
+        sliding = abs(F) >= mu * normal(ta) and side * rate >= grow
+        tau, ft_bar = ta, 0.0
+        if not sliding:
+            up = ta + (mu * normal(ta) - F) / (rate - grow) if rate > grow else np.inf
+            down = ta + (mu * normal(ta) + F) / (-rate - grow) if -rate > grow else np.inf
+            tau = min(up, down, tb)
+            ft_bar += (tau - ta) * (F + 0.5 * rate * (tau - ta))
+            F += rate * (tau - ta)
+            if tau < tb:
+                sliding, side = True, (1.0 if up <= down else -1.0)
+        if sliding:
+            ft_bar += side * (tb - tau) * 0.5 * mu * (normal(tau) + normal(tb))
+        if not in1:
+            return fn_bar, ft_bar, 0.0, 0.0, 1
+        F_T = side * mu * normal(1.0) if sliding else F
+        return fn_bar, ft_bar, normal(1.0), F_T, 2 if sliding else 3
+
+    def mean_forces(x0, x1, f_t_prev):
+        """f_bar on (y_rub, z_rub, y_p), F_N, F_T and the contact state at the step's end."""
+        f = np.zeros(3)
+        F_N = F_T = 0.0
+        state = 1
+        if row["rub"]:
+            fn, ft, F_N, F_T, state = rub_mean(n_sign * x0[n_idx], n_sign * x1[n_idx],
+                                               x1[t_idx] - x0[t_idx] + surf, f_t_prev)
+            f[n_idx] = n_sign * fn
+            f[t_idx] = -ft
+        f[2] = pedestal_mean(x0[2], x1[2])
+        return f, F_N, F_T, state
+
     # Start at rest, in equilibrium with the load at t = 0 (as the engine's step assumes).
     u, v = np.zeros(n), np.zeros(n)
     a = np.linalg.solve(model.M, np.real(f_u))
@@ -122,30 +213,55 @@ def run_reference(model: RotorModel, row: pd.Series, steps_per_rev: int, revs: i
     poincare, rows_hist = [], []
     contact_steps = rec_steps = 0
     decim = steps_per_rev // samples_per_rev if samples_per_rev else 0
+    F_prev = np.real(f_u)
     for rev in range(revs):
         for s in range(steps_per_rev):
             th = 2 * np.pi * (s + 1) / steps_per_rev
             F = np.real(f_u * np.exp(1j * th))
-            rhs = F + model.M @ (a0 * u + 4 / dt * v + a) + CW @ (a1 * u + v)
             x_old_t = u[dofs[t_idx]]
             un = u.copy()
-            for _ in range(max_iter):
+            if switching == "located":
+                rhs = (F_prev + F + model.M @ (a0 * u + 4 / dt * v) + CW @ (a1 * u)
+                       - K @ u)
+                x0 = u[dofs]
+                for _ in range(max_iter):
+                    xN = un[dofs]
+                    f, F_N, F_T, state = mean_forces(x0, xN, f_t)
+                    J = np.zeros((3, 3))
+                    for j in range(3):
+                        h = 1e-8 * abs(xN[j] - x0[j]) + 1e-15
+                        xh = xN.copy()
+                        xh[j] += h
+                        J[:, j] = 2 * (mean_forces(x0, xh, f_t)[0] - f) / h
+                    R = K_eff @ un - rhs + 2 * E @ f
+                    z = sla.lu_solve(lu, R)
+                    corr = KiE @ np.linalg.solve(np.eye(3) + J @ KiE[dofs], J @ z[dofs])
+                    du = z - corr
+                    un -= du
+                    if np.max(np.abs(du)) <= newton_tol:
+                        break
+                f, F_N, F_T, state = mean_forces(x0, un[dofs], f_t)
+            else:
+                rhs = F + model.M @ (a0 * u + 4 / dt * v + a) + CW @ (a1 * u + v)
+                for _ in range(max_iter):
+                    xN = un[dofs]
+                    xdN = a1 * (xN - u[dofs]) - v[dofs]
+                    f, J, F_N, F_T, state = forces(xN, xdN, x_old_t, u[dofs[2]], f_t)
+                    R = K_eff @ un - rhs + E @ f
+                    # (K_eff + E J E^T)^-1 R by Woodbury:
+                    # K_eff^-1 R - KiE (I + J E^T KiE)^-1 J E^T K_eff^-1 R
+                    z = sla.lu_solve(lu, R)
+                    corr = KiE @ np.linalg.solve(np.eye(3) + J @ KiE[dofs], J @ z[dofs])
+                    du = z - corr
+                    un -= du
+                    if (np.max(np.abs(du[dofs])) <= newton_tol
+                            and np.max(np.abs(du)) <= newton_tol):
+                        break
                 xN = un[dofs]
-                xdN = a1 * (xN - u[dofs]) - v[dofs]
-                f, J, F_N, F_T, state = forces(xN, xdN, x_old_t, u[dofs[2]], f_t)
-                R = K_eff @ un - rhs + E @ f
-                # (K_eff + E J E^T)^-1 R by Woodbury:
-                # K_eff^-1 R - KiE (I + J E^T KiE)^-1 J E^T K_eff^-1 R
-                z = sla.lu_solve(lu, R)
-                corr = KiE @ np.linalg.solve(np.eye(3) + J @ KiE[dofs], J @ z[dofs])
-                du = z - corr
-                un -= du
-                if np.max(np.abs(du[dofs])) <= newton_tol and np.max(np.abs(du)) <= newton_tol:
-                    break
-            xN = un[dofs]
-            f, J, F_N, F_T, state = forces(xN, a1 * (xN - u[dofs]) - v[dofs], x_old_t,
-                                           u[dofs[2]], f_t)
+                f, J, F_N, F_T, state = forces(xN, a1 * (xN - u[dofs]) - v[dofs], x_old_t,
+                                               u[dofs[2]], f_t)
             f_t = F_T
+            F_prev = F
             vn = a1 * (un - u) - v
             a = a0 * (un - u) - 4 / dt * v - a
             u, v = un, vn

@@ -70,3 +70,137 @@ def duffing(b, n_rec, n_trans=100, twin_d0=0.0):
             sep.append(d)
             xt, vt = x + (xt - x) * twin_d0 / d, v + (vt - v) * twin_d0 / d
     return np.array(sec), np.array(ts), np.array(sep)
+
+
+# --- Single-DOF oscillators with a switching law, in closed form ------------------------------
+
+
+def _damped(y0: float, v0: float, m: float, k: float, c: float, t: float):
+    """(y, v) at t of m y'' + c y' + k y = 0 from (y0, v0), underdamped."""
+    w = math.sqrt(k / m)
+    s = c / (2 * m)
+    wd = math.sqrt(w * w - s * s)
+    a, b = y0, (v0 + s * y0) / wd
+    e = math.exp(-s * t)
+    cw, sw = math.cos(wd * t), math.sin(wd * t)
+    return e * (a * cw + b * sw), e * ((wd * b - s * a) * cw - (s * b + wd * a) * sw)
+
+
+def _first_zero(y0: float, v0: float, m: float, k: float, c: float) -> float:
+    """First t > 0 at which the damped solution from (y0, v0) crosses y = 0."""
+    s = c / (2 * m)
+    wd = math.sqrt(k / m - s * s)
+    t = math.atan2(-y0, (v0 + s * y0) / wd) / wd
+    while t <= 1e-15:
+        t += math.pi / wd
+    return t
+
+
+class ImpactOscillator:
+    """A mass m on a spring k from x = 0 with speed v0 towards a penalty stop eps_N at gap g
+    (undamped, frictionless): free flight to t1 = asin(g w0 / v0) / w0, contact for
+    t_c = (pi - 2 phi) / wc with wc^2 = (k + eps_N) / m, x_e = eps_N g / (k + eps_N),
+    tan(phi) = (g - x_e) wc / v1, rebound at -v1 (the penalty is conservative), free again."""
+
+    def __init__(self, m=1.0, k=1e4, gap=1e-4, v0=0.05, eps_N=8e7):
+        self.m, self.k, self.gap, self.v0, self.eps_N = m, k, gap, v0, eps_N
+        self.w0 = math.sqrt(k / m)
+        self.wc = math.sqrt((k + eps_N) / m)
+        self.t1 = math.asin(gap * self.w0 / v0) / self.w0
+        self.v1 = v0 * math.cos(self.w0 * self.t1)
+        x_e = eps_N * gap / (k + eps_N)
+        phi = math.atan2(gap - x_e, self.v1 / self.wc)
+        self.t_contact = (math.pi - 2 * phi) / self.wc
+        self.contact_period = 2 * math.pi / self.wc
+
+    def state(self, t: float) -> tuple[float, float]:
+        """(x, v) at t >= t1 + t_contact, after the rebound."""
+        tt = t - self.t1 - self.t_contact
+        if tt < 0:
+            raise ValueError("closed form given after the rebound only")
+        return (self.gap * math.cos(self.w0 * tt) - self.v1 / self.w0 * math.sin(self.w0 * tt),
+                -self.gap * self.w0 * math.sin(self.w0 * tt) - self.v1 * math.cos(self.w0 * tt))
+
+
+class LandingOscillator:
+    """A loosened pedestal of mass m dropped from a lift A at rest (the default rotor's
+    pedestal at kappa = 4): lifted it hangs on k_b1 with c_b1 + beta k_b1, pressed it sits on
+    k_b with c_b + beta k_b (19 kN s/m, 150 times the lifted damping). Each phase is a damped
+    oscillator in closed form; it lands at t_land with speed v_land, and lifts off again half
+    a damped period of the base later, at t_lift, with v_lift = v_land exp(-pi s / w_d)."""
+
+    def __init__(self, m=1.256, k_b=2e8, c_b=200.0, kappa=4.0, beta=9.4e-5, lift=1e-4):
+        self.m, self.k_b, self.c_b, self.beta, self.lift = m, k_b, c_b, beta, lift
+        self.kappa = kappa
+        self.k_b1 = 2 * 10**kappa
+        self.c_b1 = 2000 / 2 ** (8 - kappa)
+        self.c_lifted = self.c_b1 + beta * self.k_b1
+        self.c_pressed = c_b + beta * k_b
+        self.t_land = _first_zero(lift, 0.0, m, self.k_b1, self.c_lifted)
+        self.v_land = _damped(lift, 0.0, m, self.k_b1, self.c_lifted, self.t_land)[1]
+        self.t_pressed = _first_zero(0.0, self.v_land, m, k_b, self.c_pressed)
+        self.t_lift = self.t_land + self.t_pressed
+        self.v_lift = _damped(0.0, self.v_land, m, k_b, self.c_pressed, self.t_pressed)[1]
+        self.base_period = 2 * math.pi / math.sqrt(k_b / m)
+
+    def state(self, t: float) -> tuple[float, float]:
+        if t < self.t_land:
+            return _damped(self.lift, 0.0, self.m, self.k_b1, self.c_lifted, t)
+        if t < self.t_lift:
+            return _damped(0.0, self.v_land, self.m, self.k_b, self.c_pressed, t - self.t_land)
+        return _damped(0.0, self.v_lift, self.m, self.k_b1, self.c_lifted, t - self.t_lift)
+
+
+def step_oscillator(system, dt: float, t_end: float, switching: str = "located"):
+    """Integrate ``system`` (:class:`ImpactOscillator` or :class:`LandingOscillator`) with
+    the engine's kernel (one "revolution" spanning [0, t_end], rounded up to whole sampled
+    steps) on five decoupled DOFs: the impact mass is the rub DOF, the landing mass the
+    pedestal. Returns (t, x, v, stats row) at the end (x, v of the switching DOF)."""
+    import pandas as pd
+
+    from kernels import layout as L
+    from kernels.newmark import revolution
+    from kernels.runtime import ensure_init
+
+    from .batch import LinearPart, build_batch
+    from .model import RotorModel
+    from .newmark import IntegrationSettings
+    from .variants import prepare
+
+    ensure_init("cpu")
+    n_steps = 128 * int(math.ceil(t_end / dt / 128))
+    impact = isinstance(system, ImpactOscillator)
+    if impact:
+        M = np.diag([system.m, system.m, 1.0, 1.0, 1.0])
+        K = np.diag([system.k, system.k, 0.0, 1e6, 1e6])
+        lin = LinearPart(M, K, np.zeros((5, 5)), np.zeros((5, 5)), np.zeros(5, complex),
+                         np.zeros(5), 2e8, 0.0, 0.0, 1.0, np.zeros(5), 0.0, 0.0)
+        dof, row = 0, {"case": "rub", "gap": system.gap, "eps_N": system.eps_N, "mu": 0.0}
+    else:
+        M = np.diag([1.0, 1.0, system.m, 1.0, 1.0])
+        K = np.diag([1e6, 1e6, 0.0, 1e6, 1e6])
+        lin = LinearPart(M, K, np.zeros((5, 5)), np.zeros((5, 5)), np.zeros(5, complex),
+                         np.zeros(5), system.k_b, system.c_b, system.beta, system.m,
+                         np.zeros(5), 0.0, 0.0)
+        dof, row = 2, {"case": "looseness", "kappa": system.kappa}
+    model = RotorModel()
+    omega = 2 * math.pi / (n_steps * dt)  # one "revolution" spans the whole event
+    table = prepare(pd.DataFrame([{"gamma": omega / model.omega_n1, **row}]), model)
+    s = IntegrationSettings(steps_per_rev=n_steps, transient_revs=0, record_revs=1,
+                            switching=switching)
+    b = build_batch(table, lin, model.omega_n1, "+y", 1.0, s)
+    if impact:
+        b.v[0, 0] = system.v0
+    else:  # lifted and at rest, in equilibrium with the lifted spring
+        b.u[0, 2] = system.lift
+        b.hist[0, L.H_LIFTED] = 1.0
+        b.fnl[0, 2] = system.k_b1 * system.lift * (1.0 if switching == "endpoint" else 2.0)
+    b.ipar[:, L.I_ACC] = 1
+    revolution(b.par, b.ipar, b.ops.P1, b.ops.P2, b.ops.H, b.ops.wc, b.ops.ws, b.ops.wg,
+               b.u, b.v, b.ustar, b.fnl, b.hist, b.stats, b.rec)
+    return n_steps * dt, float(b.u[0, dof]), float(b.v[0, dof]), b.stats[0].copy()
+
+
+def fitted_order(dts, errors) -> float:
+    """Slope of log(error) against log(dt): the observed convergence order."""
+    return float(np.polyfit(np.log(dts), np.log(errors), 1)[0])

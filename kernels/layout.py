@@ -12,8 +12,11 @@ N_PAR = 18
 
 # ipar: int32 (V, N_IPAR)
 I_RUB, I_LAW, I_N_IDX, I_T_IDX, I_N_SIGN, I_STEPS, I_REC, I_DECIM = range(8)
-I_ACTIVE, I_MAX_IT, I_AUG, I_ACC = range(8, 12)
-N_IPAR = 12
+I_ACTIVE, I_MAX_IT, I_AUG, I_ACC, I_SWITCH = range(8, 13)
+N_IPAR = 13
+
+# I_SWITCH: how a step treats the switches of the fault laws (IntegrationSettings.switching)
+SWITCH_ENDPOINT, SWITCH_LOCATED = 0, 1
 
 # hist: float64 (V, N_HIST), carried from step to step
 H_F_T, H_LAM, H_STATE, H_LIFTED, H_F_N = range(5)
@@ -31,6 +34,9 @@ N_STATS = 22
 # rec: float64 (R, samples_per_rev, N_REC), one revolution of history for recorded variants
 R_Y23, R_Z23, R_Y26, R_Z26, R_YP, R_F_N, R_F_T, R_STATE = range(8)
 N_REC = 8
+
+# Contact states, coded as in the source (ensemble.contact)
+NO_CONTACT, SLIDING, STICKING = 1, 2, 3
 
 # Pedestal laws (ensemble.pedestal, kernels.pedestal)
 HEALTHY, EXACT, SIMPLIFIED = 0, 1, 2

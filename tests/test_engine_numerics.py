@@ -60,13 +60,14 @@ def test_a_diverging_variant_is_flagged_and_leaves_neighbours_alone(taichi_cpu):
         np.testing.assert_array_equal(a.poincare[k], b.poincare[k])
 
 
-def test_numpy_backend_matches_taichi(taichi_cpu):
+@pytest.mark.parametrize("switching", ["located", "endpoint"])
+def test_numpy_backend_matches_taichi(switching, taichi_cpu):
     from ensemble.engine import Ensemble
 
     df = pd.DataFrame({"gamma": [5.5, 6.0, 5.5], "case": ["rub", "looseness", "coupled"],
                        "record": [False, False, True]})
-    a = Ensemble(settings=_short()).run(df)
-    b = Ensemble(settings=_short(), backend="numpy").run(df)
+    a = Ensemble(settings=_short(switching=switching)).run(df)
+    b = Ensemble(settings=_short(switching=switching), backend="numpy").run(df)
     # Same step, same laws, different summation order: round-off only.
     scale = np.nanmax(np.abs(a.poincare), axis=(0, 1))
     assert np.nanmax(np.abs(a.poincare - b.poincare) / scale) < 1e-9

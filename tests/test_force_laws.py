@@ -7,7 +7,9 @@ import taichi as ti
 from ensemble.contact import NO_CONTACT, SLIDING, STICKING, rub_force
 from ensemble.pedestal import EXACT, HEALTHY, SIMPLIFIED, pedestal_force
 from kernels.contact import rub_force as rub_ti
+from kernels.contact import rub_step_force as rub_step_ti
 from kernels.pedestal import pedestal_force as ped_ti
+from kernels.pedestal import pedestal_step_force as ped_step_ti
 
 EPS_N, EPS_T, MU, G0 = 8e7, 8e7, 0.3, 80e-6
 K_B, C_B, K_B1, C_B1, D1, BETA = 2e8, 200.0, 2e4, 125.0, 1e-4, 9.4e-5
@@ -116,3 +118,170 @@ def test_taichi_pedestal_matches_numpy(taichi_cpu):
                        D1, BETA)
     for c, ref in enumerate([p.F, p.dF_dy, p.dF_dv, p.lifted]):
         np.testing.assert_allclose(out[:, c], ref, rtol=1e-14, atol=1e-9)
+
+
+# --- The located step: mean forces along the step's straight path ----------------------------
+#
+# Independent check: the endpoint laws evaluated (or, for friction, stepped with the return
+# map) on a fine subdivision of the same path; their midpoint means converge to the located
+# means as 1 / m (the pieces are linear, the subdivision misplaces a switch by 1 / m).
+
+DT = 1e-5
+M_SUB = 50_000
+
+
+def test_located_pedestal_mean_matches_path_quadrature():
+    from ensemble.pedestal import pedestal_step_force
+
+    rng = np.random.default_rng(5)
+    n = 400
+    law = rng.choice([HEALTHY, EXACT, SIMPLIFIED], n)
+    y0 = rng.uniform(-1e-4, 3e-4, n)
+    y1 = y0 + rng.normal(0, 1e-4, n)
+    got = pedestal_step_force(y0, y1, DT, law, K_B, C_B, K_B1, C_B1, K_B - K_B1, D1, BETA)
+    tau = (np.arange(M_SUB) + 0.5) / M_SUB
+    worst = 0.0
+    for k in range(n):
+        y = y0[k] + tau * (y1[k] - y0[k])
+        v = np.full(M_SUB, (y1[k] - y0[k]) / DT)
+        ref = pedestal_force(y, v, y, law[k], K_B, C_B, K_B1, C_B1, K_B - K_B1, D1,
+                             BETA).F.mean()
+        worst = max(worst, abs(got.F[k] - ref) / max(abs(ref), 1.0))
+    assert worst < 2e-3  # seen: 3e-4 (the 1 / m of the subdivision at a 150x damping jump)
+    assert got.event.sum() > 50  # many steps cross an edge
+    # The derivative the Newton iteration uses, against differences.
+    h = 1e-12
+    up = pedestal_step_force(y0, y1 + h, DT, law, K_B, C_B, K_B1, C_B1, K_B - K_B1, D1, BETA)
+    fd = (up.F - got.F) / h
+    np.testing.assert_allclose(got.dF_dy1, fd, rtol=1e-3)
+
+
+def test_located_pedestal_damping_impulse_is_exact_and_continuous():
+    """c(y) y' = dD(y)/dt: the damping impulse over a step is D(y1) - D(y0), whatever the
+    path; the mean force is continuous in y1 (an implicit step always has a root)."""
+    from ensemble.pedestal import pedestal_step_force
+
+    c_p, c_l = C_B + BETA * K_B, C_B1 + BETA * K_B1
+    y0, y1 = -2e-6, 6e-6  # pressed for a quarter of the path, lifted for the rest
+    full = pedestal_step_force(y0, y1, DT, EXACT, K_B, C_B, K_B1, C_B1, K_B - K_B1, D1, BETA)
+    spring = pedestal_step_force(y0, y1, DT, EXACT, K_B, 0.0, K_B1, 0.0, K_B - K_B1, D1, 0.0)
+    impulse = (full.F - spring.F) * DT
+    assert impulse == pytest.approx(c_p * 2e-6 + c_l * 6e-6, rel=1e-12)
+    ys = np.linspace(-3e-6, 3e-6, 20001)
+    F = pedestal_step_force(np.full_like(ys, -4e-6), ys, DT, EXACT, K_B, C_B, K_B1, C_B1,
+                            K_B - K_B1, D1, BETA).F
+    jump = np.abs(np.diff(F)).max()
+    assert jump < 1.01 * (c_p / DT + K_B) * (ys[1] - ys[0])  # slope-bounded: no jump
+
+
+def _return_map_quadrature(xn0, xn1, slip, ft_prev, c_rub):
+    """Means over the path stepped with the endpoint return map in M_SUB sub-increments."""
+    vbar = (xn1 - xn0) / DT
+    tau = (np.arange(M_SUB) + 0.5) / M_SUB
+    e0 = EPS_N * (xn0 - G0)
+    ft = np.where(e0 > np.maximum(0, -c_rub * vbar), ft_prev, 0.0)
+    fn_sum = np.zeros_like(xn0)
+    ft_sum = np.zeros_like(xn0)
+    for t in tau:
+        e = EPS_N * (xn0 + t * (xn1 - xn0) - G0)
+        raw = e + c_rub * vbar
+        touch = (e > 0) & (raw > 0)
+        fn = np.where(touch, raw, 0.0)
+        trial = ft - EPS_T * slip / M_SUB
+        lim = MU * fn
+        ft = np.where(touch, np.where(np.abs(trial) <= lim, trial, lim * np.sign(trial)), 0.0)
+        fn_sum += fn
+        ft_sum += ft
+    return fn_sum / M_SUB, ft_sum / M_SUB, ft
+
+
+def test_located_rub_means_match_the_return_map_on_the_path():
+    from ensemble.contact import rub_step_force
+
+    rng = np.random.default_rng(6)
+    n = 300
+    xn0 = G0 + rng.normal(0, 3e-6, n)
+    xn1 = xn0 + rng.normal(0, 3e-6, n)
+    slip = rng.normal(0, 2e-6, n)
+    ft_prev = rng.normal(0, 200, n)
+    c_rub = rng.choice([0.0, 300.0], n)
+    r = rub_step_force(xn0, xn1, slip, ft_prev, 0.0, G0, EPS_N, EPS_T, c_rub, MU, DT)
+    fn, ft, ft_end = _return_map_quadrature(xn0, xn1, slip, ft_prev, c_rub)
+    scale = np.maximum(np.abs(fn), 1.0)
+    err = np.abs(np.stack([r.F_N - fn, r.F_T - ft, r.F_T_end - ft_end])) / scale
+    assert err.max() < 5e-3  # seen: 1.5e-3 (1 / m of the subdivision)
+    # Onset, release, stick -> slip and slip -> stick all occur in the sample.
+    assert r.event.sum() > 60 and {NO_CONTACT, SLIDING, STICKING} <= set(r.state.tolist())
+    assert np.all(np.abs(r.F_T_end) <= MU * r.F_N_end * (1 + 1e-12))
+
+
+def test_located_penalty_is_the_discrete_energy_gradient():
+    """Frictionless, undamped: F_N_bar = (V(x1) - V(x0)) / (x1 - x0), V = eps_N <x - g0>^2 / 2:
+    the average-acceleration step then conserves energy through an impact."""
+    from ensemble.contact import rub_step_force
+
+    rng = np.random.default_rng(7)
+    xn0 = G0 + rng.normal(0, 3e-6, 500)
+    xn1 = xn0 + rng.normal(0, 3e-6, 500)
+    r = rub_step_force(xn0, xn1, 0.0, 0.0, 0.0, G0, EPS_N, EPS_T, 0.0, 0.0, DT)
+
+    def V(x):
+        return 0.5 * EPS_N * np.maximum(x - G0, 0.0) ** 2
+
+    np.testing.assert_allclose(r.F_N, (V(xn1) - V(xn0)) / (xn1 - xn0), rtol=1e-9, atol=1e-9)
+
+
+@ti.kernel
+def _rub_step_kernel(inp: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                     out: ti.types.ndarray(dtype=ti.f64, ndim=2)):
+    for i in range(inp.shape[0]):
+        r = rub_step_ti(inp[i, 0], inp[i, 1], inp[i, 2], inp[i, 3], inp[i, 4], G0, EPS_N,
+                        EPS_T, inp[i, 5], MU, DT)
+        for c in ti.static(range(9)):
+            out[i, c] = r[c]
+
+
+def test_taichi_located_rub_matches_numpy(taichi_cpu):
+    from ensemble.contact import rub_step_force
+
+    rng = np.random.default_rng(8)
+    n = 4000
+    xn0 = G0 + rng.normal(0, 3e-6, n)
+    inp = np.column_stack([xn0, xn0 + rng.normal(0, 3e-6, n), rng.normal(0, 2e-6, n),
+                           rng.normal(0, 200, n), rng.choice([0.0, 5.0], n),
+                           rng.choice([0.0, 300.0], n)])
+    out = np.zeros((n, 9))
+    _rub_step_kernel(inp, out)
+    r = rub_step_force(inp[:, 0], inp[:, 1], inp[:, 2], inp[:, 3], inp[:, 4], G0, EPS_N, EPS_T,
+                       inp[:, 5], MU, DT)
+    ref = [r.F_N, r.F_T, r.F_N_end, r.F_T_end, r.state, r.event, r.dFN_dxn, r.dFT_dxn,
+           r.dFT_dxt]
+    for c, want in enumerate(ref):
+        np.testing.assert_allclose(out[:, c], np.asarray(want, float), rtol=1e-12, atol=1e-9)
+
+
+@ti.kernel
+def _ped_step_kernel(inp: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                     law: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                     out: ti.types.ndarray(dtype=ti.f64, ndim=2)):
+    for i in range(inp.shape[0]):
+        p = ped_step_ti(inp[i, 0], inp[i, 1], DT, law[i], K_B, C_B, K_B1, C_B1, K_B - K_B1, D1,
+                        BETA)
+        for c in ti.static(range(4)):
+            out[i, c] = p[c]
+
+
+def test_taichi_located_pedestal_matches_numpy(taichi_cpu):
+    from ensemble.pedestal import pedestal_step_force
+
+    rng = np.random.default_rng(9)
+    n = 3000
+    y0 = rng.uniform(-1e-4, 3e-4, n)
+    inp = np.column_stack([y0, y0 + rng.normal(0, 1e-4, n)])
+    law = rng.choice([HEALTHY, EXACT, SIMPLIFIED], n).astype(np.int32)
+    out = np.zeros((n, 4))
+    _ped_step_kernel(inp, law, out)
+    p = pedestal_step_force(inp[:, 0], inp[:, 1], DT, law, K_B, C_B, K_B1, C_B1, K_B - K_B1,
+                            D1, BETA)
+    for c, want in enumerate([p.F, p.dF_dy1, p.lifted, p.event]):
+        np.testing.assert_allclose(out[:, c], np.asarray(want, float), rtol=1e-12, atol=1e-9)

@@ -1,77 +1,109 @@
-"""The kernel's Newmark-Newton step on a single-DOF impact oscillator, against its closed form.
+"""The kernel's Newmark-Newton step on single-DOF oscillators with a switching law, against
+their closed forms (``ensemble.testing``), with the switches located inside the step (the
+default) and with the former endpoint trapezoid.
 
-A mass m on a spring k starts at x = 0 with velocity v0 towards a penalty stop (eps_N) at
-gap g. Free flight x = (v0 / w0) sin(w0 t) reaches g at t1 = asin(g w0 / v0) / w0 with
-speed v1 = v0 cos(w0 t1). In contact m x'' + (k + eps_N) x = eps_N g: with wc^2 = (k + eps_N)
-/ m and x_e = eps_N g / (k + eps_N), x - x_e = R sin(wc tau + phi), tan(phi) =
-(g - x_e) wc / v1, so contact lasts t_c = (pi - 2 phi) / wc and ends at speed -v1 (the
-undamped penalty is conservative).
+- Impact oscillator: a mass on a spring against a penalty stop (the rub's normal law).
+- Landing oscillator: a loosened pedestal dropped onto its base (stiffness 2e4 -> 2e8 N/m,
+  damping 127 -> 19 000 N s/m at the landing, the reverse at the lift-off).
+
+Errors are of the state a fixed time after the event (the phase error of the whole run), as
+a fraction of the event's own scales.
 """
 
 import numpy as np
-import pandas as pd
 import pytest
 
-from ensemble.batch import LinearPart, build_batch
-from ensemble.model import RotorModel
-from ensemble.newmark import IntegrationSettings
-from ensemble.variants import prepare
+from ensemble.testing import ImpactOscillator, LandingOscillator, fitted_order, step_oscillator
 from kernels import layout as L
 
-M1, K1, GAP, V0, EPS = 1.0, 1e4, 1e-4, 0.05, 8e7
+IMPACT = ImpactOscillator()
+LANDING = LandingOscillator()
 
 
-def _closed_form():
-    w0, wc = np.sqrt(K1 / M1), np.sqrt((K1 + EPS) / M1)
-    t1 = np.arcsin(GAP * w0 / V0) / w0
-    v1 = V0 * np.cos(w0 * t1)
-    x_e = EPS * GAP / (K1 + EPS)
-    phi = np.arctan2(GAP - x_e, v1 / wc)
-    return t1, (np.pi - 2 * phi) / wc, v1
+def _impact(steps_per_contact, switching):
+    dt = IMPACT.contact_period / steps_per_contact
+    t, x, v, st = step_oscillator(IMPACT, dt, IMPACT.t1 + 3 * IMPACT.t_contact, switching)
+    xe, ve = IMPACT.state(t)
+    energy = 0.5 * IMPACT.m * v**2 + 0.5 * IMPACT.k * x**2
+    v_out = np.sqrt(2 * (energy - 0.5 * IMPACT.k * IMPACT.gap**2) / IMPACT.m)
+    assert st[L.S_IMPACTS] == 1 and x < IMPACT.gap and st[L.S_NEWTON_FAIL] == 0
+    err = np.hypot((x - xe) / IMPACT.gap, (v - ve) / IMPACT.v1)
+    return st[L.S_CONTACT] * dt, v_out, err, dt
 
 
-def _run(steps_per_contact, taichi_cpu):
-    from kernels.newmark import revolution
-
-    t1, t_c, v1 = _closed_form()
-    wc = np.sqrt((K1 + EPS) / M1)
-    dt = 2 * np.pi / wc / steps_per_contact
-    n_steps = 128 * int(np.ceil((t1 + 2 * t_c) / dt / 128))  # flight, contact, rebound
-    # Five decoupled DOFs: the impact mass (the rub DOF), z, a healthy pedestal, two more.
-    M = np.diag([M1, M1, 1.0, 1.0, 1.0])
-    K = np.diag([K1, K1, 0.0, 1e6, 1e6])
-    lin = LinearPart(M, K, np.zeros((5, 5)), np.zeros((5, 5)), np.zeros(5, complex),
-                     np.zeros(5), 2e8, 0.0, 0.0, 1.0, np.zeros(5), 0.0, 0.0)
-    omega = 2 * np.pi / (n_steps * dt)  # one "revolution" spans the whole event
-    model = RotorModel()
-    table = prepare(pd.DataFrame({"gamma": [omega / model.omega_n1], "case": ["rub"],
-                                  "gap": [GAP], "eps_N": [EPS], "mu": [0.0]}), model)
-    s = IntegrationSettings(steps_per_rev=n_steps, transient_revs=0, record_revs=1)
-    b = build_batch(table, lin, model.omega_n1, "+y", 1.0, s)
-    b.v[0, 0] = V0
-    b.ipar[:, L.I_ACC] = 1
-    revolution(b.par, b.ipar, b.ops.P1, b.ops.P2, b.ops.H, b.ops.wc, b.ops.ws, b.ops.wg,
-               b.u, b.v, b.ustar, b.fnl, b.hist, b.stats, b.rec)
-    contact_time = b.stats[0, L.S_CONTACT] * dt
-    energy = 0.5 * M1 * b.v[0, 0] ** 2 + 0.5 * K1 * b.u[0, 0] ** 2
-    assert b.stats[0, L.S_IMPACTS] == 1 and b.u[0, 0] < GAP  # one impact, flying again
-    return contact_time, np.sqrt(2 * (energy - 0.5 * K1 * GAP**2) / M1), t_c, v1, dt
-
-
-def test_impact_duration_and_rebound_speed(taichi_cpu):
+@pytest.mark.parametrize("switching", ["located", "endpoint"])
+def test_impact_duration_and_rebound_speed(switching, taichi_cpu):
     for ppc in (25, 50, 200):
-        t_contact, v_out, t_c, v1, dt = _run(ppc, taichi_cpu)
+        t_contact, v_out, _, dt = _impact(ppc, switching)
         # The contact is counted in whole steps, so its duration is known to one step;
         # Newmark's period error adds (wc dt)^2 / 12 (0.5 % at 25 steps per period).
-        assert abs(t_contact - t_c) <= dt + 5e-3 * t_c
-        # Rebound speed: average acceleration conserves energy in each linear phase; what
-        # is lost or gained comes from the steps that straddle onset and release
-        # (seen: 0.17 % at 25 steps per contact period, below 1e-4 from 50 on).
-        assert abs(v_out / v1 - 1) < (2e-3 if ppc < 50 else 1e-4)
+        assert abs(t_contact - IMPACT.t_contact) <= dt + 5e-3 * IMPACT.t_contact
+        if switching == "located":
+            # The located penalty is the discrete gradient of its energy: the step conserves
+            # energy through onset and release (seen: 2e-9, the Newton tolerance).
+            assert abs(v_out / IMPACT.v1 - 1) < 1e-7
+        else:
+            # The endpoint trapezoid gains or loses energy in the steps that straddle onset
+            # and release (seen: 0.17 % at 25 steps per contact period, 5e-5 from 50 on).
+            assert abs(v_out / IMPACT.v1 - 1) < (2e-3 if ppc < 50 else 1e-4)
+
+
+def test_impact_convergence_order(taichi_cpu):
+    """Located: second order, on a clean power law (seen: 1.97, largest deviation from the
+    fit 0.07 in log error). Endpoint: the error depends on where in a step the onset falls,
+    so it scatters about the trend by up to a factor of 4 (seen: 1.44 in log error) and is
+    not monotone in the step."""
+    ppcs = np.array([10, 14, 20, 28, 40, 56, 80, 113, 160])
+    dts = IMPACT.contact_period / ppcs
+    scatter = {}
+    for switching in ("located", "endpoint"):
+        err = np.array([_impact(p, switching)[2] for p in ppcs])
+        fit = np.polyfit(np.log(dts), np.log(err), 1)
+        scatter[switching] = np.abs(np.log(err) - np.polyval(fit, np.log(dts))).max()
+        if switching == "located":
+            assert fitted_order(dts, err) == pytest.approx(2.0, abs=0.1)
+            assert np.all(np.diff(np.log(err)) < 0)  # every refinement helps
+        else:
+            assert not np.all(np.diff(np.log(err)) < 0)
+    assert scatter["located"] < 0.15 and scatter["endpoint"] > 5 * scatter["located"]
+
+
+def _landing(ppp, switching):
+    dt = LANDING.base_period / ppp
+    t, y, v, st = step_oscillator(LANDING, dt, LANDING.t_lift + 0.3 * LANDING.t_pressed,
+                                  switching)
+    ye, ve = LANDING.state(t)
+    assert st[L.S_NEWTON_FAIL] == 0
+    return abs(v - ve) / abs(LANDING.v_lift), y, ye
+
+
+def test_landing_closed_form_is_sane():
+    # Lifted: 20 Hz on 2e4 N/m; pressed: 2 kHz on 2e8 N/m, damping ratio 0.6.
+    assert LANDING.t_pressed == pytest.approx(
+        np.pi / np.sqrt(LANDING.k_b / LANDING.m - (LANDING.c_pressed / 2 / LANDING.m) ** 2))
+    assert 0 < LANDING.v_lift < -LANDING.v_land
+    assert LANDING.v_lift / -LANDING.v_land == pytest.approx(np.exp(-np.pi * 0.6 / 0.8),
+                                                             rel=0.05)
+
+
+def test_landing_convergence_order(taichi_cpu):
+    """The damping jumps 150-fold at the landing. Located: its impulse is exact and the
+    spring's mean is the discrete gradient, so the step stays second order (seen: 2.03);
+    endpoint (damping branch lagged a step): first order at best, and erratic (seen: fitted
+    order 0.82, errors of 1e-4 to 1e-1 with no trend between 20 and 320 points per base
+    period)."""
+    ppps = np.array([20, 40, 80, 160, 320])
+    dts = LANDING.base_period / ppps
+    loc = np.array([_landing(p, "located")[0] for p in ppps])
+    end = np.array([_landing(p, "endpoint")[0] for p in ppps])
+    assert fitted_order(dts, loc) > 1.8
+    assert np.all(np.diff(np.log(loc)) < 0)
+    assert loc[-1] < 2e-4
+    assert fitted_order(dts, end) < 1.5
+    assert end[-1] > 10 * loc[-1]
 
 
 def test_closed_form_is_sane():
-    t1, t_c, v1 = _closed_form()
     # Stiff stop: the contact lasts about half a period of sqrt(eps_N / m).
-    assert t_c == pytest.approx(np.pi / np.sqrt(EPS / M1), rel=0.05)
-    assert 0 < v1 < V0 and t1 > 0
+    assert IMPACT.t_contact == pytest.approx(np.pi / np.sqrt(IMPACT.eps_N / IMPACT.m), rel=0.05)
+    assert 0 < IMPACT.v1 < IMPACT.v0 and IMPACT.t1 > 0
