@@ -21,6 +21,7 @@ from .newmark import (
     IntegrationSettings,
     StepOperators,
     resolution_frequency_hz,
+    slowest_decay_rate,
     step_operators,
     steps_per_revolution,
     transient_revolutions,
@@ -28,8 +29,9 @@ from .newmark import (
 from .pedestal import EXACT, HEALTHY, SIMPLIFIED
 from .rotor_file import rub_radius
 from .variants import VariantError
+from .verify import start_offsets
 
-MAX_TRANSIENT_REVS = 20_000
+MAX_TRANSIENT_REVS = 200_000
 
 G_ACCEL = 9.80665  # m/s^2
 
@@ -73,9 +75,38 @@ def linear_part(model, red: ReducedModel, gravity: bool) -> LinearPart:
                       ped.mass, q_static, red.cutoff_hz, radius)
 
 
+def lifted_decay_rate(lin: LinearPart, table: pd.DataFrame) -> np.ndarray:
+    """Slowest decay rate (1/s) of the reduced rotor with the pedestal lifted (k_b1, c_b1 +
+    beta_s k_b1 in place of the base), per row: with a weak bolt its slowest mode is the
+    pedestal's overdamped creep back, far slower than any mode of the healthy rotor."""
+    k1, c1 = table["k_b1"].to_numpy(float), table["c_b1"].to_numpy(float)
+    out = np.empty(len(table))
+    for k, c in set(zip(k1, c1, strict=True)):
+        K, C = lin.K.copy(), lin.C.copy()
+        K[L.Q_PED, L.Q_PED] += k
+        C[L.Q_PED, L.Q_PED] += c + lin.beta_s * k
+        out[(k1 == k) & (c1 == c)] = slowest_decay_rate(lin.M, K, C)
+    return out
+
+
+CACHE_LINE = 64  # bytes
+
+
+def padded(rows: int, cols: int) -> np.ndarray:
+    """Zeros (rows, cols rounded up to a whole number of cache lines), 64-byte aligned, so
+    that no two rows share a cache line (threads step neighbouring rows at once)."""
+    per_line = CACHE_LINE // 8
+    width = -(-cols // per_line) * per_line
+    raw = np.zeros(rows * width + per_line)
+    skip = (-raw.ctypes.data % CACHE_LINE) // 8
+    return raw[skip: skip + rows * width].reshape(rows, width)
+
+
 @dataclass
 class Batch:
-    """Flat arrays of a batch of variants, ready for ``kernels.newmark.revolution``."""
+    """Flat arrays of a batch of variants, ready for ``kernels.newmark.revolution``; the
+    rows of u, v, ustar, fnl, hist and stats are padded to whole cache lines (the columns
+    past the layout's are unused)."""
 
     par: np.ndarray
     ipar: np.ndarray
@@ -114,19 +145,22 @@ def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction
         f_res[(eps_N == e) & (k_top == k)] = resolution_frequency_hz(lin.M, K_top,
                                                                      lin.cutoff_hz, e, k)
     steps = steps_per_revolution(f_run, f_res, settings)
+    if "step_factor" in table:  # verification copies at a finer step (ensemble.verify)
+        steps = steps * table["step_factor"].to_numpy(np.int64)
     dt = 2 * np.pi / (omega * steps)
-    sigma_ped = (table["c_b1"].to_numpy(float) + lin.beta_s * table["k_b1"].to_numpy(float)) / (
-        2 * lin.m_ped)
-    sigma = np.where(loose, np.minimum(decay_rate, sigma_ped), decay_rate)
+    sigma = np.where(loose, np.minimum(decay_rate, lifted_decay_rate(lin, table)), decay_rate)
     if settings.transient_revs is None:
         bad = ~(sigma > 0) | (DECAY_E_FOLDS / np.where(sigma > 0, sigma, 1.0) * f_run
                               > MAX_TRANSIENT_REVS)
         if bad.any():
             r = int(np.flatnonzero(bad)[0])
+            c = table["c_b1"].iloc[r] + lin.beta_s * table["k_b1"].iloc[r]
             raise VariantError(
                 f"variants row {r} (variant_id {table['variant_id'].iloc[r]}): the loosened "
-                f"pedestal is (nearly) undamped (c_b1 + beta k_b1 = {sigma[r] * 2 * lin.m_ped:g}"
-                f" N s/m), so no transient length follows from its decay; give c_b1 > 0 or "
+                f"pedestal's slowest mode decays at {sigma[r]:.3g} 1/s (k_b1 = "
+                f"{table['k_b1'].iloc[r]:g} N/m, c_b1 + beta k_b1 = {c:g} N s/m), so 18 "
+                f"e-folds would take more than {MAX_TRANSIENT_REVS} revolutions; give k_b1 "
+                f"and c_b1 > 0 (kappa >= 0 with the source's c_b1) or "
                 f"IntegrationSettings.transient_revs")
     transient = transient_revolutions(f_run, sigma, settings)
 
@@ -173,7 +207,7 @@ def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction
     scale = table["unbalance_scale"].to_numpy(float)
     ops = step_operators(lin.M, lin.K, lin.C, lin.G, lin.f_u, lin.F_g, omega, dt, scale)
     n = lin.M.shape[0]
-    u = np.tile(lin.q_static, (V, 1))
+    u = np.tile(lin.q_static, (V, 1)) + start_offsets(table, n)
     fnl = np.zeros((V, L.N_NL))
     fnl[:, 2] = lin.k_base * lin.q_static[L.Q_PED]  # pressed by gravity (or zero)
     if twins:
@@ -185,16 +219,18 @@ def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction
         u = np.concatenate([u, u])
         u[V:, L.Q_RUB_Y] += settings.twin_perturbation
         fnl = np.concatenate([fnl, fnl])
-    stats = np.zeros((Vt, L.N_STATS))
+    stats = padded(Vt, L.N_STATS)
     stats[:, L.S_MIN : L.S_MIN + 5] = np.inf
     stats[:, L.S_MAX : L.S_MAX + 5] = -np.inf
-    hist = np.zeros((Vt, L.N_HIST))
+    hist = padded(Vt, L.N_HIST)
     hist[:, L.H_STATE] = 1.0
     hist[:, L.H_LIFTED] = (u[:, L.Q_PED] > 0).astype(float)
+    u_pad, fnl_pad = padded(Vt, n), padded(Vt, L.N_NL)
+    u_pad[:, :n], fnl_pad[:, :L.N_NL] = u, fnl
     n_rec = max(int(record.sum()), 1)
     return Batch(par=np.ascontiguousarray(par), ipar=np.ascontiguousarray(ipar), ops=ops,
-                 u=np.ascontiguousarray(u), v=np.zeros((Vt, n)), ustar=np.zeros((Vt, n)),
-                 fnl=fnl, hist=hist, stats=stats,
+                 u=u_pad, v=padded(Vt, n), ustar=padded(Vt, n), fnl=fnl_pad, hist=hist,
+                 stats=stats,
                  rec=np.zeros((n_rec, settings.samples_per_rev, L.N_REC)), steps=steps,
                  transient=transient, rec_slots=rec_slots, n_variants=V,
                  extra={"f_res_hz": f_res, "dt": dt[:V]})

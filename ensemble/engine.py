@@ -4,11 +4,15 @@ Builds the reduced rotor once, packs the variants (``ensemble.batch``), then adv
 them one revolution per kernel launch (``kernels.newmark.revolution``, or the NumPy twin of
 the same step) and keeps, per variant, the Poincare sample at the end of every recorded
 revolution, its statistics and, for variants with ``record``, the time history. A variant
-that diverges is stopped and flagged; the others go on untouched.
+whose window is not steady goes on with a longer window (``ensemble.settle``) while the
+others stop; with ``verify`` its verification copies run in the same batch
+(``ensemble.verify``). A variant that diverges is stopped and flagged; the others go on
+untouched.
 
-Memory: Poincare samples take V x record_revs x 10 doubles; a recorded history takes
-record_revs x samples_per_rev x 8 doubles per recorded variant (128 x 128 x 8 x 8 B = 1 MB
-with the defaults); nothing else grows with the run length.
+Memory: Poincare samples take V x record_revs x 10 doubles (plus the longer windows of the
+variants that needed them); a recorded history takes record_revs x samples_per_rev x 8
+doubles per recorded variant (128 x 128 x 8 x 8 B = 1 MB with the defaults); nothing else
+grows with the run length.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ import pandas as pd
 
 from kernels import layout as L
 
+from . import settle, verify
 from .batch import build_batch, linear_part
 from .craig_bampton import craig_bampton, default_retained
 from .model import RotorModel
@@ -106,48 +111,73 @@ class Ensemble:
 
     def run(self, variants: pd.DataFrame, progress: Callable[[int, int], None] | None = None
             ) -> Results:
-        """Integrate every variant; ``progress(revs_done, revs_total)`` after each launch."""
+        """Integrate every variant; ``progress(revs_done, revs_planned)`` after each launch.
+
+        With ``settings.verify`` each variant's verification copies (``ensemble.verify``)
+        run in the same batch and come back in ``Results.copies``."""
         table = self.prepare(variants)
         s = self.settings
-        batch = build_batch(table, self.linear, self.model.omega_n1,
+        rows = verify.expand(table, s.verify_perturbation) if s.verify else table
+        batch = build_batch(rows, self.linear, self.model.omega_n1,
                             self.model.spec.rub.direction, self.decay_rate, s)
         step = self._stepper()
         V = batch.n_variants
-        total = batch.transient + s.record_revs
-        poincare = np.full((V, s.record_revs, len(POINCARE_CHANNELS)), np.nan)
+        win = settle.Windows(batch.transient[:V], s, len(POINCARE_CHANNELS))
         n_rec = int((batch.rec_slots >= 0).sum())
         histories = np.full((n_rec, s.record_revs, s.samples_per_rev, L.N_REC), np.nan)
-        twin_log = np.full((V, s.record_revs), np.nan) if s.twin else None
-        d0 = s.twin_perturbation
-        R = int(total.max())
+        omega = batch.par[:V, L.P_OMEGA]
+        both = (lambda a: np.concatenate([a, a])) if s.twin else (lambda a: a)
+        r = 0
         with _threadpool_limit():
-            for r in range(R):
-                live = (r < total) & (batch.stats[:, L.S_DIVERGED] == 0)
+            while not win.done.all():
+                live = both(~win.done) & (batch.stats[:, L.S_DIVERGED] == 0)
                 if s.twin:
                     live[V:] &= live[:V]  # a twin stops with its variant
                 batch.ipar[:, L.I_ACTIVE] = live
-                window = r - batch.transient
-                batch.ipar[:, L.I_ACC] = window >= 0
-                slots = np.where(window[:V] >= 0, batch.rec_slots, -1)
+                w_all = win.position(r)
+                batch.ipar[:, L.I_ACC] = both(w_all) >= 0
+                hw_all = win.history_index(w_all)
+                slots = np.where(hw_all >= 0, batch.rec_slots, -1)
                 batch.ipar[:V, L.I_REC] = slots
                 step(batch)
-                done = (window[:V] >= 0) & (window[:V] < s.record_revs)
-                idx = np.flatnonzero(done)
-                w = window[idx]
-                poincare[idx, w, :5] = batch.u[idx][:, OUT_Q]
-                poincare[idx, w, 5:] = batch.v[idx][:, OUT_Q]
+                idx = np.flatnonzero(live[:V] & (w_all >= 0) & (w_all < win.length))
+                w, hw = w_all[idx], hw_all[idx]
+                state = np.concatenate([batch.u[idx][:, OUT_Q], batch.v[idx][:, OUT_Q]], axis=1)
+                logs = (self._renormalise_twins(batch, V, s.twin_perturbation, idx, live)
+                        if s.twin else None)
+                win.store(idx, w, state, logs)
                 # A variant that diverged writes no more history: keep its NaN prefill.
                 rec_now = (slots[idx] >= 0) & (batch.stats[idx, L.S_DIVERGED] == 0)
-                histories[slots[idx][rec_now], w[rec_now]] = batch.rec[slots[idx][rec_now]]
-                if s.twin:
-                    self._renormalise_twins(batch, V, d0, idx, w, twin_log, live)
+                histories[slots[idx][rec_now], hw[rec_now]] = batch.rec[slots[idx][rec_now]]
+                win.done |= batch.stats[:V, L.S_DIVERGED] > 0
+                ended = idx[(w == win.length[idx] - 1) & ~win.done[idx]]
+                st = batch.stats[ended]
+                again = win.settle(r, ended, st[:, L.S_MAX:L.S_MAX + 5]
+                                   - st[:, L.S_MIN:L.S_MIN + 5], omega)
+                self._new_window(batch, again, V if s.twin else None)
+                r += 1
                 if progress is not None:
-                    progress(r + 1, R)
-        return Results.from_batch(table, batch, poincare, histories, twin_log, self)
+                    progress(r, int(np.max(np.where(win.done, r, win.start + win.length))))
+        res = Results.from_batch(rows, batch, win, histories, self)
+        return verify.split(res) if s.verify else res
 
     @staticmethod
-    def _renormalise_twins(batch, V, d0, idx, w, twin_log, live):
-        """Separation of each twin (retained DOFs, velocities / Omega) rescaled to d0."""
+    def _new_window(batch, rows, n_main) -> None:
+        """Reset the window statistics of ``rows`` (and their twins) for a fresh window."""
+        if not len(rows):
+            return
+        rows = np.concatenate([rows, rows + n_main]) if n_main is not None else rows
+        st = batch.stats
+        for c in (L.S_STEPS, L.S_CONTACT, L.S_STICK, L.S_IMPACTS, L.S_F_N_MAX, L.S_LIFT,
+                  L.S_BASE_CONTACTS):
+            st[rows, c] = 0.0
+        st[rows, L.S_MIN:L.S_MIN + 5] = np.inf
+        st[rows, L.S_MAX:L.S_MAX + 5] = -np.inf
+
+    @staticmethod
+    def _renormalise_twins(batch, V, d0, idx, live) -> np.ndarray:
+        """Separation of each twin (retained DOFs, velocities / Omega) rescaled to d0;
+        returns ln(d / d0) of rows idx (NaN where a variant or its twin stopped)."""
         omega = batch.par[:V, L.P_OMEGA][:, None]
         du = batch.u[V:] - batch.u[:V]
         dv = batch.v[V:] - batch.v[:V]
@@ -155,8 +185,7 @@ class Ensemble:
                                                                 axis=1))
         calm = batch.stats[:, L.S_DIVERGED] == 0  # after this revolution's launch
         ok = live[:V] & live[V:] & calm[:V] & calm[V:] & (d > 0) & np.isfinite(d)
-        twin_log[idx, w] = np.where(ok[idx], np.log(np.where(d[idx] > 0, d[idx], 1.0) / d0),
-                                    np.nan)
+        logs = np.where(ok[idx], np.log(np.where(d[idx] > 0, d[idx], 1.0) / d0), np.nan)
         fac = np.where(ok, d0 / np.where(ok, d, 1.0), 1.0)[:, None]
         # The whole twin state is pulled back along its separation, its carried fault force
         # and friction force too, so that it stays consistent with its displacements.
@@ -165,4 +194,4 @@ class Ensemble:
         batch.fnl[V:] = batch.fnl[:V] + (batch.fnl[V:] - batch.fnl[:V]) * fac
         ft = batch.hist[:, L.H_F_T]
         ft[V:] = ft[:V] + (ft[V:] - ft[:V]) * fac[:, 0]
-
+        return logs

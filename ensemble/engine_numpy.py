@@ -109,7 +109,8 @@ def _advance(b, idx, steps, located):
     dt = p[:, L.P_DT]
     dvdx = (2.0 / dt)[:, None]
     HNN = H[:, :3, :]
-    u, v, fp = b.u[idx], b.v[idx], b.fnl[idx]
+    n = P1.shape[1]
+    u, v, fp = b.u[idx, :n], b.v[idx, :n], b.fnl[idx, :L.N_NL]
     tol, max_it = p[:, L.P_NEWTON_TOL], ip[:, L.I_MAX_IT]
     acc = ip[:, L.I_ACC] == 1
     slot, decim = ip[:, L.I_REC], ip[:, L.I_DECIM]
@@ -170,7 +171,7 @@ def _advance(b, idx, steps, located):
             b.stats[idx[bad], L.S_DIVERGED] = 1.0
             b.ipar[idx[bad], L.I_ACTIVE] = 0
             live &= ~bad
-    b.u[idx], b.v[idx], b.fnl[idx] = u, v, fp
+    b.u[idx, :n], b.v[idx, :n], b.fnl[idx, :L.N_NL] = u, v, fp
 
 
 def _bookkeeping(b, idx, live, acc, extra, iters, converged, u, s, slot, decim):

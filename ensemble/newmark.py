@@ -49,6 +49,10 @@ class IntegrationSettings:
     divergence_limit: float = 0.05  # m: a fault DOF beyond this stops the variant (diverged)
     twin: bool = False  # integrate a perturbed twin per variant (largest Lyapunov exponent)
     twin_perturbation: float = 1e-9  # m, initial and renormalised separation of the twin
+    settle_factor: float = 4.0  # unsteady windows extend the transient up to this x it
+    settle_record_factor: int = 4  # ... with windows doubling up to this x record_revs
+    verify: bool = False  # label copies at half the step and from a nudged start
+    verify_perturbation: float = 1e-6  # m, the nudged start's offset of y and z at the rub
 
     def __post_init__(self):
         checks = [
@@ -69,6 +73,9 @@ class IntegrationSettings:
             ("augmented", self.augmented >= 0, ">= 0"),
             ("divergence_limit", self.divergence_limit > 0, "> 0"),
             ("twin_perturbation", self.twin_perturbation > 0, "> 0"),
+            ("settle_factor", self.settle_factor >= 1, ">= 1 (1: no settling)"),
+            ("settle_record_factor", self.settle_record_factor >= 1, ">= 1"),
+            ("verify_perturbation", self.verify_perturbation > 0, "> 0"),
         ]
         for name, ok, allowed in checks:
             if not ok:
@@ -103,7 +110,9 @@ def steps_per_revolution(f_run_hz, f_res_hz, settings: IntegrationSettings) -> n
 
 
 def transient_revolutions(f_run_hz, decay_rate, settings: IntegrationSettings) -> np.ndarray:
-    """Transient revolutions per variant: max(150, 18 / sigma x f_run), sigma in 1/s.
+    """Transient revolutions per variant: max(150, 18 / sigma x f_run), sigma in 1/s, the
+    slowest linear decay rate (``slowest_decay_rate``; for a loosened pedestal, of the
+    lifted state too).
 
     Nine e-folds (1e-4) left the coupled cases at gamma = 4-5 visibly unsettled (Poincare
     repeat residual 7e-4 of the orbit); eighteen bring it to 5e-6.
@@ -145,12 +154,13 @@ def step_operators(M, K, C, G, f_u, F_g, omega, dt, scale, n_nl: int = 3) -> Ste
 
 
 def slowest_decay_rate(M, K, C, G=None, omega: float = 0.0) -> float:
-    """sigma = min(-Re s) over the oscillatory modes (1/s) of M q'' + C q' + K q = 0."""
+    """sigma = min(-Re s) (1/s) over the modes of M q'' + C q' + K q = 0, oscillatory or
+    overdamped (a loosened pedestal on a weak, well-damped bolt creeps back overdamped, at
+    sigma ~ k_b1 / c_b1: 0.07 1/s at kappa = 0)."""
     n = M.shape[0]
     Cw = C if G is None else C + omega * G
     A = np.block([[np.zeros((n, n)), np.eye(n)], [-K, -Cw]])
     B = np.block([[np.eye(n), np.zeros((n, n))], [np.zeros((n, n)), M]])
     s = sla.eig(A, B, right=False)
     s = s[np.isfinite(s)]
-    return float(np.min(-s.real[np.abs(s.imag) > 1e-6 * np.abs(s)]))
-
+    return float(np.min(-s.real))

@@ -10,7 +10,15 @@ and what the engine measured over the recorded window:
   ``base_contacts_per_rev``: pedestal landings on its base per revolution;
 - ``pp_<dof>_m``: peak-to-peak displacement (m) of y23, z23, y26, z26, y_p;
 - ``diverged``, ``newton_failures`` (steps whose Newton iteration did not converge),
-  ``newton_iters_mean``; ``steps_per_rev``, ``dt_s``, ``transient_revs``, ``record_revs``.
+  ``newton_iters_mean``; ``steps_per_rev``, ``dt_s``, ``record_revs``;
+- ``transient_revs``: revolutions integrated before the recorded window, i.e. what the
+  variant needed to settle (``ensemble.settle``): the planned transient
+  ``transient_planned_revs`` plus the ``settle_windows - 1`` windows that were not yet
+  steady; ``record_revs``: the length of the labelled window (longer than the setting for
+  the variants that needed it; their whole window is in ``long_poincare``).
+
+With verification (``IntegrationSettings.verify``) ``copies`` holds the Results of each
+variant's copies (``ensemble.verify``), row for row.
 """
 
 from __future__ import annotations
@@ -36,22 +44,29 @@ class Results:
     histories: dict[int, pd.DataFrame]  # variant_id -> time history of recorded variants
     twin_log_separation: np.ndarray | None  # (V, record_revs): ln(d / d0) per revolution
     meta: dict = field(default_factory=dict)
+    copies: dict[str, Results] = field(default_factory=dict)  # verification copies
+    long_poincare: dict[int, np.ndarray] = field(default_factory=dict)  # row -> whole window
+    long_twin: dict[int, np.ndarray] = field(default_factory=dict)  # row -> its twin logs
 
     @classmethod
-    def from_batch(cls, table, batch, poincare, histories, twin_log, engine) -> Results:
+    def from_batch(cls, table, batch, win, histories, engine) -> Results:
+        """Results of a finished batch; ``win``: its ``ensemble.settle.Windows``."""
         V = batch.n_variants
         st = batch.stats[:V]
         s = engine.settings
         out = table.copy()
+        planned, transient, length = win.planned, win.start, win.length
         steps_rec = np.where(st[:, L.S_STEPS] > 0, st[:, L.S_STEPS], np.nan)
         out["steps_per_rev"] = batch.steps[:V]
         out["dt_s"] = batch.extra["dt"]
-        out["transient_revs"] = batch.transient[:V]
-        out["record_revs"] = s.record_revs
+        out["transient_revs"] = transient
+        out["transient_planned_revs"] = planned
+        out["settle_windows"] = win.windows
+        out["record_revs"] = length
         out["contact_fraction"] = st[:, L.S_CONTACT] / steps_rec
         out["stick_fraction"] = np.where(st[:, L.S_CONTACT] > 0, st[:, L.S_STICK]
                                          / np.maximum(st[:, L.S_CONTACT], 1), np.nan)
-        out["impacts_per_rev"] = st[:, L.S_IMPACTS] / s.record_revs
+        out["impacts_per_rev"] = st[:, L.S_IMPACTS] / length
         out["max_normal_force_N"] = st[:, L.S_F_N_MAX]
         out["rub_contact"] = st[:, L.S_CONTACT] > 0
         n_idx, sign = int(batch.ipar[0, L.I_N_IDX]), float(batch.ipar[0, L.I_N_SIGN])
@@ -59,7 +74,7 @@ class Results:
         out["max_penetration_m"] = np.where(out["rub"], np.maximum(
             reach - batch.par[:V, L.P_STOP], 0.0), np.nan)
         out["liftoff_fraction"] = st[:, L.S_LIFT] / steps_rec
-        out["base_contacts_per_rev"] = st[:, L.S_BASE_CONTACTS] / s.record_revs
+        out["base_contacts_per_rev"] = st[:, L.S_BASE_CONTACTS] / length
         for c, name in enumerate(OUT_DOFS):
             out[f"pp_{name}_m"] = st[:, L.S_MAX + c] - st[:, L.S_MIN + c]
         diverged = st[:, L.S_DIVERGED] > 0
@@ -71,14 +86,18 @@ class Results:
                                                             "impacts_", "max_",
                                                             "liftoff_", "base_contacts"))]
         out.loc[diverged, measured] = np.nan
+        poincare = win.poincare
         poincare[diverged] = np.nan
+        long = {k: a for k, a in win.long.items() if not diverged[k]}
+        twin_log = win.twin
         hist = {}
         ids = table["variant_id"].to_numpy()
         for k in np.flatnonzero((batch.rec_slots[:V] >= 0) & ~diverged):
             h = histories[batch.rec_slots[k]].reshape(-1, L.N_REC)
             n = h.shape[0]
             dt_sample = 2 * np.pi / batch.par[k, L.P_OMEGA] / s.samples_per_rev
-            t0 = batch.transient[k] * 2 * np.pi / batch.par[k, L.P_OMEGA]
+            t0 = (transient[k] + length[k] - s.record_revs) * 2 * np.pi / batch.par[
+                k, L.P_OMEGA]
             frame = pd.DataFrame(h, columns=HISTORY_CHANNELS)
             frame.insert(0, "t_s", t0 + dt_sample * np.arange(1, n + 1))
             frame["state"] = frame["state"].round().astype("Int8")
@@ -100,15 +119,44 @@ class Results:
                         "no gravity (the source's reading): the load is the unbalance alone; "
                         "a loosened pedestal floats"),
         }
-        return cls(out, poincare, hist, twin_log, meta)
+        return cls(out, poincare, hist, twin_log, meta, long_poincare=long,
+                   long_twin=dict(win.long_twin))
+
+    def record(self, k: int) -> np.ndarray:
+        """Poincare samples of row k's labelled window (longer than record_revs for the
+        variants that needed a longer one)."""
+        return self.long_poincare.get(k, self.poincare[k])
+
+    def twin_record(self, k: int) -> np.ndarray | None:
+        if self.twin_log_separation is None:
+            return None
+        return self.long_twin.get(k, self.twin_log_separation[k])
+
+    def subset(self, mask: np.ndarray) -> Results:
+        """The rows ``mask`` (bool, one per row) of these results, with their histories."""
+        t = self.table[mask].reset_index(drop=True)
+        ids = set(t["variant_id"].tolist())
+        twin = None if self.twin_log_separation is None else self.twin_log_separation[mask]
+        new = {int(old): i for i, old in enumerate(np.flatnonzero(mask))}
+        return Results(t, self.poincare[mask], {k: h for k, h in self.histories.items()
+                                                if k in ids}, twin, dict(self.meta),
+                       long_poincare={new[k]: a for k, a in self.long_poincare.items()
+                                      if k in new},
+                       long_twin={new[k]: a for k, a in self.long_twin.items() if k in new})
 
     def poincare_frame(self) -> pd.DataFrame:
-        """Long table: variant_id, rev (0 = first recorded), and the 10 channels."""
-        V, R, C = self.poincare.shape
-        frame = pd.DataFrame(self.poincare.reshape(V * R, C), columns=POINCARE_CHANNELS)
-        frame.insert(0, "rev", np.tile(np.arange(R), V))
-        frame.insert(0, "variant_id", np.repeat(self.table["variant_id"].to_numpy(), R))
-        return frame
+        """Long table: variant_id, rev (0 = first of the labelled window), the 10 channels."""
+        frames = []
+        ids = self.table["variant_id"].to_numpy()
+        for k in range(len(ids)):
+            rec = self.record(k)
+            f = pd.DataFrame(rec, columns=POINCARE_CHANNELS)
+            f.insert(0, "rev", np.arange(len(rec)))
+            f.insert(0, "variant_id", ids[k])
+            frames.append(f)
+        if not frames:
+            return pd.DataFrame(columns=["variant_id", "rev", *POINCARE_CHANNELS])
+        return pd.concat(frames, ignore_index=True)
 
     def row(self, variant_id: int) -> pd.Series:
         k = int(np.flatnonzero(self.table["variant_id"].to_numpy() == variant_id)[0])
@@ -116,4 +164,4 @@ class Results:
 
     def poincare_of(self, variant_id: int) -> np.ndarray:
         k = int(np.flatnonzero(self.table["variant_id"].to_numpy() == variant_id)[0])
-        return self.poincare[k]
+        return self.record(k)

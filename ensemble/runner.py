@@ -150,10 +150,17 @@ def summary(tables: Tables, wall_s: float, ran: int, chunks: int, ran_ids=()) ->
     now = v[v.variant_id.isin(list(ran_ids))]
     steps = float((now.steps_per_rev * (now.transient_revs + now.record_revs)).sum())
     counts = v.groupby(["case", "motion"]).size().unstack(fill_value=0)
-    return {"variants": len(v), "chunks_run": ran, "chunks": chunks, "wall_s": wall_s,
-            "variant_steps": steps, "variant_steps_per_s": steps / wall_s if ran else np.nan,
-            "diverged": int(v.diverged.sum()), "newton_failures": int(v.newton_failures.sum()),
-            "motion_counts": counts}
+    out = {"variants": len(v), "chunks_run": ran, "chunks": chunks, "wall_s": wall_s,
+           "variant_steps": steps, "variant_steps_per_s": steps / wall_s if ran else np.nan,
+           "diverged": int(v.diverged.sum()), "newton_failures": int(v.newton_failures.sum()),
+           "motion_counts": counts,
+           "settled_late": int((v.transient_revs > v.transient_planned_revs).sum())
+           if "transient_planned_revs" in v else 0}
+    if "label_robust" in v:
+        shaky = v[~v.label_robust.astype(bool)]
+        out["not_robust"] = shaky[["variant_id", "case", *[a for a in tables.meta.get(
+            "axes", {}) if a in v], "robust_note"]]
+    return out
 
 
 def print_summary(s: dict, out: Path) -> None:
@@ -163,6 +170,15 @@ def print_summary(s: dict, out: Path) -> None:
         print(f"  {s['variant_steps']:.3g} variant-steps, {s['variant_steps_per_s']:.3g} per "
               f"second (integration, labelling and writing)")
     print(f"  diverged: {s['diverged']}, steps with Newton not converged: {s['newton_failures']}")
+    if s.get("settled_late"):
+        print(f"  needed a longer transient or record to settle: {s['settled_late']}")
+    if "not_robust" in s:
+        n = len(s["not_robust"])
+        print(f"  labels robust (same at half the step and from a nudged start): "
+              f"{s['variants'] - n} of {s['variants']}")
+        if n:
+            print("    not robust: " + s["not_robust"].to_string(index=False).replace(
+                "\n", "\n    "))
     print("  motion types by case:")
     print("    " + s["motion_counts"].to_string().replace("\n", "\n    "))
     print(f"  tables: {Path(out) / 'variants.parquet'} (+ poincare, peaks, histories)")

@@ -29,7 +29,9 @@ import pandas as pd
 
 from .classify import Classification, classify_channel, classify_motion
 from .results import OUT_DOFS, Results
+from .settle import channel_scale
 from .spectrum import fit_1x, spectrum_peaks
+from .verify import compare
 
 PP_COLS = [f"pp_{d}_m" for d in OUT_DOFS]
 INDICATORS = {"steady": "steady", "period": "period_residual", "zero_one": "zero_one_K",
@@ -58,32 +60,77 @@ def _columns(prefix: str, c: Classification | None, reason: str = "") -> dict:
 
 
 def classify_row(row: pd.Series, samples: np.ndarray, omega: float, twin=None,
-                 twin_d0=None, max_period: int = 12) -> dict:
-    """Labels and indicators of one variant (see the module docstring)."""
+                 twin_d0=None, max_period: int = 12, nodes: bool = True) -> dict:
+    """Labels and indicators of one variant (see the module docstring); ``nodes=False``
+    labels the whole state only. The key ``_residual`` holds the repeat residual of every
+    candidate period of the whole-state label (for ``ensemble.verify.compare``)."""
     if bool(row.get("diverged", False)):
-        return {**_columns("motion", None, "diverged"), **_columns("motion_y23", None, "diverged"),
-                **_columns("motion_y26", None, "diverged")}
-    pp = row[PP_COLS].to_numpy(float)
-    scale = np.concatenate([pp, omega * pp])
+        out = {**_columns("motion", None, "diverged"), "_residual": None}
+        if nodes:
+            out.update({**_columns("motion_y23", None, "diverged"),
+                        **_columns("motion_y26", None, "diverged")})
+        return out
+    scale = channel_scale(row[PP_COLS].to_numpy(float), omega)
     kw = dict(max_period=max_period)
     twin_kw = {}
     if twin is not None and np.isfinite(twin).all():
         twin_kw = dict(twin_log_separation=twin + np.log(twin_d0), twin_renormalised=True,
                        twin_d0=twin_d0)
-    out = {}
-    for prefix, fn in (("motion", lambda: classify_motion(samples, channel_scale=scale, **kw,
-                                                          **twin_kw)),
-                       ("motion_y23", lambda: classify_channel(
-                           samples[:, 0], samples[:, 5], channel_scale=scale[[0, 5]], **kw)),
-                       ("motion_y26", lambda: classify_channel(
-                           samples[:, 2], samples[:, 7], channel_scale=scale[[2, 7]], **kw))):
+    jobs = [("motion", lambda: classify_motion(samples, channel_scale=scale, **kw, **twin_kw))]
+    if nodes:
+        jobs += [("motion_y23", lambda: classify_channel(
+                     samples[:, 0], samples[:, 5], channel_scale=scale[[0, 5]], **kw)),
+                 ("motion_y26", lambda: classify_channel(
+                     samples[:, 2], samples[:, 7], channel_scale=scale[[2, 7]], **kw))]
+    out = {"_residual": None}
+    for prefix, fn in jobs:
         try:
-            out.update(_columns(prefix, fn()))
+            c = fn()
+            out.update(_columns(prefix, c))
+            if prefix == "motion":
+                pc = c.steady.period_check
+                out["_residual"] = np.minimum(pc.residual, pc.detrended)
         except ValueError as err:  # a record too short for the indicators
             out.update(_columns(prefix, None, "transient"))
             out[f"decided_by{prefix.removeprefix('motion')}"] = f"unclassified: {err}"
     return out
 
+
+def _label_all(res: Results, max_period: int, nodes: bool = True) -> list[dict]:
+    t = res.table.reset_index(drop=True)
+    omega_n1 = res.meta["omega_n1_rpm"] * 2 * np.pi / 60
+    d0 = res.meta["settings"].get("twin_perturbation")
+    labels = []
+    for k, row in t.iterrows():
+        labels.append(classify_row(row, res.record(k), row.gamma * omega_n1,
+                                   res.twin_record(k), d0, max_period, nodes))
+    return labels
+
+
+def _verification(main: list[dict], res: Results, max_period: int) -> pd.DataFrame:
+    """Columns of ``ensemble.verify`` for the main rows, from the copies' labels."""
+    cols: dict[str, list] = {"label_robust": [], "robust_note": []}
+    copies = {name: _label_all(r, max_period, nodes=False) for name, r in res.copies.items()}
+    for name, lab in copies.items():
+        cols[f"motion_{name}"] = [d["motion"] for d in lab]
+        cols[f"period_{name}"] = [d["period"] for d in lab]
+        cols[f"decided_by_{name}"] = [d["decided_by"] for d in lab]
+    for k, m in enumerate(main):
+        labels = {"main": (m["motion"], m["period"], m["_residual"])}
+        labels.update({name: (lab[k]["motion"], lab[k]["period"], lab[k]["_residual"])
+                       for name, lab in copies.items()})
+        ok, note = compare(labels)
+        cols["label_robust"].append(ok)
+        cols["robust_note"].append(note)
+    out = pd.DataFrame(cols)
+    for name in copies:
+        out[f"period_{name}"] = pd.array(out[f"period_{name}"], dtype="Int64")
+    if "half_step" in res.copies:
+        a = res.table[PP_COLS].to_numpy(float)
+        b = res.copies["half_step"].table[PP_COLS].to_numpy(float)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out["pp_change_half_step"] = np.nanmax(np.abs(b / a - 1), axis=1)
+    return out
 
 def _spectra(res: Results, natural_hz, periods: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Peaks of y23 and y26 and the 1x fit, for every variant with a history.
@@ -123,17 +170,14 @@ def _spectra(res: Results, natural_hz, periods: dict) -> tuple[pd.DataFrame, pd.
 def analyse(res: Results, max_period: int = 12, natural_hz=()) -> Tables:
     """Label every variant of ``res`` and build the tables of the module docstring."""
     t = res.table.reset_index(drop=True)
-    omega_n1 = res.meta["omega_n1_rpm"] * 2 * np.pi / 60
-    d0 = res.meta["settings"].get("twin_perturbation")
-    labels = []
-    for k, row in t.iterrows():
-        twin = None if res.twin_log_separation is None else res.twin_log_separation[k]
-        labels.append(classify_row(row, res.poincare[k], row.gamma * omega_n1, twin, d0,
-                                   max_period))
-    lab = pd.DataFrame(labels)
+    labels = _label_all(res, max_period)
+    lab = pd.DataFrame([{k: v for k, v in d.items() if k != "_residual"} for d in labels])
     for col in ("period", "period_y23", "period_y26"):
         lab[col] = pd.array(lab[col], dtype="Int64")
-    variants = pd.concat([t, lab], axis=1)
+    parts = [t, lab]
+    if res.copies:
+        parts.append(_verification(labels, res, max_period))
+    variants = pd.concat(parts, axis=1)
     variants["pp_y23"] = variants["pp_y23_m"]
     variants["pp_y26"] = variants["pp_y26_m"]
     variants["gap_um"] = variants["gap"] * 1e6

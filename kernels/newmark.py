@@ -24,6 +24,10 @@ revolution of N steps (no phase drift over long runs).
 Taichi 1.7 may serve a load with a constant index (u[k, 0]) from before a store with a
 run-time index (u[k, i]) to the same ndarray: every state array is therefore indexed at run
 time only, and the fault DOFs travel in locals.
+
+The rows of the arrays a step writes (u, v, ustar, hist, stats) are padded to whole cache
+lines (``ensemble.batch.padded``): two threads stepping neighbouring variants would otherwise
+write to one line, and its traffic between the cores costs more than the second core gives.
 """
 
 import taichi as ti
@@ -156,9 +160,9 @@ def predict(k, s, steps, fp, par: ti.template(), ipar: ti.template(), P1: ti.tem
     xs = ti.Vector([0.0, 0.0, 0.0], dt=F64)
     uo = ti.Vector([0.0, 0.0, 0.0], dt=F64)
     vo = ti.Vector([0.0, 0.0, 0.0], dt=F64)
-    for i in range(u.shape[1]):
+    for i in range(P1.shape[1]):
         acc_i = cs * wc[k, i] - sn * ws[k, i] + wg[k, i]
-        for j in range(u.shape[1]):
+        for j in range(P1.shape[1]):
             acc_i += P1[k, i, j] * u[k, j] + P2[k, i, j] * v[k, j]
         for m in ti.static(range(L.N_NL)):
             acc_i -= carried * H[k, i, m] * fp[m]
@@ -244,7 +248,7 @@ def correct(k, g, dvdx: F64, H: ti.template(), u: ti.template(), v: ti.template(
             ustar: ti.template()):
     """u_n+1 = u_b - H g, v_n+1 = 2 / dt (u_n+1 - u_n) - v_n; returns q[0:5] at n+1."""
     uout = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0], dt=F64)
-    for i in range(u.shape[1]):
+    for i in range(H.shape[1]):
         acc_i = ustar[k, i]
         for m in ti.static(range(L.N_NL)):
             acc_i -= H[k, i, m] * g[m]
@@ -299,6 +303,7 @@ def record(k, j, uout, extra, rec: ti.template(), slot):
 def revolution(par: ND2, ipar: IND2, P1: ND3, P2: ND3, H: ND3, wc: ND2, ws: ND2, wg: ND2,
                u: ND2, v: ND2, ustar: ND2, fnl: ND2, hist: ND2, stats: ND2, rec: ND3):
     """Advance every active variant by one revolution of its own I_STEPS steps."""
+    ti.loop_config(block_dim=1)  # one variant a task, to the next free thread (runtime.py)
     for k in range(u.shape[0]):
         if ipar[k, L.I_ACTIVE] == 1:
             steps = ipar[k, L.I_STEPS]

@@ -26,8 +26,15 @@ def ensure_init(arch: str = "cpu", threads: int | None = None) -> str:
     archs = {"cpu": ti.cpu, "cuda": ti.cuda, "auto": None}
     if arch not in archs:
         raise ValueError(f"arch {arch!r}; allowed cpu, cuda, auto")
+    # make_cpu_multithreading_loop=False: Taichi 1.7 otherwise cuts a CPU range-for into
+    # one static block per thread of at least 512 iterations, so a batch of fewer than 513
+    # variants ran on one core, and a larger one waited for its costliest block. Without
+    # that pass the loop hands out default_cpu_block_dim = 1 variant at a time to whichever
+    # thread is free. (The pass's switch is not part of Taichi's offline-cache key; the
+    # block size is, so kernels cached under Taichi's defaults are not picked up.)
     kw = dict(default_fp=ti.f64, default_ip=ti.i32, fast_math=False,
-              log_level=ti.WARN, offline_cache=True)
+              log_level=ti.WARN, offline_cache=True, make_cpu_multithreading_loop=False,
+              default_cpu_block_dim=1)
     if threads is not None:
         kw["cpu_max_num_threads"] = int(threads)
     if arch == "auto":

@@ -79,12 +79,15 @@ def test_eps_T_gaps_take_the_rotor_default(model):
     assert t.eps_T.tolist() == [2e6, 1e6]
 
 
-def test_an_undamped_loose_pedestal_is_refused(model):
+def test_a_loose_pedestal_that_never_settles_is_refused(model):
+    """kappa = -4 (k_b1 = 2e-4 N/m) without bolt damping: the pedestal creeps back at
+    k_b1 over the Rayleigh damping of the rotor's mass, ~1e-5 1/s, so 18 e-folds would take
+    years; refused before any step, with the row and the numbers named."""
     from ensemble.engine import Ensemble
 
-    with pytest.raises(VariantError, match=r"row 1 \(variant_id 1\).*nearly\) undamped"):
+    with pytest.raises(VariantError, match=r"row 1 \(variant_id 1\).*slowest mode decays at"):
         Ensemble(model, backend="numpy").run(pd.DataFrame(
-            {"gamma": [1.0, 1.0], "case": "looseness", "kappa": [4, 0], "c_b1": [125, 0]}))
+            {"gamma": [1.0, 1.0], "case": "looseness", "kappa": [4, -4], "c_b1": [125, 0]}))
 
 
 def test_a_prepared_table_prepares_to_itself(model):

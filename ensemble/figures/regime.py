@@ -13,7 +13,10 @@ diverged           black     other labels       yellow
 With ``group_high=False`` P5 ... P12 get a colour each (:data:`HIGH_PERIOD_COLOURS`).
 Grid points missing from the table are drawn hatched grey ("not computed"); cells where the
 rotor touches the stop (``rub_contact``) can be hatched, and the rub boundary (edges between
-touching and free cells) is drawn as a thick line.
+touching and free cells) is drawn as a thick line. Cells whose label is not robust
+(``label_robust`` false: a copy at half the step or from a nudged start got another label,
+``ensemble.verify``) are greyed and cross-hatched in black, so that a reader sees which cells
+of the map are claims and which are not.
 """
 
 from __future__ import annotations
@@ -66,7 +69,8 @@ def _ticks(vals: np.ndarray, col: str) -> list[str]:
 def regime_map(variants: pd.DataFrame, x: str = "gamma", y: str = "kappa",
                case: str | None = None, motion_col: str = "motion", group_high: bool = True,
                contact_col: str = "rub_contact", contact_mark: str | None = "hatch",
-               boundary: bool = True, labels: bool | None = None, fig=None):
+               boundary: bool = True, labels: bool | None = None,
+               robust_col: str = "label_robust", fig=None):
     """Cells of the (``x``, ``y``) grid coloured by motion type, for one ``case``.
 
     The axes are categorical (one column / row per distinct value, ticks at the values, in
@@ -74,8 +78,9 @@ def regime_map(variants: pd.DataFrame, x: str = "gamma", y: str = "kappa",
     (delta_1 = inf) are drawn as equal cells. ``labels``: the abbreviated motion in each
     cell (readable in grey-scale print; default: only on grids of at most DENSE cells a
     side, where the text still fits). ``contact_mark``: 'hatch', 'dot' (a black dot in
-    the cell's corner) or None for the cells that touch the stop. Legends: the motion types
-    present (abbreviation in brackets), then the markers.
+    the cell's corner) or None for the cells that touch the stop. ``robust_col``: cells
+    where it is false are greyed and cross-hatched (absent column: none). Legends: the
+    motion types present (abbreviation in brackets), then the markers.
     """
     v = variants
     if case is not None:
@@ -96,6 +101,9 @@ def regime_map(variants: pd.DataFrame, x: str = "gamma", y: str = "kappa",
     contact = np.zeros_like(code, dtype=bool)
     if contact_col in v:
         contact[iy, ix] = v[contact_col].fillna(False).astype(bool).to_numpy()
+    shaky = np.zeros_like(code, dtype=bool)
+    if robust_col in v:
+        shaky[iy, ix] = ~v[robust_col].fillna(True).astype(bool).to_numpy()
     present = [c for c in order if c in cats]
     with plt.rc_context({**RC, "hatch.linewidth": 0.6}):
         if fig is None:
@@ -122,6 +130,9 @@ def regime_map(variants: pd.DataFrame, x: str = "gamma", y: str = "kappa",
             ax.plot(touch[1] + 0.33, touch[0] + 0.3, "o", ms=3, color="k", mec="w", mew=0.5)
         elif contact_mark is not None:
             raise ValueError(f"contact_mark {contact_mark!r}; allowed 'hatch', 'dot', None")
+        for j, i in zip(*np.nonzero(shaky & (code >= 0)), strict=True):
+            ax.add_patch(Rectangle((i - 0.5, j - 0.5), 1, 1, facecolor=(0.5, 0.5, 0.5, 0.55),
+                                   hatch="xxx", edgecolor=(0, 0, 0, 0.7), lw=0))
         if boundary:
             _boundary(ax, contact, code >= 0)
         if labels:
@@ -157,6 +168,10 @@ def regime_map(variants: pd.DataFrame, x: str = "gamma", y: str = "kappa",
                                 label="rotor touches\nthe stop"))
         if boundary and contact.any() and (~contact & (code >= 0)).any():
             extra.append(Line2D([], [], color="k", lw=2.0, label="rub boundary"))
+        if (shaky & (code >= 0)).any():
+            extra.append(Patch(facecolor=(0.5, 0.5, 0.5, 0.55), edgecolor=(0, 0, 0, 0.7),
+                               hatch="xxx", label="label not robust\n(half step or\nnudged "
+                                                  "start differs)"))
         if (code < 0).any():
             extra.append(Patch(facecolor=MISSING_COLOUR, edgecolor="#bbbbbb", hatch="xx",
                                label="not computed"))
