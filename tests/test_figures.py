@@ -20,7 +20,8 @@ def run(taichi_cpu):
     from ensemble.engine import Ensemble
     from ensemble.newmark import IntegrationSettings
 
-    ens = Ensemble(settings=IntegrationSettings(record_revs=32))
+    # (a fixed transient: the figures, not the settling, are under test here)
+    ens = Ensemble(settings=IntegrationSettings(record_revs=32, transient_revs=150))
     rows = [{"gamma": g, "case": c, "gap": 80e-6, "kappa": 4, "record": True, "study": "speed"}
             for c in ("rub", "coupled") for g in SPEEDS]
     rows += [{"gamma": g, "case": "healthy", "gap": 80e-6, "kappa": 4, "record": True,
