@@ -155,6 +155,24 @@ def main(argv=None) -> int:
             print(f"{line} labels {c['paper']:.3f} / {c['atlas']:.3f} / {c['all']:.3f}{against}"
                   f"  transient {tr:.3f} (paper {tr_paper:.3f})  pp {100 * c['pp_median']:.3g}"
                   f" / {100 * c['pp_p95']:.3g} / {100 * c['pp_max']:.3g} %")
+    finest = runs[("located", max(res))]
+    print(f"\npp amplitude of y23 and y26 against the finest run (located, {max(res)} points "
+          f"per period), variants periodic with the same period in both (median relative error):")
+    for switching, resolutions in (("located", res), ("endpoint", end)):
+        pts = []
+        for ppp in resolutions:
+            if switching == "located" and ppp == max(res):
+                continue
+            m = runs[switching, ppp].merge(finest, on=["group", "variant_id"],
+                                           suffixes=("", "_fine"))
+            m = m[(m.motion == m.motion_fine) & m.motion.str.match(r"^P\d+$")]
+            err = np.abs(np.concatenate([m.pp_y23_m / m.pp_y23_m_fine - 1,
+                                         m.pp_y26_m / m.pp_y26_m_fine - 1]))
+            pts.append((ppp, float(np.median(err)), len(m)))
+            print(f"  {switching:8s} {ppp:3d}: {100 * pts[-1][1]:.3g} % ({len(m)} variants)")
+        if len(pts) >= 2:
+            order = -np.polyfit(np.log([p for p, *_ in pts]), np.log([e for _, e, _ in pts]), 1)[0]
+            print(f"  {switching:8s} fitted order of the median error: {order:.2f}")
     fine = runs.get(("located", 2 * opts.default))
     if fine is None:
         print(f"no located run at {2 * opts.default} points per period: no RESULT")

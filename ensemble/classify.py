@@ -5,7 +5,8 @@ Order of decisions (``classify_motion``):
 1. Steady state (``steady.check_steady``) on the Poincare record: not steady -> 'transient'
    (a periodic orbit that still drifts by more than the repeat tolerance or whose period is not
    resolved from a smaller one; an aperiodic record whose statistics or line amplitudes change
-   between halves, or that has a significant trend).
+   between halves, that has a significant trend, or whose slowest motion completes fewer than
+   eight cycles in the record).
 2. Period (``poincare.detect_period``): smallest p <= max_period that repeats within 1e-3 of the
    attractor extent -> 'P{p}'. A period above max_period is aperiodic here; the indicators then
    normally find it regular, i.e. 'quasi-periodic'.
@@ -32,7 +33,7 @@ import pandas as pd
 from . import chaos
 from .poincare import FLOOR_REL, MAX_PERIOD, RTOL, as_samples
 from .spectrum import spectrum_peaks
-from .steady import RATIO_TOL, SteadyState, check_steady
+from .steady import RATIO_TOL, SLOW_TOL, SteadyState, check_steady
 
 
 @dataclass(frozen=True)
@@ -143,6 +144,8 @@ def classify_motion(
     ind: dict[str, Indicator] = {}
     if st.period is not None:
         value, thr, what = st.drift, rtol, "raw repeat residual"
+    elif st.reason == "slow content":
+        value, thr, what = st.slow, SLOW_TOL, "share of a channel's variance below 8 cycles"
     else:
         value, thr, what = max(st.spread_ratio, st.extent_ratio), RATIO_TOL, "halves ratio"
     ind["steady"] = Indicator(value, thr, "steady" if st.steady else "transient",

@@ -107,7 +107,9 @@ def write_report(out, tables: Tables) -> Path:
             add(regime.regime_map(v, x=reg["x"], y=reg["y"], case=case),
                 f"regime_{case}_{reg['x']}_{reg['y']}.png",
                 f"Regime map: {waveforms.case_name(case)}",
-                "Motion type over the two swept axes; hatched cells touch the stop.")
+                "Motion type over the two swept axes; hatched cells touch the stop; grey "
+                "cross-hatched cells have a label that is not robust (another label at half "
+                "the step or from a nudged start).")
     caption = _campbell(tables, figdir / "campbell.png")
     if caption:
         figs.append(("Campbell diagram", f"{FIG_DIR}/campbell.png", caption))

@@ -38,9 +38,19 @@ Two branches, chosen by the period check of ``poincare.detect_period`` on the la
      samples of Ueda's chaotic attractor the largest t was 6.1 (99th percentile 5.0), so chaos
      passes; a drift of the mean of an aperiodic set gives t >> 8.
 
+   * slow content: per channel, the share of the (Hann-windowed, mean-free) variance at fewer
+     than SLOW_CYCLES = 8 cycles per record. Not steady ('slow content') if it exceeds
+     SLOW_TOL = 0.5 in any channel: the record then holds fewer than eight cycles of the
+     motion that dominates that channel (a slow relaxation, a torus with a small rotation
+     number, a slowly beating one), too few for the chaos indicators, which read such a
+     record as diffusion (0-1 test) or as broadband (spectrum): a loosened pedestal on a
+     2 N/m bolt creeps down for ~80 revolutions and bounces off its base, three times in 256
+     revolutions (share 0.87), and was called chaotic. Over 73 windows of 256 samples of
+     Ueda's chaotic attractor the largest share was 0.30; the logistic map at r = 4 0.12.
+
 A quasi-periodic orbit whose rotation number is so close to a rational that the record does not
 fill its invariant curve also fails these tests: the record is then too short to decide, and
-'transient' is the honest answer.
+'transient' is the honest answer (``ensemble.settle`` then tries a longer record).
 """
 
 from __future__ import annotations
@@ -68,6 +78,8 @@ N_BLOCKS = 8
 LINE_SNR = 10.0
 LINE_TOL = 0.01
 LINE_SIGMA = 5.0
+SLOW_CYCLES = 8
+SLOW_TOL = 0.5
 
 
 @dataclass(frozen=True)
@@ -76,7 +88,7 @@ class SteadyState:
 
     steady: bool
     reason: str  # 'periodic' | 'drift' | 'unresolved period' | 'halves differ'
-    #              | 'line changes' | 'trend' | 'aperiodic, stationary'
+    #              | 'line changes' | 'trend' | 'slow content' | 'aperiodic, stationary'
     period: int | None  # period of the tail (the one it drifts toward when reason == 'drift')
     drift: float  # raw repeat residual r_p at that period (<= rtol: steady), nan if aperiodic
     mean_shift: float  # halves, max over channels, / scale
@@ -86,6 +98,7 @@ class SteadyState:
     trend: float  # largest |fitted change| of block mean/std over the record, / scale
     trend_t: float  # t-statistic of that trend
     period_check: PeriodResult
+    slow: float = float("nan")  # largest share of a channel's variance below SLOW_CYCLES
 
 
 def _half_stats(s: np.ndarray, scale: np.ndarray, rtol: float) -> tuple[float, float, float]:
@@ -160,6 +173,22 @@ def block_trend(
     return float(abs(change[j])), float(t[j])
 
 
+def slow_content(s: np.ndarray, *, cycles: int = SLOW_CYCLES) -> float:
+    """Largest share over channels of the mean-free, Hann-windowed variance at fewer than
+    ``cycles`` cycles per record (module doc); nan if no channel varies."""
+    worst = float("nan")
+    w = np.hanning(s.shape[0])
+    for c in range(s.shape[1]):
+        x = s[:, c] - s[:, c].mean()
+        if not np.ptp(x) > 0:
+            continue
+        power = np.abs(np.fft.rfft(x * w)) ** 2
+        total = power[1:].sum()
+        share = float(power[1:cycles].sum() / total) if total > 0 else 0.0
+        worst = share if not share <= worst else worst
+    return worst
+
+
 def check_steady(
     samples: np.ndarray,
     *,
@@ -190,12 +219,16 @@ def check_steady(
         return SteadyState(reason == "periodic", reason, pc.period, drift, shift, spread, ext,
                            float("nan"), trend, t, pc)
     lc = line_change(s, line_tol=line_tol)
+    slow = slow_content(s)
     if shift > shift_tol or spread > ratio_tol or ext > ratio_tol:
         verdict, reason = False, "halves differ"
     elif lc > line_tol:
         verdict, reason = False, "line changes"
     elif trend > trend_tol and t > t_crit:
         verdict, reason = False, "trend"
+    elif slow > SLOW_TOL:
+        verdict, reason = False, "slow content"
     else:
         verdict, reason = True, "aperiodic, stationary"
-    return SteadyState(verdict, reason, None, float("nan"), shift, spread, ext, lc, trend, t, pc)
+    return SteadyState(verdict, reason, None, float("nan"), shift, spread, ext, lc, trend, t, pc,
+                       slow)

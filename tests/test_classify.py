@@ -167,3 +167,23 @@ def test_peaks_table_from_time_series():
 def test_short_record_is_refused():
     with pytest.raises(ValueError):
         classify_motion(logistic(4.0, n=50))
+
+
+def _relaxation(n, period=80.0):
+    """A slow relaxation oscillation: a displacement that creeps down and is kicked back up
+    once every ``period`` samples, and a velocity that rings out after each kick (the
+    loosened pedestal on a 2 N/m bolt, strobed once a revolution, looks like this)."""
+    phase = (np.arange(n) / period) % 1.0
+    return np.column_stack([1.0 - phase, -0.01 + 0.5 * np.exp(-40 * phase)])
+
+
+def test_a_record_of_three_slow_cycles_is_too_short():
+    """Three cycles of a P80 relaxation in 256 samples: the chaos indicators read the slow
+    creep as diffusion (0-1 test) and as broadband (spectrum) and called it chaotic; with
+    fewer than eight cycles of its dominant motion the record is too short to decide."""
+    c = classify_motion(_relaxation(256))
+    assert c.motion == "transient" and "slow content" in c.decided_by
+    assert c.indicators["steady"].value > 0.5
+    # Chaos with its slow content does not trip the check (Ueda: largest share 0.30).
+    sec = known.duffing(7.5, 256)[0]
+    assert classify_motion(sec).motion == "chaotic"

@@ -18,9 +18,13 @@ from .regime import MOTION_COLOURS, motion_category
 
 SWEEPS = ("gamma", "speed_rpm", "kappa", "k_b1", "c_b1", "delta_1", "gap", "mu",
           "unbalance_scale")
-TAIL = ("motion", "period", "rub_contact", "contact_fraction", "impacts_per_rev",
+TAIL = ("motion", "period", "label_robust", "motion_half_step", "motion_perturbed",
+        "transient_revs", "rub_contact", "contact_fraction", "impacts_per_rev",
         "max_normal_force_N", "liftoff_fraction", "base_contacts_per_rev", "diverged")
 HEADERS = {"variant_id": "id", "rub_contact": "touches stop", "gamma": "γ",
+           "label_robust": "label robust", "motion_half_step": "at half the step",
+           "motion_perturbed": "from a nudged start",
+           "transient_revs": "revolutions to settle",
            "speed_rpm": "speed (r/min)", "kappa": "κ",
            "k_b1": "k<sub>b1</sub> (N/m)", "c_b1": "c<sub>b1</sub> (N s/m)",
            "delta_1": "δ<sub>1</sub> (mm)", "gap": "g<sub>0</sub> (µm)", "mu": "μ",
