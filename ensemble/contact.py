@@ -1,5 +1,5 @@
 """Rotor-stator rub at a fixed point: penalty / augmented-Lagrangian normal force and
-Coulomb friction with a stick/slip return map (MODEL.md section 4, [5]-[11]).
+Coulomb friction with a stick/slip return map (docs/model.md s. 5, [5]-[11]).
 
 Normal (stop in the +n direction, penetration p = x_n - g_0, x_n the rotor's displacement
 towards the stop):

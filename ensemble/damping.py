@@ -1,4 +1,4 @@
-"""Rayleigh damping of the rotor, C_s = alpha M + beta K (MODEL.md [13]-[14])."""
+"""Rayleigh damping of the rotor, C_s = alpha M + beta K (docs/model.md s. 2, [13]-[14])."""
 
 from __future__ import annotations
 

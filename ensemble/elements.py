@@ -1,6 +1,6 @@
 """Element matrices: Timoshenko shaft element, rigid disc, bearing and pedestal springs.
 
-DOFs of a node, in this order: ``[y, z, theta_y, theta_z]`` (MODEL.md section 1); the
+DOFs of a node, in this order: ``[y, z, theta_y, theta_z]`` (docs/model.md s. 1); the
 shaft spins about +x at Omega (rad/s), so a forward whirl turns from +y towards +z.
 
 A shaft element is built from one planar Timoshenko beam (Friswell, Penny, Garvey & Lees,

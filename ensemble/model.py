@@ -1,6 +1,6 @@
 """Finite-element assembly of the rotor: M, K, C, G and the unbalance load.
 
-Equation of motion (MODEL.md [12], faults left out):
+Equation of motion (docs/model.md s. 2, [12], faults left out):
 
     M u'' + (C + Omega G) u' + K u = Omega^2 Re(f_u exp(i Omega t))
 

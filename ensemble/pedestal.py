@@ -1,4 +1,4 @@
-"""Loosened bearing pedestal: piecewise-linear base stiffness and damping (MODEL.md s. 3).
+"""Loosened bearing pedestal: piecewise-linear base stiffness and damping (docs/model.md s. 4).
 
 y_p is the pedestal's vertical displacement (m): y_p < 0 pressed into the base, 0 <= y_p
 lifted off (held by the intact bolts, k_b1), y_p > delta_1 the loosened bolts stretched too.

@@ -1,4 +1,4 @@
-"""Rotor files: TOML in the form of ``shared/spec/ROTOR.toml``, loaded and validated.
+"""Rotor files: TOML in the form of the built-in ``ensemble/data/default_rotor.toml``, loaded and validated.
 
 Every error is a :class:`RotorFileError` naming the key (``[disc 2].node``) and the values
 allowed, raised before any computation. Units are SI throughout the file.
@@ -376,7 +376,7 @@ def load_rotor(path: str | Path | None = None) -> RotorSpec:
     """Read and validate a rotor file; ``None`` gives the built-in default rotor."""
     if path is None:
         text = resources.files("ensemble.data").joinpath("default_rotor.toml").read_text()
-        source = "built-in default rotor (reconstruction, shared/spec/ROTOR.toml)"
+        source = "built-in default rotor (a reconstruction, docs/model.md section 8)"
     else:
         p = Path(path)
         if not p.is_file():

@@ -71,7 +71,7 @@ def c_b1_of_kappa(kappa):
 
 
 def k_b1_of_kappa(kappa):
-    """k_b1 = 2 x 10^kappa N/m (MODEL.md section 3)."""
+    """k_b1 = 2 x 10^kappa N/m (docs/model.md s. 4)."""
     return 2.0 * 10.0 ** np.asarray(kappa, dtype=float)
 
 

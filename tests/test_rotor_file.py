@@ -23,7 +23,7 @@ def _edit(old, new, count=1):
 def test_default_rotor_loads():
     spec = load_rotor()
     assert spec.shaft.n_nodes == 26 and len(spec.discs) == 2
-    assert spec.discs[0].mass == pytest.approx(0.5155, abs=5e-4)  # ROTOR.toml's comment
+    assert spec.discs[0].mass == pytest.approx(0.5155, abs=5e-4)  # the rotor file's comment
     assert spec.rub.node == 23 and spec.rub.gap == 80e-6 and spec.rub.mu == 0.3
     assert spec.pedestals[0].mass == 1.256 and spec.bearings[1].pedestal == "right"
     assert sum(spec.shaft.element_lengths) == pytest.approx(0.85)

@@ -24,7 +24,7 @@ def test_defaults_and_kappa_rule(model):
     assert t.k_b2.tolist() == [2e8 - 2e4, 2e8 - 2.0] and t.delta_1.tolist() == [math.inf] * 2
     assert t.rub.tolist() == [True, True] and t.looseness.tolist() == [False, True]
     assert t.speed_rpm.tolist() == [1680.0, 3360.0]
-    # MODEL.md's table: c_b1 halves per step of kappa.
+    # docs/model.md s. 4: c_b1 halves per step of kappa.
     np.testing.assert_allclose(c_b1_of_kappa(np.arange(9)),
                                [7.8125, 15.625, 31.25, 62.5, 125, 250, 500, 1000, 2000])
 
