@@ -80,14 +80,14 @@ def run_reference(model: RotorModel, row: pd.Series, steps_per_rev: int, revs: i
                                                 "simplified": SIMPLIFIED}[row["pedestal_law"]]
 
     def branch(y):
-        """0 pressed (or healthy), 1 lifted within delta_1, 2 past it (docs/model.md s. 4, [2]-[3])."""
+        """0 pressed (or healthy), 1 lifted within delta_1, 2 past it (docs/model.md s. 4)."""
         if law == HEALTHY or y < 0:
             return 0
         return 1 if (y < row["delta_1"] or (law == EXACT and y == row["delta_1"])) else 2
 
     def forces(x, xd, x_old_t, y_p_old, f_t_prev):
         """Fault force on (y_rub, z_rub, y_p), its tangent, F_N, F_T and the contact state
-        (scalar arithmetic: docs/model.md s. 4-5, [2]-[4] and [9]-[11], written out once more here)."""
+        (scalar arithmetic, docs/model.md s. 4-5, written out once more here)."""
         f, J = np.zeros(3), np.zeros((3, 3))
         F_N = F_T = 0.0
         state = 1

@@ -1,4 +1,4 @@
-"""Rotor files: TOML in the form of the built-in ``ensemble/data/default_rotor.toml``, loaded and validated.
+"""Rotor files: TOML in the form of ``ensemble/data/default_rotor.toml``, loaded and checked.
 
 Every error is a :class:`RotorFileError` naming the key (``[disc 2].node``) and the values
 allowed, raised before any computation. Units are SI throughout the file.

@@ -18,10 +18,10 @@ def default_model():
 
 def test_default_rotor_critical_speeds(default_model):
     crit = [c for c in critical_speeds(default_model.matrices(), 20000) if c.whirl == "forward"]
-    # Calibration targets of the reconstruction (docs/model.md s. 8): 1680 and 6450 r/min within 1 %.
+    # Calibration targets of the reconstruction (docs/model.md s. 8): 1680, 6450 r/min, 1 %.
     assert crit[0].rpm == pytest.approx(1680.0, rel=0.01)
     assert crit[1].rpm == pytest.approx(6450.0, rel=0.01)
-    # The default rotor file quotes 1680.4 and 6451.8 from two independent models (its own FE and ROSS).
+    # The rotor file quotes 1680.4 and 6451.8 from two independent models (its own FE and ROSS).
     assert crit[0].rpm == pytest.approx(1680.4, abs=0.5)
     assert crit[1].rpm == pytest.approx(6451.8, abs=1.0)
 
