@@ -29,11 +29,11 @@ from .batch import build_batch, linear_part
 from .craig_bampton import craig_bampton, default_retained
 from .model import RotorModel
 from .newmark import IntegrationSettings, slowest_decay_rate
-from .results import POINCARE_CHANNELS, Results
+from .results import N_POINCARE, Results
 from .rotor_file import RotorSpec, load_rotor
 from .variants import prepare
 
-OUT_Q = list(L.Q_OUT)  # y23 z23 y26 z26 y_p
+OUT_Q = list(L.Q_OUT)  # rub y, z; pedestal bearing y, z; y_p (ensemble.channels)
 
 
 def _threadpool_limit():
@@ -122,7 +122,7 @@ class Ensemble:
                             self.model.spec.rub.direction, self.decay_rate, s)
         step = self._stepper()
         V = batch.n_variants
-        win = settle.Windows(batch.transient[:V], s, len(POINCARE_CHANNELS))
+        win = settle.Windows(batch.transient[:V], s, N_POINCARE)
         n_rec = int((batch.rec_slots >= 0).sum())
         histories = np.full((n_rec, s.record_revs, s.samples_per_rev, L.N_REC), np.nan)
         omega = batch.par[:V, L.P_OMEGA]

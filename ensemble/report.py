@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .channels import Channels
 from .figures.style import save
 from .tables import Tables
 
@@ -25,8 +26,14 @@ def _config(tables: Tables) -> dict:
     meta = tables.meta
     cfg = dict(meta.get("report") or {})
     axes = meta.get("axes") or {}
+    ch = Channels.of_meta(meta)
     cfg.setdefault("swept", next(iter(axes), "gamma"))
-    cfg.setdefault("cascade_dofs", ["y23"])
+    cfg.setdefault("cascade_dofs", [ch.rub_y])
+    bad = [d for d in cfg["cascade_dofs"] if d not in ch.dofs]
+    if bad:
+        raise ValueError(f"[report].cascade_dofs: {bad[0]!r} is not an output of this rotor; "
+                         f"allowed {', '.join(ch.dofs)} (rub node {ch.rub_node}, pedestal "
+                         f"bearing node {ch.bearing_node})")
     cfg.setdefault("compare", [])
     cfg.setdefault("at", [])
     return cfg
@@ -57,6 +64,7 @@ def write_report(out, tables: Tables) -> Path:
     figdir = out / FIG_DIR
     figdir.mkdir(parents=True, exist_ok=True)
     cfg = _config(tables)
+    ch = Channels.of_meta(tables.meta)
     v, h, p = tables.variants, tables.histories, tables.poincare
     sweep = cfg["swept"]
     figs: list[tuple[str, str, str]] = []
@@ -88,14 +96,15 @@ def write_report(out, tables: Tables) -> Path:
                 name = f"compare_{pair[0]}_{pair[1]}_{sweep}_{value:g}.png"
                 add(waveforms.comparison_figure(v, h, value, cases=tuple(pair), sweep=sweep),
                     name, f"{' vs '.join(waveforms.case_name(c) for c in pair)}, "
-                    f"{sweep} = {value:g}", "Time waveform of y23, orbit at node 23, normal "
+                    f"{sweep} = {value:g}", f"Time waveform of {ch.rub_y}, orbit at node "
+                    f"{ch.rub_node}, normal "
                     "contact force and contact state, two cases overlaid.")
         loose = [c for c in ("looseness", "coupled") if c in cases]
         for value in cfg["at"] if loose else []:
             add(waveforms.pedestal_figure(v, h, value, cases=tuple(loose), sweep=sweep),
                 f"pedestal_{sweep}_{value:g}.png", f"Pedestal, {sweep} = {value:g}",
                 "Pedestal displacement y_p (lifted intervals shaded) and the orbit at "
-                "node 26.")
+                f"node {ch.bearing_node}.")
     if len(p) and one_axis:
         for dof in cfg["cascade_dofs"]:
             add(bifurcation.bifurcation_figure(v, p, dof=dof, sweep=sweep),

@@ -8,7 +8,9 @@ and what the engine measured over the recorded window:
   ``max_normal_force_N``; ``max_penetration_m``: deepest reach past the stop;
 - ``liftoff_fraction``: share of steps with the pedestal lifted (y_p > 0);
   ``base_contacts_per_rev``: pedestal landings on its base per revolution;
-- ``pp_<dof>_m``: peak-to-peak displacement (m) of y23, z23, y26, z26, y_p;
+- ``pp_<dof>_m``: peak-to-peak displacement (m) of the five output DOFs, named from the
+  rotor's nodes (``ensemble.channels``: y23, z23, y26, z26, y_p for the default rotor), whose
+  roles ``rub_node`` and ``pedestal_bearing_node`` are columns too;
 - ``diverged``, ``newton_failures`` (steps whose Newton iteration did not converge),
   ``newton_iters_mean``; ``steps_per_rev``, ``dt_s``, ``record_revs``;
 - ``transient_revs``: revolutions integrated before the recorded window, i.e. what the
@@ -31,10 +33,9 @@ import pandas as pd
 from kernels import layout as L
 
 from . import __version__
+from .channels import Channels
 
-OUT_DOFS = ("y23", "z23", "y26", "z26", "y_p")
-POINCARE_CHANNELS = OUT_DOFS + tuple(f"v_{d}" for d in OUT_DOFS)
-HISTORY_CHANNELS = ("y23", "z23", "y26", "z26", "y_p", "F_N", "F_T", "state")
+N_POINCARE = 10  # Poincare channels: five displacements and their velocities
 
 
 @dataclass
@@ -54,7 +55,10 @@ class Results:
         V = batch.n_variants
         st = batch.stats[:V]
         s = engine.settings
+        ch = Channels.of_spec(engine.model.spec)
         out = table.copy()
+        out["rub_node"] = ch.rub_node
+        out["pedestal_bearing_node"] = ch.bearing_node
         planned, transient, length = win.planned, win.start, win.length
         steps_rec = np.where(st[:, L.S_STEPS] > 0, st[:, L.S_STEPS], np.nan)
         out["steps_per_rev"] = batch.steps[:V]
@@ -75,8 +79,8 @@ class Results:
             reach - batch.par[:V, L.P_STOP], 0.0), np.nan)
         out["liftoff_fraction"] = st[:, L.S_LIFT] / steps_rec
         out["base_contacts_per_rev"] = st[:, L.S_BASE_CONTACTS] / length
-        for c, name in enumerate(OUT_DOFS):
-            out[f"pp_{name}_m"] = st[:, L.S_MAX + c] - st[:, L.S_MIN + c]
+        for c, col in enumerate(ch.pp_columns):
+            out[col] = st[:, L.S_MAX + c] - st[:, L.S_MIN + c]
         diverged = st[:, L.S_DIVERGED] > 0
         out["diverged"] = diverged
         out["newton_failures"] = st[:, L.S_NEWTON_FAIL].astype(np.int64)
@@ -98,7 +102,7 @@ class Results:
             dt_sample = 2 * np.pi / batch.par[k, L.P_OMEGA] / s.samples_per_rev
             t0 = (transient[k] + length[k] - s.record_revs) * 2 * np.pi / batch.par[
                 k, L.P_OMEGA]
-            frame = pd.DataFrame(h, columns=HISTORY_CHANNELS)
+            frame = pd.DataFrame(h, columns=ch.history)
             frame.insert(0, "t_s", t0 + dt_sample * np.arange(1, n + 1))
             frame["state"] = frame["state"].round().astype("Int8")
             hist[int(ids[k])] = frame
@@ -112,6 +116,7 @@ class Results:
             "cutoff_hz": engine.reduced.cutoff_hz,
             "beta_on": engine.model.spec.damping.beta_on,
             "omega_n1_rpm": engine.model.omega_n1_rpm,
+            **ch.roles(),
             "backend": engine.backend,
             "arch": engine.arch,
             "reading": ("gravity on: rub gap measured from the static equilibrium, the "
@@ -121,6 +126,11 @@ class Results:
         }
         return cls(out, poincare, hist, twin_log, meta, long_poincare=long,
                    long_twin=dict(win.long_twin))
+
+    @property
+    def channels(self) -> Channels:
+        """Names of the output channels (from the rotor's node numbers)."""
+        return Channels.of_meta(self.meta)
 
     def record(self, k: int) -> np.ndarray:
         """Poincare samples of row k's labelled window (longer than record_revs for the
@@ -150,12 +160,12 @@ class Results:
         ids = self.table["variant_id"].to_numpy()
         for k in range(len(ids)):
             rec = self.record(k)
-            f = pd.DataFrame(rec, columns=POINCARE_CHANNELS)
+            f = pd.DataFrame(rec, columns=self.channels.poincare)
             f.insert(0, "rev", np.arange(len(rec)))
             f.insert(0, "variant_id", ids[k])
             frames.append(f)
         if not frames:
-            return pd.DataFrame(columns=["variant_id", "rev", *POINCARE_CHANNELS])
+            return pd.DataFrame(columns=["variant_id", "rev", *self.channels.poincare])
         return pd.concat(frames, ignore_index=True)
 
     def row(self, variant_id: int) -> pd.Series:

@@ -3,17 +3,21 @@
 ``analyse(results)`` labels every variant and returns :class:`Tables`:
 
 - ``variants``: parameters, engine measures (``ensemble.results``), and
-  ``motion``/``period`` judged from the whole recorded state (the Poincare samples of
-  y23, z23, y26, z26, y_p and their velocities), ``motion_y23``/``motion_y26`` judged from
-  that node's vertical displacement and velocity alone (the way the source reads its
+  ``motion``/``period`` judged from the whole recorded state (the Poincare samples of the
+  five output DOFs and their velocities), ``motion_<y rub>``/``motion_<y bearing>`` judged
+  from that node's vertical displacement and velocity alone (the way the source reads its
   spectra), each with ``decided_by`` and the indicator values (``*_steady``,
   ``*_period_residual``, ``*_zero_one_K``, ``*_lyapunov_per_rev``, ``*_broadband``), the
-  peak-to-peak amplitudes ``pp_y23``/``pp_y26`` (m) and, for variants with a history, the
-  1x amplitude (m) and phase (deg, x = A cos(Omega t + phase)) at y23 and y26;
+  peak-to-peak amplitudes ``pp_<y rub>``/``pp_<y bearing>`` (m) and, for variants with a
+  history, the 1x amplitude (m) and phase (deg, x = A cos(Omega t + phase)) there;
 - ``poincare``: variant_id, rev, the 10 channels (m, m/s);
 - ``peaks``: spectrum peaks of recorded variants: variant_id, dof, freq_hz, amplitude_m,
   order (f / f_run), label ('1x', '1x/2', '2x+fn1', ...), snr;
-- ``histories``: variant_id, t_s, y23 ... y_p (m), F_N, F_T (N), state.
+- ``histories``: variant_id, t_s, the five displacements (m), F_N, F_T (N), state.
+
+Channel names come from the rotor's node numbers (``ensemble.channels``): y23 for the rub
+node and y26 for the pedestal bearing of the default rotor, so ``motion_y23``, ``pp_y26``,
+...; the columns ``rub_node`` and ``pedestal_bearing_node`` say which is which.
 
 Channel scales for the period tolerance come from the engine's peak-to-peak amplitudes
 (velocities: Omega x that), so a channel that is ~0 at the section does not pass noise off
@@ -27,13 +31,13 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from .channels import Channels
 from .classify import Classification, classify_channel, classify_motion
-from .results import OUT_DOFS, Results
+from .results import Results
 from .settle import channel_scale
 from .spectrum import fit_1x, spectrum_peaks
 from .verify import compare
 
-PP_COLS = [f"pp_{d}_m" for d in OUT_DOFS]
 INDICATORS = {"steady": "steady", "period": "period_residual", "zero_one": "zero_one_K",
               "lyapunov": "lyapunov_per_rev", "spectrum": "broadband"}
 
@@ -60,28 +64,30 @@ def _columns(prefix: str, c: Classification | None, reason: str = "") -> dict:
 
 
 def classify_row(row: pd.Series, samples: np.ndarray, omega: float, twin=None,
-                 twin_d0=None, max_period: int = 12, nodes: bool = True) -> dict:
+                 twin_d0=None, max_period: int = 12, nodes: bool = True,
+                 channels: Channels | None = None) -> dict:
     """Labels and indicators of one variant (see the module docstring); ``nodes=False``
     labels the whole state only. The key ``_residual`` holds the repeat residual of every
     candidate period of the whole-state label (for ``ensemble.verify.compare``)."""
+    ch = channels or Channels.of_table(row.to_frame().T)
+    node_labels = (f"motion_{ch.rub_y}", f"motion_{ch.bearing_y}")
     if bool(row.get("diverged", False)):
         out = {**_columns("motion", None, "diverged"), "_residual": None}
         if nodes:
-            out.update({**_columns("motion_y23", None, "diverged"),
-                        **_columns("motion_y26", None, "diverged")})
+            for prefix in node_labels:
+                out.update(_columns(prefix, None, "diverged"))
         return out
-    scale = channel_scale(row[PP_COLS].to_numpy(float), omega)
+    scale = channel_scale(row[ch.pp_columns].to_numpy(float), omega)
     kw = dict(max_period=max_period)
     twin_kw = {}
     if twin is not None and np.isfinite(twin).all():
         twin_kw = dict(twin_log_separation=twin + np.log(twin_d0), twin_renormalised=True,
                        twin_d0=twin_d0)
     jobs = [("motion", lambda: classify_motion(samples, channel_scale=scale, **kw, **twin_kw))]
-    if nodes:
-        jobs += [("motion_y23", lambda: classify_channel(
-                     samples[:, 0], samples[:, 5], channel_scale=scale[[0, 5]], **kw)),
-                 ("motion_y26", lambda: classify_channel(
-                     samples[:, 2], samples[:, 7], channel_scale=scale[[2, 7]], **kw))]
+    if nodes:  # y of the node, displacement (channel c) and velocity (c + 5)
+        for prefix, c in zip(node_labels, (0, 2), strict=True):
+            jobs.append((prefix, lambda c=c: classify_channel(
+                samples[:, c], samples[:, c + 5], channel_scale=scale[[c, c + 5]], **kw)))
     out = {"_residual": None}
     for prefix, fn in jobs:
         try:
@@ -101,9 +107,10 @@ def _label_all(res: Results, max_period: int, nodes: bool = True) -> list[dict]:
     omega_n1 = res.meta["omega_n1_rpm"] * 2 * np.pi / 60
     d0 = res.meta["settings"].get("twin_perturbation")
     labels = []
+    ch = res.channels
     for k, row in t.iterrows():
         labels.append(classify_row(row, res.record(k), row.gamma * omega_n1,
-                                   res.twin_record(k), d0, max_period, nodes))
+                                   res.twin_record(k), d0, max_period, nodes, ch))
     return labels
 
 
@@ -126,29 +133,33 @@ def _verification(main: list[dict], res: Results, max_period: int) -> pd.DataFra
     for name in copies:
         out[f"period_{name}"] = pd.array(out[f"period_{name}"], dtype="Int64")
     if "half_step" in res.copies:
-        a = res.table[PP_COLS].to_numpy(float)
-        b = res.copies["half_step"].table[PP_COLS].to_numpy(float)
+        pp = res.channels.pp_columns
+        a = res.table[pp].to_numpy(float)
+        b = res.copies["half_step"].table[pp].to_numpy(float)
         with np.errstate(invalid="ignore", divide="ignore"):
             out["pp_change_half_step"] = np.nanmax(np.abs(b / a - 1), axis=1)
     return out
 
 def _spectra(res: Results, natural_hz, periods: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Peaks of y23 and y26 and the 1x fit, for every variant with a history.
+    """Peaks of y at the rub node and at the pedestal bearing, and their 1x fit, for every
+    variant with a history.
 
     A periodic variant's lines all sit at multiples of 1x / period, so its peaks are named
     as such (1x/3, 2x/3, ...), not as natural-frequency combinations that may coincide with
     them (at gamma = 3, 1x/3 is fn1); aperiodic variants get the combination names too."""
+    ch = res.channels
+    dofs = (ch.rub_y, ch.bearing_y)
     peaks, fits = [], []
     omega_n1 = res.meta["omega_n1_rpm"] * 2 * np.pi / 60
     for vid, h in res.histories.items():
-        if not np.isfinite(h[["y23", "y26"]].to_numpy()).all():
+        if not np.isfinite(h[list(dofs)].to_numpy()).all():
             continue
         row = res.row(vid)
         omega = row.gamma * omega_n1
         t = h.t_s.to_numpy()
         dt = float(t[1] - t[0])
         fit = {"variant_id": vid}
-        for dof in ("y23", "y26"):
+        for dof in dofs:
             x = h[dof].to_numpy()
             periodic = pd.notna(periods.get(vid))
             p = spectrum_peaks(x, dt, omega / (2 * np.pi),
@@ -162,9 +173,9 @@ def _spectra(res: Results, natural_hz, periods: dict) -> tuple[pd.DataFrame, pd.
     cols = ["variant_id", "dof", "freq_hz", "amplitude_m", "order", "label", "snr"]
     peaks_df = (pd.concat(peaks, ignore_index=True)[cols] if peaks
                 else pd.DataFrame(columns=cols))
-    return peaks_df, pd.DataFrame(fits, columns=["variant_id", "amp_1x_y23_m",
-                                                 "phase_1x_y23_deg", "amp_1x_y26_m",
-                                                 "phase_1x_y26_deg"])
+    fit_cols = ["variant_id"] + [f"{q}_{d}_{u}" for d in dofs
+                                 for q, u in (("amp_1x", "m"), ("phase_1x", "deg"))]
+    return peaks_df, pd.DataFrame(fits, columns=fit_cols)
 
 
 def analyse(res: Results, max_period: int = 12, natural_hz=()) -> Tables:
@@ -172,14 +183,15 @@ def analyse(res: Results, max_period: int = 12, natural_hz=()) -> Tables:
     t = res.table.reset_index(drop=True)
     labels = _label_all(res, max_period)
     lab = pd.DataFrame([{k: v for k, v in d.items() if k != "_residual"} for d in labels])
-    for col in ("period", "period_y23", "period_y26"):
+    ch = res.channels
+    for col in ("period", f"period_{ch.rub_y}", f"period_{ch.bearing_y}"):
         lab[col] = pd.array(lab[col], dtype="Int64")
     parts = [t, lab]
     if res.copies:
         parts.append(_verification(labels, res, max_period))
     variants = pd.concat(parts, axis=1)
-    variants["pp_y23"] = variants["pp_y23_m"]
-    variants["pp_y26"] = variants["pp_y26_m"]
+    for dof in (ch.rub_y, ch.bearing_y):
+        variants[f"pp_{dof}"] = variants[f"pp_{dof}_m"]
     variants["gap_um"] = variants["gap"] * 1e6
     peaks, fits = _spectra(res, natural_hz, dict(zip(variants.variant_id, variants.period,
                                                      strict=True)))

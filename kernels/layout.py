@@ -26,13 +26,13 @@ N_HIST = 5
 # Newton and divergence flags, which count always
 S_STEPS, S_CONTACT, S_STICK, S_IMPACTS, S_F_N_MAX, S_LIFT, S_BASE_CONTACTS = range(7)
 S_NEWTON_FAIL, S_NEWTON_MAX_IT, S_DIVERGED, S_NEWTON_ITERS, S_ALL_STEPS = range(7, 12)
-# running minimum and maximum of y23, z23, y26, z26, y_p over the recorded window
+# running minimum and maximum of the output DOFs (Q_OUT order) over the recorded window
 S_MIN = 12  # S_MIN + c, c in 0..4 (order of Q_OUT)
 S_MAX = 17
 N_STATS = 22
 
 # rec: float64 (R, samples_per_rev, N_REC), one revolution of history for recorded variants
-R_Y23, R_Z23, R_Y26, R_Z26, R_YP, R_F_N, R_F_T, R_STATE = range(8)
+R_RUB_Y, R_RUB_Z, R_BRG_Y, R_BRG_Z, R_YP, R_F_N, R_F_T, R_STATE = range(8)
 N_REC = 8
 
 # Contact states, coded as in the source (ensemble.contact)
@@ -44,7 +44,8 @@ HEALTHY, EXACT, SIMPLIFIED = 0, 1, 2
 # Newton: smallest fraction of a step tried by the backtracking before a new full step
 BACKTRACK_MIN = 1e-3
 
-# Reduced coordinates: q[0:2] the rub node (y, z), q[2] the pedestal y_p, q[3:5] node 26.
-Q_RUB_Y, Q_RUB_Z, Q_PED, Q_B26_Y, Q_B26_Z = range(5)
+# Reduced coordinates: q[0:2] the rub node (y, z), q[2] the pedestal y_p, q[3:5] the node
+# whose bearing sits on the pedestal (y, z); names per rotor: ensemble.channels.
+Q_RUB_Y, Q_RUB_Z, Q_PED, Q_BRG_Y, Q_BRG_Z = range(5)
 N_NL = 3  # nonlinear DOFs are q[0:3]
-Q_OUT = (Q_RUB_Y, Q_RUB_Z, Q_B26_Y, Q_B26_Z, Q_PED)  # output DOFs y23 z23 y26 z26 y_p
+Q_OUT = (Q_RUB_Y, Q_RUB_Z, Q_BRG_Y, Q_BRG_Z, Q_PED)  # output DOFs: rub, bearing, pedestal

@@ -289,10 +289,10 @@ def accumulate(k, extra, iters, converged, uout, stats: ti.template(), hist: ti.
 
 @ti.func
 def record(k, j, uout, extra, rec: ti.template(), slot):
-    rec[slot, j, L.R_Y23] = uout[L.Q_RUB_Y]
-    rec[slot, j, L.R_Z23] = uout[L.Q_RUB_Z]
-    rec[slot, j, L.R_Y26] = uout[L.Q_B26_Y]
-    rec[slot, j, L.R_Z26] = uout[L.Q_B26_Z]
+    rec[slot, j, L.R_RUB_Y] = uout[L.Q_RUB_Y]
+    rec[slot, j, L.R_RUB_Z] = uout[L.Q_RUB_Z]
+    rec[slot, j, L.R_BRG_Y] = uout[L.Q_BRG_Y]
+    rec[slot, j, L.R_BRG_Z] = uout[L.Q_BRG_Z]
     rec[slot, j, L.R_YP] = uout[L.Q_PED]
     rec[slot, j, L.R_F_N] = extra[0]
     rec[slot, j, L.R_F_T] = extra[1]

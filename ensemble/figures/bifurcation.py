@@ -1,7 +1,7 @@
 """Bifurcation diagram: once-per-revolution (Poincare) samples against a swept parameter.
 
 Inputs: ``variants`` (variant_id, case, the swept column, optionally ``motion``) and
-``poincare`` (long: variant_id, rev, y23 ... y_p in m, v_* in m/s). Displacements are
+``poincare`` (long: variant_id, rev, the five output DOFs in m, v_* in m/s). Displacements are
 plotted in µm, velocities in mm/s. A P-n motion shows n points per swept value, a
 quasi-periodic or chaotic one a smear. Motion labels, when annotated, are abbreviated:
 P1 ... P12, QP quasi-periodic, CH chaotic, TR transient, DIV diverged.
@@ -14,8 +14,9 @@ import numpy as np
 import pandas as pd
 from matplotlib.transforms import blended_transform_factory
 
+from ..channels import Channels
 from .style import RC, new_figure
-from .waveforms import CASE_COLOURS, DOF_NAMES, case_name, sweep_factor, sweep_label
+from .waveforms import CASE_COLOURS, case_name, dof_label, sweep_factor, sweep_label
 
 ABBREVIATIONS = {"quasi-periodic": "QP", "chaotic": "CH", "transient": "TR",
                  "diverged": "DIV"}
@@ -31,16 +32,17 @@ def motion_abbreviation(motion) -> str:
 
 def _dof_axis(dof: str) -> tuple[str, float]:
     if dof.startswith("v_"):
-        return f"Velocity {DOF_NAMES.get(dof[2:], dof[2:])}' (mm/s)", 1e3
-    return f"Displacement {DOF_NAMES.get(dof, dof)} (µm)", 1e6
+        return f"Velocity {dof_label(dof[2:])}' (mm/s)", 1e3
+    return f"Displacement {dof_label(dof)} (µm)", 1e6
 
 
-def bifurcation_figure(variants: pd.DataFrame, poincare: pd.DataFrame, dof: str = "y23",
+def bifurcation_figure(variants: pd.DataFrame, poincare: pd.DataFrame, dof: str | None = None,
                        sweep: str = "gamma", cases=None, panels: bool = False,
                        annotate: bool = True, motion_col: str = "motion",
                        last: int | None = None, dodge: float = 0.12, markersize: float = 3.0,
                        fig=None):
-    """Poincare samples of ``dof`` (µm; mm/s for ``v_*``) against ``sweep``.
+    """Poincare samples of ``dof`` (default: y at the rub node; µm, mm/s for ``v_*``)
+    against ``sweep``.
 
     ``cases``: the cases to draw (default: all, in table order), one colour and marker each,
     overlaid with a sideways ``dodge`` (fraction of the smallest step of the swept value) or,
@@ -48,6 +50,7 @@ def bifurcation_figure(variants: pd.DataFrame, poincare: pd.DataFrame, dof: str 
     per variant. ``annotate``: the motion label (column ``motion_col``) above each value.
     """
     cases = list(pd.unique(variants["case"])) if cases is None else list(cases)
+    dof = Channels.of_table(variants).rub_y if dof is None else dof
     k = sweep_factor(sweep)
     ylab, yk = _dof_axis(dof)
     cols = ["variant_id", "case", sweep] + ([motion_col] if motion_col in variants else [])
@@ -86,7 +89,7 @@ def bifurcation_figure(variants: pd.DataFrame, poincare: pd.DataFrame, dof: str 
                 ax.set_title(case_name(case), pad=pad, loc="left")
         else:
             axes[0].legend(loc="best", markerscale=1.8, framealpha=0.9)
-        title = (f"Bifurcation diagram of {DOF_NAMES.get(dof.removeprefix('v_'), dof)}"
+        title = (f"Bifurcation diagram of {dof_label(dof.removeprefix('v_'))}"
                  f"{' velocity' if dof.startswith('v_') else ''} (Poincaré section, once per"
                  " revolution)")
         if panels:

@@ -15,9 +15,10 @@ import pandas as pd
 from matplotlib.collections import PolyCollection
 from matplotlib.colors import LogNorm, Normalize
 
+from ..channels import Channels
 from ..spectrum import amplitude_spectrum
 from .style import RC, new_figure
-from .waveforms import DOF_NAMES, SWEEP_SHORT, case_name, sweep_factor, sweep_label
+from .waveforms import SWEEP_SHORT, case_name, dof_label, sweep_factor, sweep_label
 
 ORDER_NAMES = {0.5: "1x/2", 1.0: "1x", 2.0: "2x", 3.0: "3x", 1 / 3: "1x/3", 1.5: "3x/2"}
 
@@ -32,11 +33,12 @@ def _one_case(variants: pd.DataFrame, case) -> tuple[pd.DataFrame, str | None]:
 
 
 def cascade_table(variants: pd.DataFrame, histories: pd.DataFrame, case: str | None = None,
-                  dof: str = "y23", sweep: str = "gamma", fmax_hz: float | None = None,
+                  dof: str | None = None, sweep: str = "gamma", fmax_hz: float | None = None,
                   fmax_order: float = 3.5) -> pd.DataFrame:
-    """Tidy cascade: one row per (swept value, frequency bin).
+    """Tidy cascade of ``dof`` (default: y at the rub node): one row per (swept value,
+    frequency bin).
 
-    Columns: ``sweep`` (the swept value, table units), variant_id, case, f_run_hz (running
+    Columns: ``sweep`` (the swept value, table units), variant_id, case, dof, f_run_hz (running
     speed, Hz), freq_hz, amplitude (units of ``dof``: m for displacements, N for forces;
     0-peak sine amplitude, Hann window) and amplitude_norm = amplitude / largest amplitude
     in the table (exactly 1.0 at the peak). Bins run from 0 to ``fmax_hz`` (default
@@ -44,6 +46,7 @@ def cascade_table(variants: pd.DataFrame, histories: pd.DataFrame, case: str | N
     without a history or with a non-finite one (diverged) are skipped.
     """
     v, case = _one_case(variants, case)
+    dof = Channels.of_table(variants).rub_y if dof is None else dof
     v = v.sort_values(sweep)
     if v[sweep].duplicated().any():
         raise ValueError(f"several variants share a value of {sweep!r}: filter the table")
@@ -59,7 +62,7 @@ def cascade_table(variants: pd.DataFrame, histories: pd.DataFrame, case: str | N
         s = amplitude_spectrum(x, float(np.median(np.diff(t))))
         keep = s.freq_hz <= fmax_hz
         frames.append(pd.DataFrame({
-            sweep: row[sweep], "variant_id": row["variant_id"], "case": case,
+            sweep: row[sweep], "variant_id": row["variant_id"], "case": case, "dof": dof,
             "f_run_hz": float(row["speed_rpm"]) / 60.0,
             "freq_hz": s.freq_hz[keep], "amplitude": s.amplitude[keep]}))
     if not frames:
@@ -87,10 +90,14 @@ def _short_label(sweep: str) -> str:
     return f"{words} {sym} ({unit.strip() or '-'})"
 
 
-def _title(table: pd.DataFrame, dof: str, what: str) -> str:
+def _title(table: pd.DataFrame, dof: str | None, what: str) -> str:
     case = table["case"].iloc[0]
     head = f", {case_name(case)}" if case is not None else ""
-    return f"{what} of {DOF_NAMES.get(dof, dof)}{head}"
+    return f"{what} of {dof_label(_dof(table, dof))}{head}"
+
+
+def _dof(table: pd.DataFrame, dof: str | None) -> str:
+    return str(table["dof"].iloc[0]) if dof is None and "dof" in table else str(dof)
 
 
 def _order_line(y: np.ndarray, f: np.ndarray, lo: float, hi: float):
@@ -104,7 +111,7 @@ def _order_line(y: np.ndarray, f: np.ndarray, lo: float, hi: float):
     return yy, ff
 
 
-def cascade_heatmap(table: pd.DataFrame, sweep: str = "gamma", dof: str = "y23",
+def cascade_heatmap(table: pd.DataFrame, sweep: str = "gamma", dof: str | None = None,
                     log: bool = True, floor: float = 1e-3,
                     orders=(0.5, 1.0, 2.0), cmap: str = "magma", fig=None):
     """Swept value (vertical) against frequency (Hz, horizontal), colour = A / A_max (-).
@@ -152,7 +159,7 @@ def cascade_heatmap(table: pd.DataFrame, sweep: str = "gamma", dof: str = "y23",
     return fig
 
 
-def waterfall_figure(table: pd.DataFrame, sweep: str = "gamma", dof: str = "y23",
+def waterfall_figure(table: pd.DataFrame, sweep: str = "gamma", dof: str | None = None,
                      orders=(0.5, 1.0, 2.0), elev: float = 28, azim: float = -62,
                      color: str = "#1f5fa8", fig=None):
     """3-D waterfall: one spectrum line per swept value; frequency (Hz) x, swept value y,

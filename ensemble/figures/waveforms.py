@@ -2,7 +2,8 @@
 
 Inputs are the run's tables: ``variants`` (one row per variant: variant_id, case, the swept
 columns, speed_rpm, looseness, liftoff_fraction, ...) and ``histories`` (long: variant_id,
-t_s, y23 ... y_p in m, F_N in N, state 1/2/3). Time is shown in revolutions of the rotor,
+t_s, the five output DOFs in m, F_N in N, state 1/2/3; names from the rotor's node numbers,
+``ensemble.channels``). Time is shown in revolutions of the rotor,
 counted from the start of the plotted window (``time_unit='rev'``), or in seconds of the
 simulation clock (``time_unit='s'``). The plotted window is the last ``revs`` revolutions of
 the recorded history (the steady state).
@@ -13,10 +14,13 @@ the swept parameters.
 
 from __future__ import annotations
 
+import re
+
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from ..channels import Channels
 from .style import RC, new_figure
 
 CASE_COLOURS = {"rub": "#1f5fa8", "looseness": "#2e8b57", "coupled": "#c0392b",
@@ -42,8 +46,14 @@ SWEEP_SHORT = {"gamma": (r"$\gamma$", ""), "speed_rpm": ("speed", " r/min"),
                "kappa": (r"$\kappa$", ""), "delta_1": (r"$\delta_1$", " mm"),
                "gap": ("$g_0$", " µm"), "mu": (r"$\mu$", ""), "k_b1": ("$k_{b1}$", " N/m"),
                "c_b1": ("$c_{b1}$", " N s/m")}
-DOF_NAMES = {"y23": "$y_{23}$", "z23": "$z_{23}$", "y26": "$y_{26}$", "z26": "$z_{26}$",
-             "y_p": "$y_p$"}
+
+def dof_label(dof: str) -> str:
+    """Math-text name of an output channel: 'y23' -> '$y_{23}$', 'y_p' -> '$y_p$'."""
+    m = re.fullmatch(r"([yz])(\d+)", dof)
+    if m:
+        return f"${m.group(1)}_{{{m.group(2)}}}$"
+    return "$y_p$" if dof == "y_p" else dof
+
 STATE_TICKS = {1: "no contact", 2: "sliding", 3: "sticking"}
 
 
@@ -97,13 +107,16 @@ def _time_label(time_unit: str) -> str:
 
 
 def comparison_figure(variants: pd.DataFrame, histories: pd.DataFrame, value: float,
-                      cases=("rub", "coupled"), sweep: str = "gamma", node: int = 23,
+                      cases=("rub", "coupled"), sweep: str = "gamma", node: int | None = None,
                       revs: float = 4, time_unit: str = "rev", stop: bool = True, fig=None):
     """2 x 2 panels at ``sweep`` = ``value``, ``cases`` overlaid: (a) y_node (µm) against
     time, (b) orbit y against z (µm, equal aspect), (c) normal contact force F_N (N),
     (d) contact state 1/2/3 (steps; the second case drawn 0.08 higher so both stay visible).
-    ``stop``: mark the stop at y23 = +g_0 (the rotor file's stop is above the rotor, +y).
+    ``node``: default the rub node (``rub_node`` of the table). ``stop``: mark the stop at
+    y = +g_0 at the rub node (a stop above the rotor, +y).
     """
+    rub = Channels.of_table(variants).rub_node
+    node = rub if node is None else node
     with plt.rc_context(RC):
         if fig is None:
             fig, axes = new_figure(2, 2, size=(6.5, 5.2))
@@ -125,16 +138,16 @@ def comparison_figure(variants: pd.DataFrame, histories: pd.DataFrame, value: fl
             ax_f.plot(t, h["F_N"], **kw)
             st = h["state"].to_numpy(float) + 0.08 * j
             ax_s.step(t, st, where="post", **kw)
-            if stop and node == 23 and bool(row.get("rub", False)) and "gap" in row:
+            if stop and node == rub and bool(row.get("rub", False)) and "gap" in row:
                 gaps.add(float(row["gap"]))
         for g in sorted(gaps):
             ax_o.axhline(g * UM, color="0.3", lw=0.8, ls=":", zorder=1)
             ax_y.axhline(g * UM, color="0.3", lw=0.8, ls=":", zorder=1,
-                         label=f"stop, $y_{{23}} = g_0$ = {g * UM:g} µm")
+                         label=f"stop, {dof_label(dy)[:-1]} = g_0$ = {g * UM:g} µm")
         xl = _time_label(time_unit)
-        ax_y.set(xlabel=xl, ylabel=f"Displacement {DOF_NAMES.get(dy, dy)} (µm)",
+        ax_y.set(xlabel=xl, ylabel=f"Displacement {dof_label(dy)} (µm)",
                  title=f"(a) Time waveform, node {node}")
-        ax_o.set(xlabel=f"{DOF_NAMES.get(dz, dz)} (µm)", ylabel=f"{DOF_NAMES.get(dy, dy)} (µm)",
+        ax_o.set(xlabel=f"{dof_label(dz)} (µm)", ylabel=f"{dof_label(dy)} (µm)",
                  title=f"(b) Orbit, node {node}")
         _orbit_aspect(ax_o, spans)
         ax_f.set(xlabel=xl, ylabel="Normal force $F_N$ (N)", title="(c) Rub normal force")
@@ -181,9 +194,12 @@ def pedestal_figure(variants: pd.DataFrame, histories: pd.DataFrame, value: floa
                     cases=("looseness", "coupled"), sweep: str = "gamma", revs: float = 4,
                     time_unit: str = "rev", fig=None):
     """(a) Pedestal displacement y_p (µm) against time, base y_p = 0 marked and the lifted
-    intervals (y_p > 0 on a loosened pedestal) shaded in the case colour; (b) orbit at node
-    26 (y26 against z26, µm). Legend: share of time lifted and base landings per revolution.
+    intervals (y_p > 0 on a loosened pedestal) shaded in the case colour; (b) orbit at the
+    node whose bearing sits on the pedestal (µm). Legend: share of time lifted and base
+    landings per revolution.
     """
+    ch = Channels.of_table(variants)
+    by, bz = ch.bearing_y, ch.bearing_z
     with plt.rc_context(RC):
         if fig is None:
             fig, axes = new_figure(1, 2, size=(6.5, 3.6),
@@ -213,8 +229,8 @@ def pedestal_figure(variants: pd.DataFrame, histories: pd.DataFrame, value: floa
                     delta.append(d1)
             ls = CASE_STYLES.get(case, "-")
             ax_p.plot(t, yp * UM, color=col, ls=ls, lw=1.1, label=label)
-            ax_o.plot(h["z26"] * UM, h["y26"] * UM, color=col, ls=ls, lw=1.1)
-            spans.append(_spans(h["z26"], h["y26"]))
+            ax_o.plot(h[bz] * UM, h[by] * UM, color=col, ls=ls, lw=1.1)
+            spans.append(_spans(h[bz], h[by]))
         ax_p.axhline(0, color="k", lw=1.0, label="base ($y_p = 0$)")
         for d1 in sorted(set(delta)):
             ax_p.axhline(d1 * UM, color="0.35", lw=0.8, ls=":")
@@ -222,7 +238,8 @@ def pedestal_figure(variants: pd.DataFrame, histories: pd.DataFrame, value: floa
                           ha="right", va="bottom", fontsize=7.5)
         ax_p.set(xlabel=_time_label(time_unit), ylabel="Pedestal lift $y_p$ (µm)",
                  title="(a) Pedestal lift-off", xlim=(t[0], t[-1]))
-        ax_o.set(xlabel="$z_{26}$ (µm)", ylabel="$y_{26}$ (µm)", title="(b) Orbit, node 26")
+        ax_o.set(xlabel=f"{dof_label(bz)} (µm)", ylabel=f"{dof_label(by)} (µm)",
+                 title=f"(b) Orbit, node {ch.bearing_node}")
         _orbit_aspect(ax_o, spans)
         n = len(ax_p.get_legend_handles_labels()[0])  # patch, line per loose case, ..., base
         lines = [i for i in range(n) if i not in patches]
