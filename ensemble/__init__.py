@@ -2,6 +2,45 @@
 
 SI units throughout the physics; r/min, um and g m appear only at the edges
 (rotor files, command line, tables), always named as such.
+
+The public API, importable from here (loaded on first use, so ``import ensemble`` stays
+light):
+
+- rotors: :class:`RotorSpec`, :func:`load_rotor` (a TOML file, or None for the built-in
+  rotor), :class:`RotorModel` (its FE matrices), :class:`Channels` (output names);
+- the engine: :class:`Ensemble`, :class:`IntegrationSettings`, :class:`Results`;
+- analysis: :func:`analyse` (labels, spectra, tables) -> :class:`Tables`,
+  :func:`classify_motion` (one Poincare record);
+- studies: :func:`load_sweep`, :class:`Sweep`, :func:`run_sweep` (a crash-safe run folder),
+  :func:`load_run`;
+- export and figures: :func:`write_parquet`, :func:`write_csv`, :func:`read_parquet`,
+  :func:`write_report`, :func:`regime_map`, :func:`bifurcation_figure`.
 """
 
+from __future__ import annotations
+
+import importlib
+
 __version__ = "0.1.0"
+
+_API = {
+    "RotorSpec": "rotor_file", "load_rotor": "rotor_file", "RotorModel": "model",
+    "Channels": "channels",
+    "Ensemble": "engine", "IntegrationSettings": "newmark", "Results": "results",
+    "analyse": "tables", "Tables": "tables", "classify_motion": "classify",
+    "load_sweep": "sweep", "Sweep": "sweep", "run_sweep": "runner", "load_run": "store",
+    "write_parquet": "export", "write_csv": "export", "read_parquet": "export",
+    "write_report": "report", "regime_map": "figures.regime",
+    "bifurcation_figure": "figures.bifurcation",
+}
+__all__ = ["__version__", *sorted(_API)]
+
+
+def __getattr__(name: str):
+    if name in _API:
+        return getattr(importlib.import_module(f".{_API[name]}", __name__), name)
+    raise AttributeError(f"module 'ensemble' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return __all__

@@ -105,3 +105,29 @@ def test_a_report_dof_the_rotor_has_not_is_refused(run14):
     with pytest.raises(ValueError, match=r"cascade_dofs: 'y23'.*allowed y14, z14, y26"):
         write_report(run14 / "again", t)
     pd.testing.assert_frame_equal(t.variants, load_run(run14).variants)
+
+
+def test_the_readme_python_example_runs(tmp_path, monkeypatch, taichi_cpu):
+    """The README's Python API example, exactly as written there."""
+    import re
+    from pathlib import Path
+
+    readme = (Path(__file__).parents[1] / "README.md").read_text()
+    section = readme.split("## Python API", 1)[1]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    assert len(code.strip().splitlines()) <= 10
+    monkeypatch.chdir(tmp_path)
+    scope: dict = {}
+    exec(compile(code, "README.md", "exec"), scope)
+    v = scope["tables"].variants
+    assert len(v) == 18 and v.motion.notna().all()
+    assert (tmp_path / "regime.png").stat().st_size > 20_000
+
+
+def test_public_api():
+    import ensemble
+
+    for name in ensemble.__all__:
+        assert getattr(ensemble, name) is not None, name
+    with pytest.raises(AttributeError):
+        ensemble.no_such_thing  # noqa: B018
