@@ -108,6 +108,79 @@ def compare(a: pd.DataFrame, b: pd.DataFrame) -> dict:
             "pp_p95": np.percentile(change, 95), "pp_max": change.max()}
 
 
+def print_agreement(runs: dict, res: list[int], end: list[int]) -> None:
+    print("\nLabels against twice the resolution (share equal: paper studies / atlas sample / "
+          "all), transient share, pp change of y23 and y26 (median / 95 % / max):")
+    for switching, resolutions in (("located", res), ("endpoint", end)):
+        for ppp in resolutions:
+            a = runs[switching, ppp]
+            fine = runs.get((switching, 2 * ppp))
+            if fine is None:
+                fine = runs.get(("located", 2 * ppp))
+            tr = _share(a.motion == "transient")
+            tr_paper = _share(a.motion[a.group.isin(STUDIES)] == "transient")
+            line = f"  {switching:8s} {ppp:3d} pts/period:"
+            if fine is None:
+                print(f"{line} (no run at {2 * ppp})  transient {tr:.3f} (paper {tr_paper:.3f})")
+                continue
+            c = compare(a, fine)
+            against = "" if (switching, 2 * ppp) in runs else " (vs located)"
+            print(f"{line} labels {c['paper']:.3f} / {c['atlas']:.3f} / {c['all']:.3f}{against}"
+                  f"  transient {tr:.3f} (paper {tr_paper:.3f})  pp {100 * c['pp_median']:.3g}"
+                  f" / {100 * c['pp_p95']:.3g} / {100 * c['pp_max']:.3g} %")
+
+
+def print_pp_order(runs: dict, res: list[int], end: list[int]) -> None:
+    """Median pp error against the finest located run, and its fitted order, per treatment."""
+    finest = runs[("located", max(res))]
+    print(f"\npp amplitude of y23 and y26 against the finest run (located, {max(res)} points "
+          f"per period), variants periodic with the same period in both (median relative error):")
+    for switching, resolutions in (("located", res), ("endpoint", end)):
+        pts = []
+        for ppp in resolutions:
+            if switching == "located" and ppp == max(res):
+                continue
+            m = runs[switching, ppp].merge(finest, on=["group", "variant_id"],
+                                           suffixes=("", "_fine"))
+            m = m[(m.motion == m.motion_fine) & m.motion.str.match(r"^P\d+$")]
+            err = np.abs(np.concatenate([m.pp_y23_m / m.pp_y23_m_fine - 1,
+                                         m.pp_y26_m / m.pp_y26_m_fine - 1]))
+            pts.append((ppp, float(np.median(err)), len(m)))
+            print(f"  {switching:8s} {ppp:3d}: {100 * pts[-1][1]:.3g} % ({len(m)} variants)")
+        if len(pts) >= 2:
+            order = -np.polyfit(np.log([p for p, *_ in pts]), np.log([e for _, e, _ in pts]), 1)[0]
+            print(f"  {switching:8s} fitted order of the median error: {order:.2f}")
+
+
+def print_default(verified: pd.DataFrame, fine: pd.DataFrame, default: int) -> str:
+    """The verified default against twice its resolution; returns the RESULT line."""
+    c = compare(verified, fine)
+    m = c["merged"]
+    robust = m.label_robust.astype(bool)
+    ok = c["same"] | ~robust
+    paper = m.group.isin(STUDIES)
+    print(f"\nDefault {default} points per period, with verification:")
+    print(f"  equal at twice the resolution: {c['all']:.3f}; equal or marked not robust: "
+          f"{_share(ok):.3f}; marked not robust: {_share(~robust):.3f} "
+          f"(paper {_share(~robust[paper]):.3f}, atlas {_share(~robust[~paper]):.3f})")
+    flips = m[~c["same"]]
+    if len(flips):
+        print("  labels that change at twice the resolution:")
+        cols = ["group", "case", "gamma", "kappa", "motion", "motion_fine", "label_robust",
+                "robust_note"]
+        print("    " + flips[cols].to_string(index=False).replace("\n", "\n    "))
+    shaky = m[~robust]
+    if len(shaky):
+        print("  marked not robust:")
+        cols = ["group", "case", "gamma", "kappa", "motion", "robust_note"]
+        print("    " + shaky[cols].to_string(index=False).replace("\n", "\n    "))
+    transient = _share(verified.motion[verified.group.isin(STUDIES)] == "transient")
+    print(f"  transient (paper studies): {transient:.3f}; wall time of the verified run: "
+          f"{verified.groupby('group').wall_s.first().sum():.0f} s")
+    return (f"RESULT label_agreement={_share(ok):.4f} transient_share={transient:.4f} "
+            f"default_points_per_period={default}")
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--resolutions", default="10,20,40,80")
@@ -133,70 +206,15 @@ def main(argv=None) -> int:
                 ignore_index=True)
     verified = pd.concat([run_group(n, v, s, opts.default, "located", True, cache)
                           for n, (v, s) in todo.items()], ignore_index=True)
-    table = pd.concat([*runs.values(), verified], ignore_index=True)
-    table.to_parquet(out / "convergence.parquet")
-
-    print("\nLabels against twice the resolution (share equal: paper studies / atlas sample / "
-          "all), transient share, pp change of y23 and y26 (median / 95 % / max):")
-    for switching, resolutions in (("located", res), ("endpoint", end)):
-        for ppp in resolutions:
-            a = runs[switching, ppp]
-            fine = runs.get((switching, 2 * ppp))
-            if fine is None:
-                fine = runs.get(("located", 2 * ppp))
-            tr = _share(a.motion == "transient")
-            tr_paper = _share(a.motion[a.group.isin(STUDIES)] == "transient")
-            line = f"  {switching:8s} {ppp:3d} pts/period:"
-            if fine is None:
-                print(f"{line} (no run at {2 * ppp})  transient {tr:.3f} (paper {tr_paper:.3f})")
-                continue
-            c = compare(a, fine)
-            against = "" if (switching, 2 * ppp) in runs else " (vs located)"
-            print(f"{line} labels {c['paper']:.3f} / {c['atlas']:.3f} / {c['all']:.3f}{against}"
-                  f"  transient {tr:.3f} (paper {tr_paper:.3f})  pp {100 * c['pp_median']:.3g}"
-                  f" / {100 * c['pp_p95']:.3g} / {100 * c['pp_max']:.3g} %")
-    finest = runs[("located", max(res))]
-    print(f"\npp amplitude of y23 and y26 against the finest run (located, {max(res)} points "
-          f"per period), variants periodic with the same period in both (median relative error):")
-    for switching, resolutions in (("located", res), ("endpoint", end)):
-        pts = []
-        for ppp in resolutions:
-            if switching == "located" and ppp == max(res):
-                continue
-            m = runs[switching, ppp].merge(finest, on=["group", "variant_id"],
-                                           suffixes=("", "_fine"))
-            m = m[(m.motion == m.motion_fine) & m.motion.str.match(r"^P\d+$")]
-            err = np.abs(np.concatenate([m.pp_y23_m / m.pp_y23_m_fine - 1,
-                                         m.pp_y26_m / m.pp_y26_m_fine - 1]))
-            pts.append((ppp, float(np.median(err)), len(m)))
-            print(f"  {switching:8s} {ppp:3d}: {100 * pts[-1][1]:.3g} % ({len(m)} variants)")
-        if len(pts) >= 2:
-            order = -np.polyfit(np.log([p for p, *_ in pts]), np.log([e for _, e, _ in pts]), 1)[0]
-            print(f"  {switching:8s} fitted order of the median error: {order:.2f}")
+    pd.concat([*runs.values(), verified], ignore_index=True).to_parquet(
+        out / "convergence.parquet")
+    print_agreement(runs, res, end)
+    print_pp_order(runs, res, end)
     fine = runs.get(("located", 2 * opts.default))
     if fine is None:
         print(f"no located run at {2 * opts.default} points per period: no RESULT")
         return 1
-    c = compare(verified, fine)
-    m = c["merged"]
-    robust = m.label_robust.astype(bool)
-    ok = c["same"] | ~robust
-    paper = m.group.isin(STUDIES)
-    print(f"\nDefault {opts.default} points per period, with verification:")
-    print(f"  equal at twice the resolution: {c['all']:.3f}; equal or marked not robust: "
-          f"{_share(ok):.3f}; marked not robust: {_share(~robust):.3f} "
-          f"(paper {_share(~robust[paper]):.3f}, atlas {_share(~robust[~paper]):.3f})")
-    flips = m[~c["same"]]
-    if len(flips):
-        print("  labels that change at twice the resolution:")
-        cols = ["group", "case", "gamma", "kappa", "motion", "motion_fine", "label_robust",
-                "robust_note"]
-        print("    " + flips[cols].to_string(index=False).replace("\n", "\n    "))
-    transient = _share(verified.motion[verified.group.isin(STUDIES)] == "transient")
-    print(f"  transient (paper studies): {transient:.3f}; wall time of the verified run: "
-          f"{verified.groupby('group').wall_s.first().sum():.0f} s")
-    print(f"RESULT label_agreement={_share(ok):.4f} transient_share={transient:.4f} "
-          f"default_points_per_period={opts.default}")
+    print(print_default(verified, fine, opts.default))
     return 0
 
 

@@ -125,29 +125,34 @@ class Batch:
     extra: dict = field(default_factory=dict)
 
 
-def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction: str,
-                decay_rate: float, settings: IntegrationSettings) -> Batch:
-    V = len(table)
-    twins = settings.twin
-    Vt = 2 * V if twins else V
-    omega = table["gamma"].to_numpy(float) * omega_n1
-    f_run = omega / (2 * np.pi)
+def steps_and_dt(table: pd.DataFrame, lin: LinearPart, omega: np.ndarray,
+                 settings: IntegrationSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(steps per revolution, dt in s, f_res in Hz) per row: the time-step rule of
+    ``ensemble.newmark`` at each row's stiffest fault state."""
     eps_N = table["eps_N"].to_numpy(float)
     loose = table["looseness"].to_numpy(bool)
     exact = table["pedestal_law"].to_numpy() == "exact"
     # The stiffest pedestal state: pressed (k_b), or past delta_1 under the exact law.
     k_top = np.where(loose & exact & np.isfinite(table["delta_1"].to_numpy(float)),
                      np.maximum(lin.k_base, table["k_b1"] + table["k_b2"]), lin.k_base)
-    f_res = np.empty(V)
+    f_res = np.empty(len(table))
     for e, k in set(zip(eps_N, k_top, strict=True)):
         K_top = lin.K.copy()
         K_top[L.Q_PED, L.Q_PED] += k
         f_res[(eps_N == e) & (k_top == k)] = resolution_frequency_hz(lin.M, K_top,
                                                                      lin.cutoff_hz, e, k)
-    steps = steps_per_revolution(f_run, f_res, settings)
+    steps = steps_per_revolution(omega / (2 * np.pi), f_res, settings)
     if "step_factor" in table:  # verification copies at a finer step (ensemble.verify)
         steps = steps * table["step_factor"].to_numpy(np.int64)
-    dt = 2 * np.pi / (omega * steps)
+    return steps, 2 * np.pi / (omega * steps), f_res
+
+
+def planned_transient(table: pd.DataFrame, lin: LinearPart, f_run: np.ndarray,
+                      decay_rate: float, settings: IntegrationSettings) -> np.ndarray:
+    """Transient revolutions per row (``ensemble.newmark.transient_revolutions``) from the
+    slowest decay of the healthy rotor and, with looseness, of its lifted state; a row whose
+    decay would need more than MAX_TRANSIENT_REVS is refused with its numbers."""
+    loose = table["looseness"].to_numpy(bool)
     sigma = np.where(loose, np.minimum(decay_rate, lifted_decay_rate(lin, table)), decay_rate)
     if settings.transient_revs is None:
         bad = ~(sigma > 0) | (DECAY_E_FOLDS / np.where(sigma > 0, sigma, 1.0) * f_run
@@ -162,8 +167,55 @@ def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction
                 f"e-folds would take more than {MAX_TRANSIENT_REVS} revolutions; give k_b1 "
                 f"and c_b1 > 0 (kappa >= 0 with the source's c_b1) or "
                 f"IntegrationSettings.transient_revs")
-    transient = transient_revolutions(f_run, sigma, settings)
+    return transient_revolutions(f_run, sigma, settings)
 
+
+def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction: str,
+                decay_rate: float, settings: IntegrationSettings) -> Batch:
+    V = len(table)
+    omega = table["gamma"].to_numpy(float) * omega_n1
+    steps, dt, f_res = steps_and_dt(table, lin, omega, settings)
+    transient = planned_transient(table, lin, omega / (2 * np.pi), decay_rate, settings)
+    par, ipar = _parameters(table, lin, omega, dt, steps, direction, settings)
+    ops = step_operators(lin.M, lin.K, lin.C, lin.G, lin.f_u, lin.F_g, omega, dt,
+                         table["unbalance_scale"].to_numpy(float))
+    record = table["record"].to_numpy(bool)
+    rec_slots = np.where(record, np.cumsum(record) - 1, -1)
+    n = lin.M.shape[0]
+    u = np.tile(lin.q_static, (V, 1)) + start_offsets(table, n)
+    fnl = np.zeros((V, L.N_NL))
+    fnl[:, 2] = lin.k_base * lin.q_static[L.Q_PED]  # pressed by gravity (or zero)
+    if settings.twin:
+        par, ipar, steps, transient = (np.concatenate([a, a]) for a in (par, ipar, steps,
+                                                                         transient))
+        ipar[V:, L.I_REC] = -1
+        ops = StepOperators(*(np.concatenate([a, a]) for a in (ops.P1, ops.P2, ops.H, ops.wc,
+                                                                ops.ws, ops.wg)))
+        u = np.concatenate([u, u])
+        u[V:, L.Q_RUB_Y] += settings.twin_perturbation
+        fnl = np.concatenate([fnl, fnl])
+    Vt = len(u)
+    stats = padded(Vt, L.N_STATS)
+    stats[:, L.S_MIN : L.S_MIN + 5] = np.inf
+    stats[:, L.S_MAX : L.S_MAX + 5] = -np.inf
+    hist = padded(Vt, L.N_HIST)
+    hist[:, L.H_STATE] = 1.0
+    hist[:, L.H_LIFTED] = (u[:, L.Q_PED] > 0).astype(float)
+    u_pad, fnl_pad = padded(Vt, n), padded(Vt, L.N_NL)
+    u_pad[:, :n], fnl_pad[:, :L.N_NL] = u, fnl
+    n_rec = max(int(record.sum()), 1)
+    return Batch(par=np.ascontiguousarray(par), ipar=np.ascontiguousarray(ipar), ops=ops,
+                 u=u_pad, v=padded(Vt, n), ustar=padded(Vt, n), fnl=fnl_pad, hist=hist,
+                 stats=stats,
+                 rec=np.zeros((n_rec, settings.samples_per_rev, L.N_REC)), steps=steps,
+                 transient=transient, rec_slots=rec_slots, n_variants=V,
+                 extra={"f_res_hz": f_res, "dt": dt})
+
+
+def _parameters(table, lin, omega, dt, steps, direction, settings):
+    """The per-row scalars ``par`` and switches ``ipar`` (``kernels.layout``)."""
+    V = len(table)
+    loose = table["looseness"].to_numpy(bool)
     n_idx, t_idx, n_sign, s_sign = axes(direction)
     surf = table["slip"].map({"nodal": SLIP_NODAL, "surface": SLIP_SURFACE}).to_numpy()
     law = np.where(~loose, HEALTHY, table["pedestal_law"].map(
@@ -172,7 +224,7 @@ def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction
     par[:, L.P_OMEGA] = omega
     par[:, L.P_DT] = dt
     par[:, L.P_STOP] = table["gap"].to_numpy(float) + n_sign * lin.q_static[n_idx]
-    par[:, L.P_EPS_N] = eps_N
+    par[:, L.P_EPS_N] = table["eps_N"].to_numpy(float)
     par[:, L.P_EPS_T] = table["eps_T"].to_numpy(float)
     par[:, L.P_C_RUB] = table["c_rub"].to_numpy(float)
     par[:, L.P_MU] = table["mu"].to_numpy(float)
@@ -200,37 +252,5 @@ def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction
     ipar[:, L.I_AUG] = settings.augmented
     ipar[:, L.I_SWITCH] = (L.SWITCH_LOCATED if settings.switching == "located"
                            else L.SWITCH_ENDPOINT)
-    record = table["record"].to_numpy(bool)
-    rec_slots = np.where(record, np.cumsum(record) - 1, -1)
     ipar[:, L.I_REC] = -1
-
-    scale = table["unbalance_scale"].to_numpy(float)
-    ops = step_operators(lin.M, lin.K, lin.C, lin.G, lin.f_u, lin.F_g, omega, dt, scale)
-    n = lin.M.shape[0]
-    u = np.tile(lin.q_static, (V, 1)) + start_offsets(table, n)
-    fnl = np.zeros((V, L.N_NL))
-    fnl[:, 2] = lin.k_base * lin.q_static[L.Q_PED]  # pressed by gravity (or zero)
-    if twins:
-        par, ipar, steps, transient = (np.concatenate([a, a]) for a in (par, ipar, steps,
-                                                                         transient))
-        ipar[V:, L.I_REC] = -1
-        ops = StepOperators(*(np.concatenate([a, a]) for a in (ops.P1, ops.P2, ops.H, ops.wc,
-                                                                ops.ws, ops.wg)))
-        u = np.concatenate([u, u])
-        u[V:, L.Q_RUB_Y] += settings.twin_perturbation
-        fnl = np.concatenate([fnl, fnl])
-    stats = padded(Vt, L.N_STATS)
-    stats[:, L.S_MIN : L.S_MIN + 5] = np.inf
-    stats[:, L.S_MAX : L.S_MAX + 5] = -np.inf
-    hist = padded(Vt, L.N_HIST)
-    hist[:, L.H_STATE] = 1.0
-    hist[:, L.H_LIFTED] = (u[:, L.Q_PED] > 0).astype(float)
-    u_pad, fnl_pad = padded(Vt, n), padded(Vt, L.N_NL)
-    u_pad[:, :n], fnl_pad[:, :L.N_NL] = u, fnl
-    n_rec = max(int(record.sum()), 1)
-    return Batch(par=np.ascontiguousarray(par), ipar=np.ascontiguousarray(ipar), ops=ops,
-                 u=u_pad, v=padded(Vt, n), ustar=padded(Vt, n), fnl=fnl_pad, hist=hist,
-                 stats=stats,
-                 rec=np.zeros((n_rec, settings.samples_per_rev, L.N_REC)), steps=steps,
-                 transient=transient, rec_slots=rec_slots, n_variants=V,
-                 extra={"f_res_hz": f_res, "dt": dt[:V]})
+    return par, ipar

@@ -147,18 +147,19 @@ def _fit(curve: np.ndarray, start: int, stop: int) -> tuple[float, float]:
     return slope, float(np.sqrt((r @ r) / (k.size - 2) / (kc @ kc)))
 
 
-def lyapunov_rosenstein(
-    x: np.ndarray,
-    *,
-    dt: float = 1.0,
-    dim: int | None = None,
-    delay: int | None = None,
-    theiler: int | None = None,
-    horizon: int | None = None,
-    max_refs: int = 2000,
-    fit_level: float = 0.5,
-    t_rev: float | None = None,
-) -> LyapunovResult:
+# Many arguments on purpose: keyword-only estimator options, each with a documented default.
+def lyapunov_rosenstein(  # noqa: PLR0913
+        x: np.ndarray,
+        *,
+        dt: float = 1.0,
+        dim: int | None = None,
+        delay: int | None = None,
+        theiler: int | None = None,
+        horizon: int | None = None,
+        max_refs: int = 2000,
+        fit_level: float = 0.5,
+        t_rev: float | None = None,
+        ) -> LyapunovResult:
     """Largest Lyapunov exponent of a uniformly sampled record (Rosenstein et al. 1993).
 
     x (N,) or (N, c), columns standardised. Delay embedding Y_i = (x_i, x_{i+tau}, ...,

@@ -111,23 +111,24 @@ def _vote(ind: dict[str, Indicator], twin_given: bool) -> tuple[str, str]:
     return motion, f"chaos indicators, {how}: {votes}"
 
 
-def classify_motion(
-    poincare_samples: np.ndarray,
-    *,
-    max_period: int = MAX_PERIOD,
-    time_series: np.ndarray | None = None,
-    dt: float | None = None,
-    f_run: float | None = None,
-    natural_hz: tuple[float, ...] = (),
-    twin_log_separation: np.ndarray | None = None,
-    twin_renormalised: bool = False,
-    twin_d0: float | np.ndarray | None = None,
-    channel_scale: np.ndarray | None = None,
-    rtol: float = RTOL,
-    floor_rel: float = FLOOR_REL,
-    atol: float | np.ndarray = 0.0,
-    seed: int = 0,
-) -> Classification:
+# Many arguments on purpose: keyword-only classifier options, each with a default.
+def classify_motion(  # noqa: PLR0913
+        poincare_samples: np.ndarray,
+        *,
+        max_period: int = MAX_PERIOD,
+        time_series: np.ndarray | None = None,
+        dt: float | None = None,
+        f_run: float | None = None,
+        natural_hz: tuple[float, ...] = (),
+        twin_log_separation: np.ndarray | None = None,
+        twin_renormalised: bool = False,
+        twin_d0: float | np.ndarray | None = None,
+        channel_scale: np.ndarray | None = None,
+        rtol: float = RTOL,
+        floor_rel: float = FLOOR_REL,
+        atol: float | np.ndarray = 0.0,
+        seed: int = 0,
+        ) -> Classification:
     """Classify a variant from its once-per-revolution samples (n_rev, n_channels).
 
     time_series (n_t,) or (n_t, c) sampled every dt [s] only feeds the labelled spectrum

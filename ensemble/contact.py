@@ -59,7 +59,9 @@ class RubForce:
     dFT_dxt: np.ndarray  # N/m
 
 
-def rub_force(x_n, v_n, slip, F_T_prev, lam, g0, eps_N, eps_T, c_rub, mu, dvdx) -> RubForce:
+# Many arguments on purpose: the law's inputs one by one, as in its Taichi twin.
+def rub_force(  # noqa: PLR0913
+        x_n, v_n, slip, F_T_prev, lam, g0, eps_N, eps_T, c_rub, mu, dvdx) -> RubForce:
     """Normal and friction force of the rub for one step's trial state.
 
     x_n, v_n: displacement and velocity of the rotor towards the stop (m, m/s);
@@ -112,7 +114,8 @@ class RubStep:
     dFT_dxt: np.ndarray  # N/m
 
 
-def rub_step_force(x_n0, x_n1, slip, F_T_prev, lam, g0, eps_N, eps_T, c_rub, mu,
+# Many arguments on purpose: the law's inputs one by one, as in its Taichi twin.
+def rub_step_force(x_n0, x_n1, slip, F_T_prev, lam, g0, eps_N, eps_T, c_rub, mu,  # noqa: PLR0913
                    dt) -> RubStep:
     """Mean rub forces over a step (module doc, ``located``).
 

@@ -49,17 +49,18 @@ class PlanarBeam:
     K: np.ndarray  # bending + shear stiffness (N/m, N, N m)
 
 
-def planar_timoshenko(
-    E: float,
-    G_shear: float,
-    rho: float,
-    area: float,
-    inertia: float,
-    length: float,
-    kappa_s: float,
-    shear: bool = True,
-    rotary: bool = True,
-) -> PlanarBeam:
+# Many arguments on purpose: material and section constants of the element.
+def planar_timoshenko(  # noqa: PLR0913
+        E: float,
+        G_shear: float,
+        rho: float,
+        area: float,
+        inertia: float,
+        length: float,
+        kappa_s: float,
+        shear: bool = True,
+        rotary: bool = True,
+        ) -> PlanarBeam:
     """Consistent Timoshenko element (interdependent interpolation, exact statically).
 
     Phi = 12 E I / (kappa_s G A L^2) (zero when ``shear`` is False: Euler-Bernoulli);
@@ -131,17 +132,18 @@ class ShaftElementMatrices:
     G: np.ndarray  # gyroscopic, per unit spin speed (N s/m per rad/s)
 
 
-def shaft_element(
-    E: float,
-    nu: float,
-    rho: float,
-    length: float,
-    outer_diameter: float,
-    inner_diameter: float = 0.0,
-    shear: bool = True,
-    rotary: bool = True,
-    gyroscopic: bool = True,
-) -> ShaftElementMatrices:
+# Many arguments on purpose: material and section constants of the element.
+def shaft_element(  # noqa: PLR0913
+        E: float,
+        nu: float,
+        rho: float,
+        length: float,
+        outer_diameter: float,
+        inner_diameter: float = 0.0,
+        shear: bool = True,
+        rotary: bool = True,
+        gyroscopic: bool = True,
+        ) -> ShaftElementMatrices:
     """Timoshenko shaft element of a hollow or solid circular section, both planes."""
     area = np.pi / 4 * (outer_diameter**2 - inner_diameter**2)
     inertia = np.pi / 64 * (outer_diameter**4 - inner_diameter**4)

@@ -102,18 +102,54 @@ def _step_forces(p, ip, f_t_prev, x, xo, vo, lam):
     return g, J, extra
 
 
+# Many arguments on purpose: the inputs of the kernel's solve_fault_dofs, one by one.
+def _newton(forces, p, ip, f_t_prev, lam, xs, uo, vo, HNN, x, f, live):  # noqa: PLR0913
+    """Newton with backtracking on r(x) = x - xs + HNN g(x), as in the kernel: a step that
+    does not lower max|r| is halved down to BACKTRACK_MIN, else a new Newton step is taken.
+    Returns x, g, [F_N, F_T, state, lifted], iterations, converged (per variant)."""
+    G = len(p)
+    tol, max_it = p[:, L.P_NEWTON_TOL], ip[:, L.I_MAX_IT]
+    todo = live.copy()
+    extra = np.zeros((G, 4))
+    iters = np.zeros(G)
+    converged = np.zeros(G, dtype=bool)
+    rn_prev = np.full(G, np.inf)
+    x_prev, dx = x.copy(), np.zeros_like(x)
+    lam_step = np.ones(G)
+    for _ in range(int(max_it.max())):
+        if not todo.any():
+            break
+        t = np.flatnonzero(todo)
+        ft, J, ex = forces(p[t], ip[t], f_t_prev[t], x[t], uo[t], vo[t], lam[t])
+        f[t], extra[t] = ft, ex
+        r = x[t] - xs[t] + np.einsum("kab,kb->ka", HNN[t], ft)
+        iters[t] += 1
+        rn = np.max(np.abs(r), axis=1)
+        ok = rn <= tol[t]
+        converged[t[ok]] = True
+        back = ~ok & (rn >= rn_prev[t]) & (lam_step[t] > BACKTRACK_MIN)
+        tb = t[back]
+        lam_step[tb] *= 0.5
+        x[tb] = x_prev[tb] - lam_step[tb, None] * dx[tb]
+        new = ~ok & ~back
+        tn = t[new]
+        jac = np.eye(3) + np.einsum("kab,kbc->kac", HNN[tn], J[new])
+        dx[tn] = np.linalg.solve(jac, r[new][..., None])[..., 0]
+        x_prev[tn], rn_prev[tn], lam_step[tn] = x[tn], rn[new], 1.0
+        x[tn] = x[tn] - dx[tn]
+        todo[t[ok]] = False
+        todo &= iters < max_it
+    return x, f, extra, iters, converged
+
+
 def _advance(b, idx, steps, located):
     P1, P2, H = b.ops.P1[idx], b.ops.P2[idx], b.ops.H[idx]
     wc, ws, wg = b.ops.wc[idx], b.ops.ws[idx], b.ops.wg[idx]
     p, ip = b.par[idx], b.ipar[idx]
-    dt = p[:, L.P_DT]
-    dvdx = (2.0 / dt)[:, None]
+    dvdx = (2.0 / p[:, L.P_DT])[:, None]
     HNN = H[:, :3, :]
     n = P1.shape[1]
     u, v, fp = b.u[idx, :n], b.v[idx, :n], b.fnl[idx, :L.N_NL]
-    tol, max_it = p[:, L.P_NEWTON_TOL], ip[:, L.I_MAX_IT]
-    acc = ip[:, L.I_ACC] == 1
-    slot, decim = ip[:, L.I_REC], ip[:, L.I_DECIM]
     live = np.ones(len(idx), dtype=bool)
     forces = _step_forces if located else _forces
     for s in range(steps):
@@ -123,48 +159,15 @@ def _advance(b, idx, steps, located):
                  + cs * wc - sn * ws + wg)
         if not located:  # the trapezoid f_n + f_n+1: f_n is known
             ustar = ustar - np.einsum("kim,km->ki", H, fp)
-        xs, uo, vo = ustar[:, :3], u[:, :3], v[:, :3]
-        x = xs - np.einsum("kab,kb->ka", HNN, fp)
-        lam = b.hist[idx, L.H_LAM]
-        f_t_prev = b.hist[idx, L.H_F_T]
-        todo = live.copy()
-        f = fp.copy()
-        extra = np.zeros((len(idx), 4))
-        iters = np.zeros(len(idx))
-        converged = np.zeros(len(idx), dtype=bool)
-        # Newton with backtracking, as in the kernel: a step that does not lower max|r| is
-        # halved down to BACKTRACK_MIN, else a new Newton step is taken.
-        rn_prev = np.full(len(idx), np.inf)
-        x_prev, dx = x.copy(), np.zeros_like(x)
-        lam_step = np.ones(len(idx))
-        for _ in range(int(max_it.max())):
-            if not todo.any():
-                break
-            t = np.flatnonzero(todo)
-            ft, J, ex = forces(p[t], ip[t], f_t_prev[t], x[t], uo[t], vo[t], lam[t])
-            f[t], extra[t] = ft, ex
-            r = x[t] - xs[t] + np.einsum("kab,kb->ka", HNN[t], ft)
-            iters[t] += 1
-            rn = np.max(np.abs(r), axis=1)
-            ok = rn <= tol[t]
-            converged[t[ok]] = True
-            back = ~ok & (rn >= rn_prev[t]) & (lam_step[t] > BACKTRACK_MIN)
-            tb = t[back]
-            lam_step[tb] *= 0.5
-            x[tb] = x_prev[tb] - lam_step[tb, None] * dx[tb]
-            new = ~ok & ~back
-            tn = t[new]
-            jac = np.eye(3) + np.einsum("kab,kbc->kac", HNN[tn], J[new])
-            dx[tn] = np.linalg.solve(jac, r[new][..., None])[..., 0]
-            x_prev[tn], rn_prev[tn], lam_step[tn] = x[tn], rn[new], 1.0
-            x[tn] = x[tn] - dx[tn]
-            todo[t[ok]] = False
-            todo &= iters < max_it
+        xs = ustar[:, :3]
+        x, f, extra, iters, converged = _newton(
+            forces, p, ip, b.hist[idx, L.H_F_T], b.hist[idx, L.H_LAM], xs, u[:, :3],
+            v[:, :3], HNN, xs - np.einsum("kab,kb->ka", HNN, fp), fp.copy(), live)
         unew = ustar - np.einsum("kim,km->ki", H, f)
         v = np.where(live[:, None], dvdx * (unew - u) - v, v)
         u = np.where(live[:, None], unew, u)
         fp = np.where(live[:, None], f, fp)
-        _bookkeeping(b, idx, live, acc, extra, iters, converged, u, s, slot, decim)
+        _bookkeeping(b, idx, live, extra, iters, converged, u, s)
         lim = p[:, L.P_DIV_LIMIT]
         bad = live & ~(np.abs(x) < lim[:, None]).all(axis=1)
         if bad.any():
@@ -174,7 +177,10 @@ def _advance(b, idx, steps, located):
     b.u[idx, :n], b.v[idx, :n], b.fnl[idx, :L.N_NL] = u, v, fp
 
 
-def _bookkeeping(b, idx, live, acc, extra, iters, converged, u, s, slot, decim):
+def _bookkeeping(b, idx, live, extra, iters, converged, u, s):
+    """Counts (the window's when I_ACC), history, and the recorded sample of step s."""
+    ip = b.ipar[idx]
+    acc, slot, decim = ip[:, L.I_ACC] == 1, ip[:, L.I_REC], ip[:, L.I_DECIM]
     k = idx[live]
     ex, a = extra[live], acc[live]
     st, hist = b.stats, b.hist

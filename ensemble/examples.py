@@ -16,7 +16,8 @@ def default_rotor() -> RotorSpec:
     return load_rotor(None)
 
 
-def uniform_beam(length: float, diameter: float, n_elements: int, *,
+# Many arguments on purpose: keyword-only options of the example beam.
+def uniform_beam(length: float, diameter: float, n_elements: int, *,  # noqa: PLR0913
                  material: Material = STEEL, shear: bool = True, rotary: bool = True,
                  gyroscopic: bool = True, supports: tuple[int, ...] = (1, -1),
                  k_support: float = 1e14, discs: tuple[Disc, ...] = (),

@@ -135,7 +135,9 @@ class StepOperators:
     wg: np.ndarray  # (V, n): K_eff^-1 2 F_g
 
 
-def step_operators(M, K, C, G, f_u, F_g, omega, dt, scale, n_nl: int = 3) -> StepOperators:
+# Many arguments on purpose: the step's matrices and its per-variant arrays.
+def step_operators(  # noqa: PLR0913
+        M, K, C, G, f_u, F_g, omega, dt, scale, n_nl: int = 3) -> StepOperators:
     """Build the operators for every variant (omega, dt, scale: arrays of length V)."""
     omega, dt, scale = (np.asarray(a, dtype=float) for a in (omega, dt, scale))
     a0 = (4.0 / dt**2)[:, None, None]

@@ -73,14 +73,16 @@ def _spring(y, law, k_b, k_b1, k_b2, delta_1):
     return Fk, kt
 
 
-def _damping(gap, above, law, c_b, c_b1, k_b, k_b1, k_b2, beta_s):
+# Many arguments on purpose: the law's inputs one by one, as in its Taichi twin.
+def _damping(gap, above, law, c_b, c_b1, k_b, k_b1, k_b2, beta_s):  # noqa: PLR0913
     """Damping coefficient (N s/m) of a branch: c_b1 in the gap, c_b elsewhere, plus beta_s
     times the branch's tangent stiffness."""
     kt = np.where(gap, k_b1, np.where(above & (law == EXACT), k_b1 + k_b2, k_b))
     return np.where(gap, c_b1, c_b) + beta_s * kt
 
 
-def pedestal_force(y, v, y_prev, law, k_b, c_b, k_b1, c_b1, k_b2, delta_1,
+# Many arguments on purpose: the law's inputs one by one, as in its Taichi twin.
+def pedestal_force(y, v, y_prev, law, k_b, c_b, k_b1, c_b1, k_b2, delta_1,  # noqa: PLR0913
                    beta_s) -> PedestalForce:
     """Restoring force of the pedestal base at displacement y (m) and velocity v (m/s);
     the damping branch is that of y_prev (m), the position at the start of the step."""
@@ -100,7 +102,8 @@ class PedestalStep:
     event: np.ndarray  # bool, the step crosses a branch edge
 
 
-def pedestal_step_force(y0, y1, dt, law, k_b, c_b, k_b1, c_b1, k_b2, delta_1,
+# Many arguments on purpose: the law's inputs one by one, as in its Taichi twin.
+def pedestal_step_force(y0, y1, dt, law, k_b, c_b, k_b1, c_b1, k_b2, delta_1,  # noqa: PLR0913
                         beta_s) -> PedestalStep:
     """Mean base force over a step from y0 to y1 (m) of length dt (s), the branch edges
     0 and delta_1 located on the path (module doc, ``located``)."""

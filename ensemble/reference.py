@@ -27,6 +27,7 @@ import numpy as np
 import pandas as pd
 import scipy.linalg as sla
 
+from .channels import Channels
 from .contact import axes
 from .model import RotorModel
 from .pedestal import EXACT, HEALTHY, SIMPLIFIED
@@ -35,132 +36,94 @@ from .rotor_file import rub_radius
 
 @dataclass
 class ReferenceRun:
-    poincare: np.ndarray  # (revs, 10): y23 z23 y26 z26 y_p and their velocities
+    poincare: np.ndarray  # (revs, 10): the five output DOFs (ensemble.channels), velocities
     contact_fraction: float
     history: pd.DataFrame | None
     steps_per_rev: int
 
 
-def run_reference(model: RotorModel, row: pd.Series, steps_per_rev: int, revs: int,
-                  record_from: int = 0, samples_per_rev: int = 0,
-                  newton_tol: float = 1e-12, max_iter: int = 30,
-                  switching: str = "located") -> ReferenceRun:
-    """Integrate one prepared variant row (``ensemble.variants.prepare``) for ``revs``
-    revolutions from rest; Poincare samples are kept from revolution ``record_from`` on,
-    and ``samples_per_rev`` > 0 also keeps a history over that window. ``switching``:
-    'located' or 'endpoint' (module doc)."""
-    if switching not in ("located", "endpoint"):
-        raise ValueError(f"switching {switching!r}; allowed 'located' or 'endpoint'")
-    row = {k: (v.item() if hasattr(v, "item") else v) for k, v in row.items()}  # plain floats
-    spec = model.spec
-    ped = spec.pedestals[0]
-    n = model.n_dof
-    node = spec.rub.node
-    dofs = [model.dof(node, "y"), model.dof(node, "z"), model.pedestal_dof(ped.name)]
-    out = [dofs[0], dofs[1], model.dof(26, "y"), model.dof(26, "z"), dofs[2]]
-    beta_s = model.beta if spec.damping.beta_on == "structure" else 0.0
-    K = model.K.copy()
-    C = model.C.copy()
-    K[dofs[2], dofs[2]] -= ped.k_base
-    C[dofs[2], dofs[2]] -= ped.c_base + beta_s * ped.k_base
-    omega = float(row["gamma"]) * model.omega_n1
-    dt = 2 * np.pi / (omega * steps_per_rev)
-    CW = C + omega * model.G
-    a0, a1 = 4 / dt**2, 2 / dt
-    K_eff = K + a1 * CW + a0 * model.M
-    lu = sla.lu_factor(K_eff)
-    E = np.zeros((n, 3))
-    E[dofs, range(3)] = 1.0
-    KiE = sla.lu_solve(lu, E)
-    f_u = model.unbalance * float(row["unbalance_scale"]) * omega**2
-    n_idx, t_idx, n_sign, s_sign = axes(spec.rub.direction)
-    surf = s_sign * rub_radius(spec) * omega * dt
-    surf = surf if row["slip"] == "surface" else 0.0
-    law = HEALTHY if not row["looseness"] else {"exact": EXACT,
-                                                "simplified": SIMPLIFIED}[row["pedestal_law"]]
+class _Laws:
+    """The fault laws of one variant in scalar form (docs/model.md s. 4-5, written out once
+    more here), endpoint and located, on (y_rub, z_rub, y_p)."""
 
-    def branch(y):
+    def __init__(self, model: RotorModel, row: dict, dt: float, omega: float):
+        spec = model.spec
+        self.row, self.dt = row, dt
+        self.ped = spec.pedestals[0]
+        self.beta_s = model.beta if spec.damping.beta_on == "structure" else 0.0
+        self.n_idx, self.t_idx, self.n_sign, s_sign = axes(spec.rub.direction)
+        surf = s_sign * rub_radius(spec) * omega * dt
+        self.surf = surf if row["slip"] == "surface" else 0.0
+        self.law = HEALTHY if not row["looseness"] else {
+            "exact": EXACT, "simplified": SIMPLIFIED}[row["pedestal_law"]]
+
+    # -- pedestal --------------------------------------------------------------------------
+    def branch(self, y: float) -> int:
         """0 pressed (or healthy), 1 lifted within delta_1, 2 past it (docs/model.md s. 4)."""
-        if law == HEALTHY or y < 0:
+        d1 = self.row["delta_1"]
+        if self.law == HEALTHY or y < 0:
             return 0
-        return 1 if (y < row["delta_1"] or (law == EXACT and y == row["delta_1"])) else 2
+        return 1 if (y < d1 or (self.law == EXACT and y == d1)) else 2
 
-    def forces(x, xd, x_old_t, y_p_old, f_t_prev):
-        """Fault force on (y_rub, z_rub, y_p), its tangent, F_N, F_T and the contact state
-        (scalar arithmetic, docs/model.md s. 4-5, written out once more here)."""
-        f, J = np.zeros(3), np.zeros((3, 3))
-        F_N = F_T = 0.0
-        state = 1
-        if row["rub"]:
-            xn, vn = n_sign * x[n_idx], n_sign * xd[n_idx]
-            elastic = row["eps_N"] * (xn - row["gap"])
-            if elastic > 0 and elastic + row["c_rub"] * vn > 0:
-                F_N = elastic + row["c_rub"] * vn
-                dFN = row["eps_N"] + row["c_rub"] * a1
-                trial = f_t_prev - row["eps_T"] * (x[t_idx] - x_old_t + surf)
-                J[n_idx, n_idx] = dFN
-                if abs(trial) <= row["mu"] * F_N:
-                    F_T, state = trial, 3
-                    J[t_idx, t_idx] = row["eps_T"]
-                else:
-                    sgn = float(np.sign(trial))
-                    F_T, state = row["mu"] * F_N * sgn, 2
-                    J[t_idx, n_idx] = -n_sign * row["mu"] * sgn * dFN
-                f[n_idx] = n_sign * F_N
-                f[t_idx] = -F_T
-        y, yd = x[2], xd[2]
-        k_b, k_b1, k_b2, d1 = ped.k_base, row["k_b1"], row["k_b2"], row["delta_1"]
-        b = branch(y)
+    def spring(self, y: float) -> tuple[float, float]:
+        """(F_k, tangent stiffness) of the base spring at y."""
+        k_b, k_b1, k_b2, d1 = (self.ped.k_base, self.row["k_b1"], self.row["k_b2"],
+                               self.row["delta_1"])
+        b = self.branch(y)
         if b == 0:
-            Fk, kt = k_b * y, k_b
-        elif b == 1:
-            Fk, kt = k_b1 * y, k_b1
-        elif law == EXACT:
-            Fk, kt = k_b1 * y + k_b2 * (y - d1), k_b1 + k_b2
-        else:
-            Fk, kt = k_b1 * d1 + k_b * (y - d1), k_b
-        b0 = branch(y_p_old)  # the damping branch lags by one step (ensemble.pedestal)
-        c = {0: ped.c_base + beta_s * k_b, 1: row["c_b1"] + beta_s * k_b1,
-             2: ped.c_base + beta_s * (k_b1 + k_b2 if law == EXACT else k_b)}[b0]
-        f[2] = Fk + c * yd
-        J[2, 2] = kt + c * a1
-        return f, J, F_N, F_T, state
-
-    def c_branch(b):
-        return {0: ped.c_base + beta_s * ped.k_base, 1: row["c_b1"] + beta_s * row["k_b1"],
-                2: ped.c_base + beta_s * (row["k_b1"] + row["k_b2"] if law == EXACT
-                                          else ped.k_base)}[b]
-
-    def spring(y):
-        k_b, k_b1, k_b2, d1 = ped.k_base, row["k_b1"], row["k_b2"], row["delta_1"]
-        b = branch(y)
-        if b == 0:
-            return k_b * y
+            return k_b * y, k_b
         if b == 1:
-            return k_b1 * y
-        return k_b1 * y + k_b2 * (y - d1) if law == EXACT else k_b1 * d1 + k_b * (y - d1)
+            return k_b1 * y, k_b1
+        if self.law == EXACT:
+            return k_b1 * y + k_b2 * (y - d1), k_b1 + k_b2
+        return k_b1 * d1 + k_b * (y - d1), k_b
 
-    def pedestal_mean(y0, y1):
+    def damping(self, b: int) -> float:
+        """Damping coefficient of branch b, beta k_t included under 'structure'."""
+        r, ped, beta = self.row, self.ped, self.beta_s
+        if b == 1:
+            return r["c_b1"] + beta * r["k_b1"]
+        if b == 2 and self.law == EXACT:
+            return ped.c_base + beta * (r["k_b1"] + r["k_b2"])
+        return ped.c_base + beta * ped.k_base
+
+    def pedestal_mean(self, y0: float, y1: float) -> float:
         """Mean base force along y0 -> y1: the path cut at the branch edges it crosses;
         spring pieces by their trapezoid (exact: linear), damping by its exact impulse."""
         if y1 == y0:
-            return spring(y1)
-        edges = [e for e in ((0.0, row["delta_1"]) if law != HEALTHY else ())
+            return self.spring(y1)[0]
+        edges = [e for e in ((0.0, self.row["delta_1"]) if self.law != HEALTHY else ())
                  if min(y0, y1) < e < max(y0, y1)]
         pts = [y0, *sorted(edges, reverse=bool(y1 < y0)), y1]
         Fk = impulse = 0.0
         for a, b in zip(pts[:-1], pts[1:], strict=True):
-            Fk += (b - a) * 0.5 * (spring(a) + spring(b))
-            impulse += (b - a) * c_branch(branch(0.5 * (a + b)))
-        return Fk / (y1 - y0) + impulse / dt
+            Fk += (b - a) * 0.5 * (self.spring(a)[0] + self.spring(b)[0])
+            impulse += (b - a) * self.damping(self.branch(0.5 * (a + b)))
+        return Fk / (y1 - y0) + impulse / self.dt
 
-    def rub_mean(xn0, xn1, slip, f_t_prev):
+    # -- rub -------------------------------------------------------------------------------
+    def rub_endpoint(self, xn: float, vn: float, slip: float, f_t_prev: float):
+        """(F_N, F_T, state, dFN/dxn, dFT/dxn, dFT/dxt) at the step's end."""
+        r = self.row
+        elastic = r["eps_N"] * (xn - r["gap"])
+        if not (elastic > 0 and elastic + r["c_rub"] * vn > 0):
+            return 0.0, 0.0, 1, 0.0, 0.0, 0.0
+        F_N = elastic + r["c_rub"] * vn
+        dFN = r["eps_N"] + r["c_rub"] * 2 / self.dt
+        trial = f_t_prev - r["eps_T"] * slip
+        if abs(trial) <= r["mu"] * F_N:
+            return F_N, trial, 3, dFN, 0.0, -r["eps_T"]
+        sgn = float(np.sign(trial))
+        return F_N, r["mu"] * F_N * sgn, 2, dFN, r["mu"] * sgn * dFN, 0.0
+
+    def rub_mean(self, xn0: float, xn1: float, slip: float, f_t_prev: float):
         """(F_N_bar, F_T_bar, F_N end, F_T end, state end) along the path tau = 0..1: a free
         piece, then a sticking piece until |F_T| reaches mu F_N, then a sliding one."""
-        vbar = (xn1 - xn0) / dt
-        e0 = row["eps_N"] * (xn0 - row["gap"])
-        de = row["eps_N"] * (xn1 - xn0)
-        e_min = max(0.0, -row["c_rub"] * vbar)
+        r = self.row
+        vbar = (xn1 - xn0) / self.dt
+        e0 = r["eps_N"] * (xn0 - r["gap"])
+        de = r["eps_N"] * (xn1 - xn0)
+        e_min = max(0.0, -r["c_rub"] * vbar)
         in0, in1 = e0 > e_min, e0 + de > e_min
         if not (in0 or in1):
             return 0.0, 0.0, 0.0, 0.0, 1
@@ -168,11 +131,11 @@ def run_reference(model: RotorModel, row: pd.Series, steps_per_rev: int, revs: i
         ta, tb = (0.0 if in0 else cross), (1.0 if in1 else cross)
 
         def normal(tau):
-            return e0 + de * tau + row["c_rub"] * vbar
+            return e0 + de * tau + r["c_rub"] * vbar
 
-        mu = row["mu"]
+        mu = r["mu"]
         fn_bar = (tb - ta) * 0.5 * (normal(ta) + normal(tb))
-        rate = -row["eps_T"] * slip  # dF_T/dtau while sticking
+        rate = -r["eps_T"] * slip  # dF_T/dtau while sticking
         grow = mu * de  # d(mu F_N)/dtau
         F = min(max(f_t_prev, -mu * normal(ta)), mu * normal(ta)) if in0 else 0.0
         side = np.sign(F) if F != 0 else np.sign(rate)
@@ -193,77 +156,146 @@ def run_reference(model: RotorModel, row: pd.Series, steps_per_rev: int, revs: i
         F_T = side * mu * normal(1.0) if sliding else F
         return fn_bar, ft_bar, normal(1.0), F_T, 2 if sliding else 3
 
-    def mean_forces(x0, x1, f_t_prev):
-        """f_bar on (y_rub, z_rub, y_p), F_N, F_T and the contact state at the step's end."""
+    # -- both ------------------------------------------------------------------------------
+    def endpoint(self, x, xd, x0, f_t_prev):
+        """Fault force on (y_rub, z_rub, y_p) at the step's end (x, velocity xd; x0 at its
+        start), its tangent, F_N, F_T and the contact state; the pedestal's damping branch
+        lags a step (that of x0)."""
+        ni, ti, sg = self.n_idx, self.t_idx, self.n_sign
+        f, J = np.zeros(3), np.zeros((3, 3))
+        F_N = F_T = 0.0
+        state = 1
+        if self.row["rub"]:
+            F_N, F_T, state, dfn, dft_n, dft_t = self.rub_endpoint(
+                sg * x[ni], sg * xd[ni], x[ti] - x0[ti] + self.surf, f_t_prev)
+            f[ni], f[ti] = sg * F_N, -F_T
+            J[ni, ni], J[ti, ni], J[ti, ti] = dfn, -sg * dft_n, -dft_t
+        Fk, kt = self.spring(x[2])
+        c = self.damping(self.branch(x0[2]))
+        f[2] = Fk + c * xd[2]
+        J[2, 2] = kt + c * 2 / self.dt
+        return f, J, F_N, F_T, state
+
+    def mean(self, x0, x1, f_t_prev):
+        """f_bar on (y_rub, z_rub, y_p) along x0 -> x1, F_N, F_T and the state at the end."""
+        ni, ti, sg = self.n_idx, self.t_idx, self.n_sign
         f = np.zeros(3)
         F_N = F_T = 0.0
         state = 1
-        if row["rub"]:
-            fn, ft, F_N, F_T, state = rub_mean(n_sign * x0[n_idx], n_sign * x1[n_idx],
-                                               x1[t_idx] - x0[t_idx] + surf, f_t_prev)
-            f[n_idx] = n_sign * fn
-            f[t_idx] = -ft
-        f[2] = pedestal_mean(x0[2], x1[2])
+        if self.row["rub"]:
+            fn, ft, F_N, F_T, state = self.rub_mean(sg * x0[ni], sg * x1[ni],
+                                                    x1[ti] - x0[ti] + self.surf, f_t_prev)
+            f[ni], f[ti] = sg * fn, -ft
+        f[2] = self.pedestal_mean(x0[2], x1[2])
         return f, F_N, F_T, state
 
+
+class _FullOrder:
+    """The full model's Newmark step for one variant (module doc), endpoint or located."""
+
+    def __init__(self, model: RotorModel, row: dict, steps_per_rev: int, newton_tol: float,
+                 max_iter: int):
+        ped = model.spec.pedestals[0]
+        node = model.spec.rub.node
+        self.dofs = [model.dof(node, "y"), model.dof(node, "z"), model.pedestal_dof(ped.name)]
+        self.model, self.tol, self.max_iter = model, newton_tol, max_iter
+        self.omega = float(row["gamma"]) * model.omega_n1
+        self.dt = dt = 2 * np.pi / (self.omega * steps_per_rev)
+        self.laws = _Laws(model, row, dt, self.omega)
+        self.K = model.K.copy()
+        C = model.C.copy()
+        self.K[self.dofs[2], self.dofs[2]] -= ped.k_base
+        C[self.dofs[2], self.dofs[2]] -= ped.c_base + self.laws.beta_s * ped.k_base
+        self.CW = C + self.omega * model.G
+        self.a0, self.a1 = 4 / dt**2, 2 / dt
+        self.K_eff = self.K + self.a1 * self.CW + self.a0 * model.M
+        self.lu = sla.lu_factor(self.K_eff)
+        E = np.zeros((model.n_dof, 3))
+        E[self.dofs, range(3)] = 1.0
+        self.E = E
+        self.KiE = sla.lu_solve(self.lu, E)
+        self.f_u = model.unbalance * float(row["unbalance_scale"]) * self.omega**2
+
+    def _newton_update(self, R, J):
+        """(K_eff + E J E^T)^-1 R by Woodbury: K_eff^-1 R - KiE (I + J E^T KiE)^-1 J E^T
+        K_eff^-1 R."""
+        z = sla.lu_solve(self.lu, R)
+        return z - self.KiE @ np.linalg.solve(np.eye(3) + J @ self.KiE[self.dofs],
+                                              J @ z[self.dofs])
+
+    def step_endpoint(self, u, v, a, F, f_t):
+        M, d = self.model.M, self.dofs
+        rhs = F + M @ (self.a0 * u + 4 / self.dt * v + a) + self.CW @ (self.a1 * u + v)
+        un = u.copy()
+        for _ in range(self.max_iter):
+            xN = un[d]
+            f, J, *_ = self.laws.endpoint(xN, self.a1 * (xN - u[d]) - v[d], u[d], f_t)
+            du = self._newton_update(self.K_eff @ un - rhs + self.E @ f, J)
+            un -= du
+            if np.max(np.abs(du[d])) <= self.tol and np.max(np.abs(du)) <= self.tol:
+                break
+        xN = un[d]
+        _, _, F_N, F_T, state = self.laws.endpoint(xN, self.a1 * (xN - u[d]) - v[d], u[d], f_t)
+        return un, F_N, F_T, state
+
+    def step_located(self, u, v, F_prev, F, f_t):
+        M, d = self.model.M, self.dofs
+        rhs = F_prev + F + M @ (self.a0 * u + 4 / self.dt * v) + self.CW @ (self.a1 * u) \
+            - self.K @ u
+        x0 = u[d]
+        un = u.copy()
+        for _ in range(self.max_iter):
+            xN = un[d]
+            f, *_ = self.laws.mean(x0, xN, f_t)
+            J = np.zeros((3, 3))
+            for j in range(3):  # the tangent by forward differences
+                h = 1e-8 * abs(xN[j] - x0[j]) + 1e-15
+                xh = xN.copy()
+                xh[j] += h
+                J[:, j] = 2 * (self.laws.mean(x0, xh, f_t)[0] - f) / h
+            du = self._newton_update(self.K_eff @ un - rhs + 2 * self.E @ f, J)
+            un -= du
+            if np.max(np.abs(du)) <= self.tol:
+                break
+        _, F_N, F_T, state = self.laws.mean(x0, un[d], f_t)
+        return un, F_N, F_T, state
+
+
+def run_reference(model: RotorModel, row: pd.Series, steps_per_rev: int, revs: int,  # noqa: PLR0913
+                  record_from: int = 0, samples_per_rev: int = 0,
+                  newton_tol: float = 1e-12, max_iter: int = 30,
+                  switching: str = "located") -> ReferenceRun:
+    """Integrate one prepared variant row (``ensemble.variants.prepare``) for ``revs``
+    revolutions from rest; Poincare samples are kept from revolution ``record_from`` on,
+    and ``samples_per_rev`` > 0 also keeps a history over that window. ``switching``:
+    'located' or 'endpoint' (module doc). (The options are the run's: length, window,
+    sampling, Newton tolerance, treatment.)"""
+    if switching not in ("located", "endpoint"):
+        raise ValueError(f"switching {switching!r}; allowed 'located' or 'endpoint'")
+    row = {k: (v.item() if hasattr(v, "item") else v) for k, v in row.items()}  # plain floats
+    fo = _FullOrder(model, row, steps_per_rev, newton_tol, max_iter)
+    ch = Channels.of_spec(model.spec)
+    out = [fo.dofs[0], fo.dofs[1], model.dof(ch.bearing_node, "y"),
+           model.dof(ch.bearing_node, "z"), fo.dofs[2]]
+    n = model.n_dof
     # Start at rest, in equilibrium with the load at t = 0 (as the engine's step assumes).
     u, v = np.zeros(n), np.zeros(n)
-    a = np.linalg.solve(model.M, np.real(f_u))
+    a = np.linalg.solve(model.M, np.real(fo.f_u))
     f_t = 0.0
     poincare, rows_hist = [], []
     contact_steps = rec_steps = 0
     decim = steps_per_rev // samples_per_rev if samples_per_rev else 0
-    F_prev = np.real(f_u)
+    F_prev = np.real(fo.f_u)
     for rev in range(revs):
         for s in range(steps_per_rev):
-            th = 2 * np.pi * (s + 1) / steps_per_rev
-            F = np.real(f_u * np.exp(1j * th))
-            x_old_t = u[dofs[t_idx]]
-            un = u.copy()
+            F = np.real(fo.f_u * np.exp(1j * 2 * np.pi * (s + 1) / steps_per_rev))
             if switching == "located":
-                rhs = (F_prev + F + model.M @ (a0 * u + 4 / dt * v) + CW @ (a1 * u)
-                       - K @ u)
-                x0 = u[dofs]
-                for _ in range(max_iter):
-                    xN = un[dofs]
-                    f, F_N, F_T, state = mean_forces(x0, xN, f_t)
-                    J = np.zeros((3, 3))
-                    for j in range(3):
-                        h = 1e-8 * abs(xN[j] - x0[j]) + 1e-15
-                        xh = xN.copy()
-                        xh[j] += h
-                        J[:, j] = 2 * (mean_forces(x0, xh, f_t)[0] - f) / h
-                    R = K_eff @ un - rhs + 2 * E @ f
-                    z = sla.lu_solve(lu, R)
-                    corr = KiE @ np.linalg.solve(np.eye(3) + J @ KiE[dofs], J @ z[dofs])
-                    du = z - corr
-                    un -= du
-                    if np.max(np.abs(du)) <= newton_tol:
-                        break
-                f, F_N, F_T, state = mean_forces(x0, un[dofs], f_t)
+                un, F_N, F_T, state = fo.step_located(u, v, F_prev, F, f_t)
             else:
-                rhs = F + model.M @ (a0 * u + 4 / dt * v + a) + CW @ (a1 * u + v)
-                for _ in range(max_iter):
-                    xN = un[dofs]
-                    xdN = a1 * (xN - u[dofs]) - v[dofs]
-                    f, J, F_N, F_T, state = forces(xN, xdN, x_old_t, u[dofs[2]], f_t)
-                    R = K_eff @ un - rhs + E @ f
-                    # (K_eff + E J E^T)^-1 R by Woodbury:
-                    # K_eff^-1 R - KiE (I + J E^T KiE)^-1 J E^T K_eff^-1 R
-                    z = sla.lu_solve(lu, R)
-                    corr = KiE @ np.linalg.solve(np.eye(3) + J @ KiE[dofs], J @ z[dofs])
-                    du = z - corr
-                    un -= du
-                    if (np.max(np.abs(du[dofs])) <= newton_tol
-                            and np.max(np.abs(du)) <= newton_tol):
-                        break
-                xN = un[dofs]
-                f, J, F_N, F_T, state = forces(xN, a1 * (xN - u[dofs]) - v[dofs], x_old_t,
-                                               u[dofs[2]], f_t)
-            f_t = F_T
-            F_prev = F
-            vn = a1 * (un - u) - v
-            a = a0 * (un - u) - 4 / dt * v - a
+                un, F_N, F_T, state = fo.step_endpoint(u, v, a, F, f_t)
+            f_t, F_prev = F_T, F
+            vn = fo.a1 * (un - u) - v
+            a = fo.a0 * (un - u) - 4 / fo.dt * v - a
             u, v = un, vn
             if rev >= record_from:
                 rec_steps += 1
@@ -272,9 +304,6 @@ def run_reference(model: RotorModel, row: pd.Series, steps_per_rev: int, revs: i
                     rows_hist.append([*(u[out]), F_N, F_T, state])
         if rev >= record_from:
             poincare.append(np.concatenate([u[out], v[out]]))
-    hist = None
-    if decim:
-        hist = pd.DataFrame(rows_hist, columns=["y23", "z23", "y26", "z26", "y_p", "F_N",
-                                                "F_T", "state"])
+    hist = pd.DataFrame(rows_hist, columns=list(ch.history)) if decim else None
     return ReferenceRun(np.array(poincare), contact_steps / max(rec_steps, 1), hist,
                         steps_per_rev)

@@ -137,18 +137,19 @@ def name_frequency(
     return ("", float("nan")) if best is None else (best[2], best[3])
 
 
-def spectrum_peaks(
-    x: np.ndarray,
-    dt: float,
-    f_run: float | None = None,
-    *,
-    natural_hz: tuple[float, ...] = (),
-    n_peaks: int = 20,
-    rel_height: float = PEAK_REL_HEIGHT,
-    min_snr: float = PEAK_MIN_SNR,
-    tol_bins: float = TOL_BINS,
-    max_den: int = MAX_DENOMINATOR,
-) -> pd.DataFrame:
+# Many arguments on purpose: keyword-only options, each with a default.
+def spectrum_peaks(  # noqa: PLR0913
+        x: np.ndarray,
+        dt: float,
+        f_run: float | None = None,
+        *,
+        natural_hz: tuple[float, ...] = (),
+        n_peaks: int = 20,
+        rel_height: float = PEAK_REL_HEIGHT,
+        min_snr: float = PEAK_MIN_SNR,
+        tol_bins: float = TOL_BINS,
+        max_den: int = MAX_DENOMINATOR,
+        ) -> pd.DataFrame:
     """Strongest peaks of the Hann spectrum of x, refined and named relative to f_run (Hz).
 
     A peak is a local maximum at least 3 bins from a stronger one, with amplitude

@@ -189,20 +189,21 @@ def slow_content(s: np.ndarray, *, cycles: int = SLOW_CYCLES) -> float:
     return worst
 
 
-def check_steady(
-    samples: np.ndarray,
-    *,
-    max_period: int = MAX_PERIOD,
-    rtol: float = RTOL,
-    floor_rel: float = FLOOR_REL,
-    atol: float | np.ndarray = 0.0,
-    channel_scale: np.ndarray | None = None,
-    shift_tol: float = SHIFT_TOL,
-    ratio_tol: float = RATIO_TOL,
-    trend_tol: float = TREND_TOL,
-    t_crit: float = T_CRIT,
-    line_tol: float = LINE_TOL,
-) -> SteadyState:
+# Many arguments on purpose: keyword-only tolerances, each with a documented default.
+def check_steady(  # noqa: PLR0913
+        samples: np.ndarray,
+        *,
+        max_period: int = MAX_PERIOD,
+        rtol: float = RTOL,
+        floor_rel: float = FLOOR_REL,
+        atol: float | np.ndarray = 0.0,
+        channel_scale: np.ndarray | None = None,
+        shift_tol: float = SHIFT_TOL,
+        ratio_tol: float = RATIO_TOL,
+        trend_tol: float = TREND_TOL,
+        t_crit: float = T_CRIT,
+        line_tol: float = LINE_TOL,
+        ) -> SteadyState:
     """Steady-state verdict of a Poincare record (n_rev, n_channels); rules in the module doc."""
     s = as_samples(samples)
     pc = detect_period(s, max_period=max_period, rtol=rtol, floor_rel=floor_rel, atol=atol,

@@ -4,9 +4,11 @@ import taichi as ti
 
 
 @ti.func
-def rub_force(x_n: ti.f64, v_n: ti.f64, slip: ti.f64, f_t_prev: ti.f64, lam: ti.f64,
-              g0: ti.f64, eps_n: ti.f64, eps_t: ti.f64, c_rub: ti.f64, mu: ti.f64,
-              dvdx: ti.f64):
+# Many arguments on purpose: a ti.func takes its scalars one by one.
+def rub_force(  # noqa: PLR0913
+        x_n: ti.f64, v_n: ti.f64, slip: ti.f64, f_t_prev: ti.f64, lam: ti.f64,
+        g0: ti.f64, eps_n: ti.f64, eps_t: ti.f64, c_rub: ti.f64, mu: ti.f64,
+        dvdx: ti.f64):
     """Returns [F_N, F_T, state, dFN/dx_n, dFT/dx_n, dFT/dx_t]."""
     pen = x_n - g0
     elastic = lam + eps_n * pen
@@ -35,9 +37,47 @@ def rub_force(x_n: ti.f64, v_n: ti.f64, slip: ti.f64, f_t_prev: ti.f64, lam: ti.
 
 
 @ti.func
-def rub_step_force(x_n0: ti.f64, x_n1: ti.f64, slip: ti.f64, f_t_prev: ti.f64, lam: ti.f64,
-                   g0: ti.f64, eps_n: ti.f64, eps_t: ti.f64, c_rub: ti.f64, mu: ti.f64,
-                   dt: ti.f64):
+def friction_on_path(f0: ti.f64, la: ti.f64, lb: ti.f64, l1: ti.f64, r_e: ti.f64,
+                     ta: ti.f64, tb: ti.f64):
+    """Friction over the contact piece [ta, tb] of the path: it starts at f0 with the limit
+    la = mu F_N(ta) growing at l1 per unit tau, sticks at rate r_e until |F_T| reaches the
+    limit, then slides (``ensemble.contact.rub_step_force``). Returns [F_T_bar (the mean
+    over the whole step), ts (where sliding begins; tb if never), the sliding side,
+    1 if it slides from ta]."""
+    sig0 = 0.0
+    if f0 != 0.0:
+        sig0 = 1.0 if f0 > 0.0 else -1.0
+    elif r_e != 0.0:
+        sig0 = 1.0 if r_e > 0.0 else -1.0
+    slide_through = ti.abs(f0) >= la and sig0 * r_e >= l1
+    ts = ta
+    sig = sig0
+    if not slide_through:
+        up = r_e - l1
+        dn = -r_e - l1
+        t_up = ti.math.inf
+        t_dn = ti.math.inf
+        if up > 0.0:
+            t_up = ta + (la - f0) / up
+        if dn > 0.0:
+            t_dn = ta + (la + f0) / dn
+        ts = ti.min(ti.max(ti.min(t_up, t_dn), ta), tb)
+        sig = 1.0 if t_up <= t_dn else -1.0
+    fs = f0 + r_e * (ts - ta)
+    ls = la + l1 * (ts - ta)
+    stick_part = 0.0
+    if not slide_through:
+        stick_part = (ts - ta) * 0.5 * (f0 + fs)
+    return ti.Vector([stick_part + sig * (tb - ts) * 0.5 * (ls + lb), ts, sig,
+                      1.0 if slide_through else 0.0], dt=ti.f64)
+
+
+@ti.func
+# Many arguments on purpose: a ti.func takes its scalars one by one.
+def rub_step_force(  # noqa: PLR0913
+        x_n0: ti.f64, x_n1: ti.f64, slip: ti.f64, f_t_prev: ti.f64, lam: ti.f64,
+        g0: ti.f64, eps_n: ti.f64, eps_t: ti.f64, c_rub: ti.f64, mu: ti.f64,
+        dt: ti.f64):
     """Twin of ``ensemble.contact.rub_step_force`` (the located step). Returns
     [F_N_bar, F_T_bar, F_N_end, F_T_end, state, event, dFN/dxn, dFT/dxn, dFT/dxt]."""
     vbar = (x_n1 - x_n0) / dt
@@ -64,31 +104,12 @@ def rub_step_force(x_n0: ti.f64, x_n1: ti.f64, slip: ti.f64, f_t_prev: ti.f64, l
         f0 = 0.0
         if in0:
             f0 = ti.min(ti.max(f_t_prev, -la), la)
-        sig0 = 0.0
-        if f0 != 0.0:
-            sig0 = 1.0 if f0 > 0.0 else -1.0
-        elif r_e != 0.0:
-            sig0 = 1.0 if r_e > 0.0 else -1.0
-        slide_through = ti.abs(f0) >= la and sig0 * r_e >= l1
-        ts = ta
-        sig = sig0
-        if not slide_through:
-            up = r_e - l1
-            dn = -r_e - l1
-            t_up = ti.math.inf
-            t_dn = ti.math.inf
-            if up > 0.0:
-                t_up = ta + (la - f0) / up
-            if dn > 0.0:
-                t_dn = ta + (la + f0) / dn
-            ts = ti.min(ti.max(ti.min(t_up, t_dn), ta), tb)
-            sig = 1.0 if t_up <= t_dn else -1.0
+        fr = friction_on_path(f0, la, lb, l1, r_e, ta, tb)
+        slide_through = fr[3] > 0.5
+        ts = fr[1]
+        sig = fr[2]
         fs = f0 + r_e * (ts - ta)
-        ls = la + l1 * (ts - ta)
-        stick_part = 0.0
-        if not slide_through:
-            stick_part = (ts - ta) * 0.5 * (f0 + fs)
-        out[1] = stick_part + sig * (tb - ts) * 0.5 * (ls + lb)
+        out[1] = fr[0]
         sliding_end = ts < tb
         if in1:
             out[2] = nb

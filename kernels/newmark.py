@@ -148,9 +148,11 @@ def fault_forces(x, xo, vo, k, par: ti.template(), ipar: ti.template(), hist: ti
 
 
 @ti.func
-def predict(k, s, steps, fp, par: ti.template(), ipar: ti.template(), P1: ti.template(),
-            P2: ti.template(), H: ti.template(), wc: ti.template(), ws: ti.template(),
-            wg: ti.template(), u: ti.template(), v: ti.template(), ustar: ti.template()):
+# Many arguments on purpose: Taichi functions and kernels take their arrays one by one.
+def predict(  # noqa: PLR0913
+        k, s, steps, fp, par: ti.template(), ipar: ti.template(), P1: ti.template(),
+        P2: ti.template(), H: ti.template(), wc: ti.template(), ws: ti.template(),
+        wg: ti.template(), u: ti.template(), v: ti.template(), ustar: ti.template()):
     """u_b of the module doc into ``ustar``; returns its fault DOFs and u_n, v_n there."""
     th0 = TWO_PI * s / steps
     th1 = TWO_PI * (s + 1) / steps
@@ -175,8 +177,10 @@ def predict(k, s, steps, fp, par: ti.template(), ipar: ti.template(), P1: ti.tem
 
 
 @ti.func
-def solve_fault_dofs(k, xs, uo, vo, fp, HNN, par: ti.template(), ipar: ti.template(),
-                     hist: ti.template()):
+# Many arguments on purpose: Taichi functions and kernels take their arrays one by one.
+def solve_fault_dofs(  # noqa: PLR0913
+        k, xs, uo, vo, fp, HNN, par: ti.template(), ipar: ti.template(),
+        hist: ti.template()):
     """Newton with backtracking on r(x) = x - xs + HNN g(x) (and the augmented-Lagrangian
     passes). Returns x, g, [F_N, F_T, state, lifted], lambda_N, converged, iterations."""
     tol = par[k, L.P_NEWTON_TOL]
@@ -300,8 +304,10 @@ def record(k, j, uout, extra, rec: ti.template(), slot):
 
 
 @ti.kernel
-def revolution(par: ND2, ipar: IND2, P1: ND3, P2: ND3, H: ND3, wc: ND2, ws: ND2, wg: ND2,
-               u: ND2, v: ND2, ustar: ND2, fnl: ND2, hist: ND2, stats: ND2, rec: ND3):
+# Many arguments on purpose: Taichi functions and kernels take their arrays one by one.
+def revolution(  # noqa: PLR0913
+        par: ND2, ipar: IND2, P1: ND3, P2: ND3, H: ND3, wc: ND2, ws: ND2, wg: ND2,
+        u: ND2, v: ND2, ustar: ND2, fnl: ND2, hist: ND2, stats: ND2, rec: ND3):
     """Advance every active variant by one revolution of its own I_STEPS steps."""
     ti.loop_config(block_dim=1)  # one variant a task, to the next free thread (runtime.py)
     for k in range(u.shape[0]):

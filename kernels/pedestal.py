@@ -16,7 +16,8 @@ def branch(y: ti.f64, law: ti.i32, delta_1: ti.f64) -> ti.i32:
 
 
 @ti.func
-def pedestal_force(y: ti.f64, v: ti.f64, y_prev: ti.f64, law: ti.i32, k_b: ti.f64,
+# Many arguments on purpose: a ti.func takes its scalars one by one.
+def pedestal_force(y: ti.f64, v: ti.f64, y_prev: ti.f64, law: ti.i32, k_b: ti.f64,  # noqa: PLR0913
                    c_b: ti.f64, k_b1: ti.f64, c_b1: ti.f64, k_b2: ti.f64, delta_1: ti.f64,
                    beta_s: ti.f64):
     """Returns [F, dF/dy, dF/dv, lifted] (a healthy, bolted pedestal never lifts); the
@@ -75,9 +76,11 @@ def damping(b: ti.i32, law: ti.i32, k_b: ti.f64, c_b: ti.f64, k_b1: ti.f64, c_b1
 
 
 @ti.func
-def pedestal_step_force(y0: ti.f64, y1: ti.f64, dt: ti.f64, law: ti.i32, k_b: ti.f64,
-                        c_b: ti.f64, k_b1: ti.f64, c_b1: ti.f64, k_b2: ti.f64,
-                        delta_1: ti.f64, beta_s: ti.f64):
+# Many arguments on purpose: a ti.func takes its scalars one by one.
+def pedestal_step_force(  # noqa: PLR0913
+        y0: ti.f64, y1: ti.f64, dt: ti.f64, law: ti.i32, k_b: ti.f64,
+        c_b: ti.f64, k_b1: ti.f64, c_b1: ti.f64, k_b2: ti.f64,
+        delta_1: ti.f64, beta_s: ti.f64):
     """Twin of ``ensemble.pedestal.pedestal_step_force`` (the located step). Returns
     [F_bar, dF_bar/dy1, lifted at the end, event]."""
     lo = ti.min(y0, y1)

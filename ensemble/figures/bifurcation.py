@@ -36,11 +36,13 @@ def _dof_axis(dof: str) -> tuple[str, float]:
     return f"Displacement {dof_label(dof)} (µm)", 1e6
 
 
-def bifurcation_figure(variants: pd.DataFrame, poincare: pd.DataFrame, dof: str | None = None,
-                       sweep: str = "gamma", cases=None, panels: bool = False,
-                       annotate: bool = True, motion_col: str = "motion",
-                       last: int | None = None, dodge: float = 0.12, markersize: float = 3.0,
-                       fig=None):
+# Many arguments on purpose: keyword drawing options with defaults.
+def bifurcation_figure(  # noqa: PLR0913
+        variants: pd.DataFrame, poincare: pd.DataFrame, dof: str | None = None,
+        sweep: str = "gamma", cases=None, panels: bool = False,
+        annotate: bool = True, motion_col: str = "motion",
+        last: int | None = None, dodge: float = 0.12, markersize: float = 3.0,
+        fig=None):
     """Poincare samples of ``dof`` (default: y at the rub node; µm, mm/s for ``v_*``)
     against ``sweep``.
 

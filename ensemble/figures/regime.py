@@ -21,6 +21,8 @@ of the map are claims and which are not.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
@@ -66,22 +68,21 @@ def _ticks(vals: np.ndarray, col: str) -> list[str]:
     return ["∞" if np.isinf(v) else f"{v * k:.3g}" for v in vals]
 
 
-def regime_map(variants: pd.DataFrame, x: str = "gamma", y: str = "kappa",
-               case: str | None = None, motion_col: str = "motion", group_high: bool = True,
-               contact_col: str = "rub_contact", contact_mark: str | None = "hatch",
-               boundary: bool = True, labels: bool | None = None,
-               robust_col: str = "label_robust", fig=None):
-    """Cells of the (``x``, ``y``) grid coloured by motion type, for one ``case``.
+@dataclass
+class _Grid:
+    """The (y, x) cells of one case: motion code (-1 missing), contact and robustness."""
 
-    The axes are categorical (one column / row per distinct value, ticks at the values, in
-    the axis units of :func:`~.waveforms.sweep_label`), so unevenly spaced or infinite values
-    (delta_1 = inf) are drawn as equal cells. ``labels``: the abbreviated motion in each
-    cell (readable in grey-scale print; default: only on grids of at most DENSE cells a
-    side, where the text still fits). ``contact_mark``: 'hatch', 'dot' (a black dot in
-    the cell's corner) or None for the cells that touch the stop. ``robust_col``: cells
-    where it is false are greyed and cross-hatched (absent column: none). Legends: the
-    motion types present (abbreviation in brackets), then the markers.
-    """
+    xs: np.ndarray
+    ys: np.ndarray
+    code: np.ndarray
+    contact: np.ndarray
+    shaky: np.ndarray
+    labels: np.ndarray  # the motion label of each cell ('' missing)
+    order: list[str]
+    present: list[str]
+
+
+def _grid(variants, x, y, case, motion_col, group_high, contact_col, robust_col) -> _Grid:
     v = variants
     if case is not None:
         v = v[v["case"] == case]
@@ -90,97 +91,144 @@ def regime_map(variants: pd.DataFrame, x: str = "gamma", y: str = "kappa",
     if v.duplicated([x, y]).any():
         raise ValueError(f"several variants share an ({x}, {y}) point: filter the table")
     xs, ys = np.sort(v[x].unique()), np.sort(v[y].unique())
-    dense = max(len(xs), len(ys)) > DENSE
-    labels = not dense if labels is None else labels
-    ix = pd.Index(xs).get_indexer(v[x])
-    iy = pd.Index(ys).get_indexer(v[y])
+    ix, iy = pd.Index(xs).get_indexer(v[x]), pd.Index(ys).get_indexer(v[y])
     order = category_order(group_high)
     cats = [motion_category(m, group_high) for m in v[motion_col]]
     code = np.full((len(ys), len(xs)), -1)
     code[iy, ix] = [order.index(c) if c is not None else -1 for c in cats]
-    contact = np.zeros_like(code, dtype=bool)
-    if contact_col in v:
-        contact[iy, ix] = v[contact_col].fillna(False).astype(bool).to_numpy()
-    shaky = np.zeros_like(code, dtype=bool)
-    if robust_col in v:
-        shaky[iy, ix] = ~v[robust_col].fillna(True).astype(bool).to_numpy()
-    present = [c for c in order if c in cats]
+    labels = np.full(code.shape, "", dtype=object)
+    labels[iy, ix] = v[motion_col].to_numpy()
+
+    def mask(col, missing):
+        out = np.zeros_like(code, dtype=bool)
+        if col in v:
+            out[iy, ix] = v[col].fillna(missing).astype(bool).to_numpy()
+        return out
+
+    shaky = ~mask(robust_col, True) if robust_col in v else mask(robust_col, True)
+    return _Grid(xs, ys, code, mask(contact_col, False), shaky, labels, order,
+                 [c for c in order if c in cats])
+
+
+def regime_map(variants: pd.DataFrame, x: str = "gamma", y: str = "kappa",  # noqa: PLR0913
+               case: str | None = None, motion_col: str = "motion", group_high: bool = True,
+               contact_col: str = "rub_contact", contact_mark: str | None = "hatch",
+               boundary: bool = True, labels: bool | None = None,
+               robust_col: str = "label_robust", fig=None):
+    """Cells of the (``x``, ``y``) grid coloured by motion type, for one ``case``.
+
+    (Many arguments on purpose: each is a drawing option with a default.) The axes are
+    categorical (one column / row per distinct value, ticks at the values, in the axis
+    units of :func:`~.waveforms.sweep_label`), so unevenly spaced or infinite values
+    (delta_1 = inf) are drawn as equal cells. ``labels``: the abbreviated motion in each
+    cell (readable in grey-scale print; default: only on grids of at most DENSE cells a
+    side, where the text still fits). ``contact_mark``: 'hatch', 'dot' (a black dot in
+    the cell's corner) or None for the cells that touch the stop. ``robust_col``: cells
+    where it is false are greyed and cross-hatched (absent column: none). Legends: the
+    motion types present (abbreviation in brackets), then the markers.
+    """
+    if contact_mark not in ("hatch", "dot", None):
+        raise ValueError(f"contact_mark {contact_mark!r}; allowed 'hatch', 'dot', None")
+    g = _grid(variants, x, y, case, motion_col, group_high, contact_col, robust_col)
+    dense = max(len(g.xs), len(g.ys)) > DENSE
+    labels = not dense if labels is None else labels
     with plt.rc_context({**RC, "hatch.linewidth": 0.6}):
         if fig is None:
             fig, ax = new_figure(size=(6.2, 3.9))
         else:
             ax = fig.axes[0]
-        cmap = ListedColormap([MOTION_COLOURS[c] for c in order])
-        norm = BoundaryNorm(np.arange(len(order) + 1) - 0.5, len(order))
-        ex, ey = np.arange(len(xs) + 1) - 0.5, np.arange(len(ys) + 1) - 0.5
-        ax.pcolormesh(ex, ey, np.ma.masked_less(code, 0), cmap=cmap, norm=norm,
-                      edgecolors="none" if dense else "white", linewidth=0.6)
-        ax.set_facecolor("white")
-        for j, i in zip(*np.nonzero(code < 0), strict=True):
-            ax.add_patch(Rectangle((i - 0.5, j - 0.5), 1, 1, facecolor=MISSING_COLOUR,
-                                   edgecolor="#bbbbbb", hatch="xx", lw=0))
-            if labels:
-                ax.text(i, j, "n/c", ha="center", va="center", fontsize=6.5, color="0.4")
-        touch = np.nonzero(contact & (code >= 0))
-        if contact_mark == "hatch":
-            for j, i in zip(*touch, strict=True):
-                ax.add_patch(Rectangle((i - 0.5, j - 0.5), 1, 1, fill=False, hatch="////",
-                                       edgecolor=(1, 1, 1, 0.55), lw=0))
-        elif contact_mark == "dot":
-            ax.plot(touch[1] + 0.33, touch[0] + 0.3, "o", ms=3, color="k", mec="w", mew=0.5)
-        elif contact_mark is not None:
-            raise ValueError(f"contact_mark {contact_mark!r}; allowed 'hatch', 'dot', None")
-        for j, i in zip(*np.nonzero(shaky & (code >= 0)), strict=True):
-            ax.add_patch(Rectangle((i - 0.5, j - 0.5), 1, 1, facecolor=(0.5, 0.5, 0.5, 0.55),
-                                   hatch="xxx", edgecolor=(0, 0, 0, 0.7), lw=0))
-        if boundary:
-            _boundary(ax, contact, code >= 0)
+        _cells(ax, g, dense, labels)
+        _marks(ax, g, contact_mark, boundary)
         if labels:
-            for (j, i), c in np.ndenumerate(code):
-                if c >= 0:
-                    lab = v[motion_col].iloc[np.flatnonzero((ix == i) & (iy == j))[0]]
-                    ax.text(i, j, motion_abbreviation(lab), ha="center", va="center",
-                            fontsize=7 if len(xs) <= 14 else 5.5, color=_ink(order[c]),
-                            bbox=dict(boxstyle="round,pad=0.12", fc=MOTION_COLOURS[order[c]],
-                                      ec="none", alpha=0.8) if contact_mark == "hatch" else None)
-        ax.set_xticks(np.arange(len(xs)), _ticks(xs, x))
-        ax.set_yticks(np.arange(len(ys)), _ticks(ys, y))
-        _thin(ax.xaxis, len(xs))
-        _thin(ax.yaxis, len(ys), most=11)
-        ax.set_xlim(ex[0], ex[-1])
-        ax.set_ylim(ey[0], ey[-1])
-        ax.grid(False)
-        ax.tick_params(length=2)
-        ax.set_xlabel(sweep_label(x))
-        ax.set_ylabel(sweep_label(y))
-        name = case if case is not None else (v["case"].iloc[0] if "case" in v else None)
+            _cell_text(ax, g, contact_mark)
+        _axes(ax, g, x, y)
+        name = case if case is not None else (
+            variants["case"].iloc[0] if "case" in variants else None)
         ax.set_title(f"Motion regimes{', ' + case_name(name) if name is not None else ''}")
-        handles = [Patch(facecolor=MOTION_COLOURS[c], edgecolor="none", label=_legend_label(c))
-                   for c in present]
-        leg = ax.legend(handles=handles, title="Motion", loc="upper left",
-                        bbox_to_anchor=(1.02, 1.0), borderaxespad=0, frameon=False)
-        extra = []
-        if contact_mark == "hatch" and contact.any():
-            extra.append(Patch(facecolor="0.45", edgecolor=(1, 1, 1, 0.8), hatch="////",
-                               label="rotor touches\nthe stop"))
-        elif contact_mark == "dot" and contact.any():
-            extra.append(Line2D([], [], ls="none", marker="o", ms=3, color="k",
-                                label="rotor touches\nthe stop"))
-        if boundary and contact.any() and (~contact & (code >= 0)).any():
-            extra.append(Line2D([], [], color="k", lw=2.0, label="rub boundary"))
-        if (shaky & (code >= 0)).any():
-            extra.append(Patch(facecolor=(0.5, 0.5, 0.5, 0.55), edgecolor=(0, 0, 0, 0.7),
-                               hatch="xxx", label="label not robust\n(half step or\nnudged "
-                                                  "start differs)"))
-        if (code < 0).any():
-            extra.append(Patch(facecolor=MISSING_COLOUR, edgecolor="#bbbbbb", hatch="xx",
-                               label="not computed"))
-        if extra:
-            ax.add_artist(leg)
-            ax.legend(handles=extra, loc="lower left", bbox_to_anchor=(1.02, 0.0),
-                      borderaxespad=0, frameon=False)
+        _legends(ax, g, contact_mark, boundary)
         fig.tight_layout()
     return fig
+
+
+def _cells(ax, g: _Grid, dense: bool, labels: bool) -> None:
+    cmap = ListedColormap([MOTION_COLOURS[c] for c in g.order])
+    norm = BoundaryNorm(np.arange(len(g.order) + 1) - 0.5, len(g.order))
+    ex, ey = np.arange(len(g.xs) + 1) - 0.5, np.arange(len(g.ys) + 1) - 0.5
+    ax.pcolormesh(ex, ey, np.ma.masked_less(g.code, 0), cmap=cmap, norm=norm,
+                  edgecolors="none" if dense else "white", linewidth=0.6)
+    ax.set_facecolor("white")
+    for j, i in zip(*np.nonzero(g.code < 0), strict=True):
+        ax.add_patch(Rectangle((i - 0.5, j - 0.5), 1, 1, facecolor=MISSING_COLOUR,
+                               edgecolor="#bbbbbb", hatch="xx", lw=0))
+        if labels:
+            ax.text(i, j, "n/c", ha="center", va="center", fontsize=6.5, color="0.4")
+
+
+def _marks(ax, g: _Grid, contact_mark, boundary: bool) -> None:
+    """Contact hatching or dots, the not-robust cross-hatching, the rub boundary."""
+    touch = np.nonzero(g.contact & (g.code >= 0))
+    if contact_mark == "hatch":
+        for j, i in zip(*touch, strict=True):
+            ax.add_patch(Rectangle((i - 0.5, j - 0.5), 1, 1, fill=False, hatch="////",
+                                   edgecolor=(1, 1, 1, 0.55), lw=0))
+    elif contact_mark == "dot":
+        ax.plot(touch[1] + 0.33, touch[0] + 0.3, "o", ms=3, color="k", mec="w", mew=0.5)
+    for j, i in zip(*np.nonzero(g.shaky & (g.code >= 0)), strict=True):
+        ax.add_patch(Rectangle((i - 0.5, j - 0.5), 1, 1, facecolor=(0.5, 0.5, 0.5, 0.55),
+                               hatch="xxx", edgecolor=(0, 0, 0, 0.7), lw=0))
+    if boundary:
+        _boundary(ax, g.contact, g.code >= 0)
+
+
+def _cell_text(ax, g: _Grid, contact_mark) -> None:
+    for (j, i), c in np.ndenumerate(g.code):
+        if c >= 0:
+            ax.text(i, j, motion_abbreviation(g.labels[j, i]), ha="center", va="center",
+                    fontsize=7 if len(g.xs) <= 14 else 5.5, color=_ink(g.order[c]),
+                    bbox=dict(boxstyle="round,pad=0.12", fc=MOTION_COLOURS[g.order[c]],
+                              ec="none", alpha=0.8) if contact_mark == "hatch" else None)
+
+
+def _axes(ax, g: _Grid, x: str, y: str) -> None:
+    ax.set_xticks(np.arange(len(g.xs)), _ticks(g.xs, x))
+    ax.set_yticks(np.arange(len(g.ys)), _ticks(g.ys, y))
+    _thin(ax.xaxis, len(g.xs))
+    _thin(ax.yaxis, len(g.ys), most=11)
+    ax.set_xlim(-0.5, len(g.xs) - 0.5)
+    ax.set_ylim(-0.5, len(g.ys) - 0.5)
+    ax.grid(False)
+    ax.tick_params(length=2)
+    ax.set_xlabel(sweep_label(x))
+    ax.set_ylabel(sweep_label(y))
+
+
+def _legends(ax, g: _Grid, contact_mark, boundary: bool) -> None:
+    """The motion types present, then the markers that appear."""
+    handles = [Patch(facecolor=MOTION_COLOURS[c], edgecolor="none", label=_legend_label(c))
+               for c in g.present]
+    leg = ax.legend(handles=handles, title="Motion", loc="upper left",
+                    bbox_to_anchor=(1.02, 1.0), borderaxespad=0, frameon=False)
+    known = g.code >= 0
+    extra = []
+    if contact_mark == "hatch" and g.contact.any():
+        extra.append(Patch(facecolor="0.45", edgecolor=(1, 1, 1, 0.8), hatch="////",
+                           label="rotor touches\nthe stop"))
+    elif contact_mark == "dot" and g.contact.any():
+        extra.append(Line2D([], [], ls="none", marker="o", ms=3, color="k",
+                            label="rotor touches\nthe stop"))
+    if boundary and g.contact.any() and (~g.contact & known).any():
+        extra.append(Line2D([], [], color="k", lw=2.0, label="rub boundary"))
+    if (g.shaky & known).any():
+        extra.append(Patch(facecolor=(0.5, 0.5, 0.5, 0.55), edgecolor=(0, 0, 0, 0.7),
+                           hatch="xxx", label="label not robust\n(half step or\nnudged start"
+                                              " differs)"))
+    if (~known).any():
+        extra.append(Patch(facecolor=MISSING_COLOUR, edgecolor="#bbbbbb", hatch="xx",
+                           label="not computed"))
+    if extra:
+        ax.add_artist(leg)
+        ax.legend(handles=extra, loc="lower left", bbox_to_anchor=(1.02, 0.0),
+                  borderaxespad=0, frameon=False)
 
 
 def _legend_label(category: str) -> str:

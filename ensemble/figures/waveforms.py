@@ -106,9 +106,11 @@ def _time_label(time_unit: str) -> str:
     raise ValueError(f"time_unit {time_unit!r}; allowed 'rev' or 's'")
 
 
-def comparison_figure(variants: pd.DataFrame, histories: pd.DataFrame, value: float,
-                      cases=("rub", "coupled"), sweep: str = "gamma", node: int | None = None,
-                      revs: float = 4, time_unit: str = "rev", stop: bool = True, fig=None):
+# Many arguments on purpose: keyword drawing options with defaults.
+def comparison_figure(  # noqa: PLR0913
+        variants: pd.DataFrame, histories: pd.DataFrame, value: float,
+        cases=("rub", "coupled"), sweep: str = "gamma", node: int | None = None,
+        revs: float = 4, time_unit: str = "rev", stop: bool = True, fig=None):
     """2 x 2 panels at ``sweep`` = ``value``, ``cases`` overlaid: (a) y_node (µm) against
     time, (b) orbit y against z (µm, equal aspect), (c) normal contact force F_N (N),
     (d) contact state 1/2/3 (steps; the second case drawn 0.08 higher so both stay visible).
