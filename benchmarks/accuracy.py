@@ -23,13 +23,13 @@ import pandas as pd
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from ensemble.craig_bampton import craig_bampton  # noqa: E402
-from ensemble.engine import Ensemble  # noqa: E402
-from ensemble.harmonic import unbalance_response  # noqa: E402
-from ensemble.modal import modes  # noqa: E402
-from ensemble.model import RotorModel  # noqa: E402
-from ensemble.newmark import IntegrationSettings  # noqa: E402
-from ensemble.reference import run_reference  # noqa: E402
+from ensemble.engine.driver import Ensemble  # noqa: E402
+from ensemble.engine.integration import IntegrationSettings  # noqa: E402
+from ensemble.engine.reference import run_reference  # noqa: E402
+from ensemble.model.assembly import RotorModel  # noqa: E402
+from ensemble.model.craig_bampton import craig_bampton  # noqa: E402
+from ensemble.model.harmonic import unbalance_response  # noqa: E402
+from ensemble.model.modal import modes  # noqa: E402
 
 PP = ["pp_y23_m", "pp_z23_m", "pp_y26_m", "pp_z26_m", "pp_y_p_m"]
 

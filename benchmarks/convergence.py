@@ -45,10 +45,10 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from ensemble.engine import Ensemble  # noqa: E402
-from ensemble.newmark import IntegrationSettings  # noqa: E402
-from ensemble.sweep import load_sweep  # noqa: E402
-from ensemble.tables import analyse  # noqa: E402
+from ensemble.engine.driver import Ensemble  # noqa: E402
+from ensemble.engine.integration import IntegrationSettings  # noqa: E402
+from ensemble.study.sweep import load_sweep  # noqa: E402
+from ensemble.study.tables import analyse  # noqa: E402
 
 STUDIES = ("paper_speed", "paper_bolt_small_lift", "paper_bolt_large_lift")
 ATLAS = "atlas_gamma_kappa"

@@ -4,9 +4,9 @@
 
 Measures variant-steps per second (one Newmark-Newton step of one variant) of the Taichi
 kernel for batches of 1, 100, 1000 and 4000 coupled-fault variants (rub + loosened
-pedestal, the source's kappa = 4, a spread of gaps), of ``ensemble.engine_numpy`` (the same
+pedestal, the source's kappa = 4, a spread of gaps), of ``ensemble.engine.numpy_step`` (the same
 reduced step vectorised over variants in NumPy) on the same batches, and of the full-order
-NumPy reference (``ensemble.reference``, one variant, 105 DOFs). All on this machine, in this
+NumPy reference (``ensemble.engine.reference``, one variant, 105 DOFs). All on this machine, in this
 run, after a warm-up launch that pays for the kernel compilation. Also prints the peak
 memory of the process and the wall time of one variant of the source's speed study.
 
@@ -27,11 +27,11 @@ import pandas as pd
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from ensemble.batch import build_batch  # noqa: E402
-from ensemble.engine import Ensemble  # noqa: E402
-from ensemble.engine_numpy import revolution as numpy_revolution  # noqa: E402
-from ensemble.newmark import IntegrationSettings  # noqa: E402
-from ensemble.reference import run_reference  # noqa: E402
+from ensemble.engine.batch import build_batch  # noqa: E402
+from ensemble.engine.driver import Ensemble  # noqa: E402
+from ensemble.engine.integration import IntegrationSettings  # noqa: E402
+from ensemble.engine.numpy_step import revolution as numpy_revolution  # noqa: E402
+from ensemble.engine.reference import run_reference  # noqa: E402
 from kernels import layout as L  # noqa: E402
 
 

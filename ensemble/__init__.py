@@ -24,13 +24,17 @@ import importlib
 __version__ = "0.1.0"
 
 _API = {
-    "RotorSpec": "rotor_file", "load_rotor": "rotor_file", "RotorModel": "model",
-    "Channels": "channels",
-    "Ensemble": "engine", "IntegrationSettings": "newmark", "Results": "results",
-    "analyse": "tables", "Tables": "tables", "classify_motion": "classify",
-    "load_sweep": "sweep", "Sweep": "sweep", "run_sweep": "runner", "load_run": "store",
-    "write_parquet": "export", "write_csv": "export", "read_parquet": "export",
-    "write_report": "report", "regime_map": "figures.regime",
+    "RotorSpec": "model.rotor_file", "load_rotor": "model.rotor_file",
+    "RotorModel": "model.assembly", "Channels": "model.channels",
+    "Ensemble": "engine.driver", "IntegrationSettings": "engine.integration",
+    "Results": "engine.results",
+    "analyse": "study.tables", "Tables": "study.tables",
+    "classify_motion": "analysis.classify",
+    "load_sweep": "study.sweep", "Sweep": "study.sweep", "run_sweep": "study.runner",
+    "load_run": "study.store",
+    "write_parquet": "study.export", "write_csv": "study.export",
+    "read_parquet": "study.export",
+    "write_report": "figures.report", "regime_map": "figures.regime",
     "bifurcation_figure": "figures.bifurcation",
 }
 __all__ = ["__version__", *sorted(_API)]

@@ -7,9 +7,9 @@ import sys
 
 from . import __version__
 from .commands import export, modal, report, run
-from .rotor_file import RotorFileError
-from .sweep import SweepError
-from .variants import VariantError
+from .engine.variants import VariantError
+from .model.rotor_file import RotorFileError
+from .study.sweep import SweepError
 
 COMMANDS = {"run": run, "report": report, "export": export, "modal": modal}
 

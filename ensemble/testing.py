@@ -162,10 +162,10 @@ def step_oscillator(system, dt: float, t_end: float, switching: str = "located")
     from kernels.newmark import revolution
     from kernels.runtime import ensure_init
 
-    from .batch import LinearPart, build_batch
-    from .model import RotorModel
-    from .newmark import IntegrationSettings
-    from .variants import prepare
+    from .engine.batch import LinearPart, build_batch
+    from .engine.integration import IntegrationSettings
+    from .engine.variants import prepare
+    from .model.assembly import RotorModel
 
     ensure_init("cpu")
     n_steps = 128 * int(math.ceil(t_end / dt / 128))

@@ -1,4 +1,4 @@
-"""Taichi twin of ``ensemble.contact.rub_force`` (same equations; see that docstring)."""
+"""Taichi twin of ``ensemble.faults.rub.rub_force`` (same equations; see that docstring)."""
 
 import taichi as ti
 
@@ -41,7 +41,7 @@ def friction_on_path(f0: ti.f64, la: ti.f64, lb: ti.f64, l1: ti.f64, r_e: ti.f64
                      ta: ti.f64, tb: ti.f64):
     """Friction over the contact piece [ta, tb] of the path: it starts at f0 with the limit
     la = mu F_N(ta) growing at l1 per unit tau, sticks at rate r_e until |F_T| reaches the
-    limit, then slides (``ensemble.contact.rub_step_force``). Returns [F_T_bar (the mean
+    limit, then slides (``ensemble.faults.rub.rub_step_force``). Returns [F_T_bar (the mean
     over the whole step), ts (where sliding begins; tb if never), the sliding side,
     1 if it slides from ta]."""
     sig0 = 0.0
@@ -78,7 +78,7 @@ def rub_step_force(  # noqa: PLR0913
         x_n0: ti.f64, x_n1: ti.f64, slip: ti.f64, f_t_prev: ti.f64, lam: ti.f64,
         g0: ti.f64, eps_n: ti.f64, eps_t: ti.f64, c_rub: ti.f64, mu: ti.f64,
         dt: ti.f64):
-    """Twin of ``ensemble.contact.rub_step_force`` (the located step). Returns
+    """Twin of ``ensemble.faults.rub.rub_step_force`` (the located step). Returns
     [F_N_bar, F_T_bar, F_N_end, F_T_end, state, event, dFN/dxn, dFT/dxn, dFT/dxt]."""
     vbar = (x_n1 - x_n0) / dt
     e0 = lam + eps_n * (x_n0 - g0)

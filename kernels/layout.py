@@ -1,6 +1,6 @@
 """Column layout of the flat per-variant arrays the kernels read and write.
 
-The Python side (``ensemble.engine``) packs and unpacks by these names; the kernels read
+The Python side (``ensemble.engine.driver``) packs and unpacks by these names; the kernels read
 them as compile-time constants.
 """
 
@@ -35,17 +35,17 @@ N_STATS = 22
 R_RUB_Y, R_RUB_Z, R_BRG_Y, R_BRG_Z, R_YP, R_F_N, R_F_T, R_STATE = range(8)
 N_REC = 8
 
-# Contact states, coded as in the source (ensemble.contact)
+# Contact states, coded as in the source (ensemble.faults.rub)
 NO_CONTACT, SLIDING, STICKING = 1, 2, 3
 
-# Pedestal laws (ensemble.pedestal, kernels.pedestal)
+# Pedestal laws (ensemble.faults.pedestal, kernels.pedestal)
 HEALTHY, EXACT, SIMPLIFIED = 0, 1, 2
 
 # Newton: smallest fraction of a step tried by the backtracking before a new full step
 BACKTRACK_MIN = 1e-3
 
 # Reduced coordinates: q[0:2] the rub node (y, z), q[2] the pedestal y_p, q[3:5] the node
-# whose bearing sits on the pedestal (y, z); names per rotor: ensemble.channels.
+# whose bearing sits on the pedestal (y, z); names per rotor: ensemble.model.channels.
 Q_RUB_Y, Q_RUB_Z, Q_PED, Q_BRG_Y, Q_BRG_Z = range(5)
 N_NL = 3  # nonlinear DOFs are q[0:3]
 Q_OUT = (Q_RUB_Y, Q_RUB_Z, Q_BRG_Y, Q_BRG_Z, Q_PED)  # output DOFs: rub, bearing, pedestal

@@ -7,7 +7,8 @@ For every variant k (the parallel loop) and every step n -> n+1 of its revolutio
     u_n+1 = u_b - H g(u_n+1),   v_n+1 = 2 / dt (u_n+1 - u_n) - v_n
 
 with P1 = K_eff^-1 (4 M / dt^2 + 2 C_W / dt - K), P2 = K_eff^-1 4 M / dt, H = K_eff^-1 E_nl,
-K_eff = K + 2 C_W / dt + 4 M / dt^2, C_W = C + Omega G (``ensemble.newmark`` builds them).
+K_eff = K + 2 C_W / dt + 4 M / dt^2, C_W = C + Omega G (``ensemble.engine.integration``
+builds them).
 This is Newmark's average-acceleration step with the acceleration eliminated; it needs the
 fault forces' impulse over the step, written here as 2 x their mean f_bar. g is that:
 
@@ -26,7 +27,7 @@ run-time index (u[k, i]) to the same ndarray: every state array is therefore ind
 time only, and the fault DOFs travel in locals.
 
 The rows of the arrays a step writes (u, v, ustar, hist, stats) are padded to whole cache
-lines (``ensemble.batch.padded``): two threads stepping neighbouring variants would otherwise
+lines (``ensemble.engine.batch.padded``): two threads stepping neighbouring variants would otherwise
 write to one line, and its traffic between the cores costs more than the second core gives.
 """
 

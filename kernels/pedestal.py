@@ -1,4 +1,4 @@
-"""Taichi twin of ``ensemble.pedestal.pedestal_force`` (same laws; see that docstring)."""
+"""Taichi twin of ``ensemble.faults.pedestal.pedestal_force`` (same laws; see that docstring)."""
 
 import taichi as ti
 
@@ -47,7 +47,7 @@ def pedestal_force(y: ti.f64, v: ti.f64, y_prev: ti.f64, law: ti.i32, k_b: ti.f6
 @ti.func
 def spring(y: ti.f64, law: ti.i32, k_b: ti.f64, k_b1: ti.f64, k_b2: ti.f64,
            delta_1: ti.f64):
-    """[F_k, tangent stiffness] of the base spring at y (``ensemble.pedestal._spring``)."""
+    """[F_k, tangent stiffness] of the base spring at y (``ensemble.faults.pedestal._spring``)."""
     b = branch(y, law, delta_1)
     fk = k_b * y
     kt = k_b
@@ -81,7 +81,7 @@ def pedestal_step_force(  # noqa: PLR0913
         y0: ti.f64, y1: ti.f64, dt: ti.f64, law: ti.i32, k_b: ti.f64,
         c_b: ti.f64, k_b1: ti.f64, c_b1: ti.f64, k_b2: ti.f64,
         delta_1: ti.f64, beta_s: ti.f64):
-    """Twin of ``ensemble.pedestal.pedestal_step_force`` (the located step). Returns
+    """Twin of ``ensemble.faults.pedestal.pedestal_step_force`` (the located step). Returns
     [F_bar, dF_bar/dy1, lifted at the end, event]."""
     lo = ti.min(y0, y1)
     hi = ti.max(y0, y1)

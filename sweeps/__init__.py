@@ -1,1 +1,1 @@
-"""Sweep files shipped with rotor-ensemble (TOML; see ensemble.sweep)."""
+"""Sweep files shipped with rotor-ensemble (TOML; see ensemble.study.sweep)."""

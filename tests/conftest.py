@@ -23,6 +23,6 @@ def taichi_cpu():
 @pytest.fixture(scope="session")
 def engine(taichi_cpu):
     """The default rotor's engine with default settings (shared: its set-up costs ~1 s)."""
-    from ensemble.engine import Ensemble
+    from ensemble.engine.driver import Ensemble
 
     return Ensemble()

@@ -10,12 +10,12 @@ import json
 import pandas as pd
 import pytest
 
-from ensemble.channels import Channels
 from ensemble.cli import main
-from ensemble.rotor_file import load_rotor
-from ensemble.runner import run_sweep
-from ensemble.store import load_run
-from ensemble.sweep import load_sweep
+from ensemble.model.channels import Channels
+from ensemble.model.rotor_file import load_rotor
+from ensemble.study.runner import run_sweep
+from ensemble.study.store import load_run
+from ensemble.study.sweep import load_sweep
 
 SWEEP = """
 name = "node14"
@@ -98,7 +98,7 @@ def test_csv_export_and_figure_labels_use_the_rotor_nodes(run14):
 
 
 def test_a_report_dof_the_rotor_has_not_is_refused(run14):
-    from ensemble.report import write_report
+    from ensemble.figures.report import write_report
 
     t = load_run(run14)
     t.meta["report"] = {**t.meta.get("report", {}), "cascade_dofs": ["y23"]}

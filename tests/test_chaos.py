@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from ensemble.chaos import (
+from ensemble.analysis.chaos import (
     BROADBAND_CHAOTIC,
     K_CHAOTIC,
     LYAP_CHAOTIC,

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from ensemble import testing as known
-from ensemble.classify import classify_channel, classify_motion
+from ensemble.analysis.classify import classify_channel, classify_motion
 
 OMEGA = 2 * np.pi * 50.0  # rad/s
 GOLDEN = (math.sqrt(5) - 1) / 2

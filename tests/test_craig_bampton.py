@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from ensemble.craig_bampton import craig_bampton, default_cutoff_hz
-from ensemble.harmonic import unbalance_response
-from ensemble.modal import modes
-from ensemble.model import RotorModel
+from ensemble.model.assembly import RotorModel
+from ensemble.model.craig_bampton import craig_bampton, default_cutoff_hz
+from ensemble.model.harmonic import unbalance_response
+from ensemble.model.modal import modes
 
 
 @pytest.fixture(scope="module")

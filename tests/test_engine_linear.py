@@ -3,8 +3,8 @@
 import numpy as np
 import pandas as pd
 
-from ensemble.harmonic import unbalance_response
-from ensemble.newmark import IntegrationSettings
+from ensemble.engine.integration import IntegrationSettings
+from ensemble.model.harmonic import unbalance_response
 
 
 def _fit_1x(t, x, omega):
@@ -15,7 +15,7 @@ def _fit_1x(t, x, omega):
 
 
 def test_healthy_steady_state_matches_frequency_domain(taichi_cpu):
-    from ensemble.engine import Ensemble
+    from ensemble.engine.driver import Ensemble
 
     gammas = [0.5, 1.0, 2.5, 6.0]
     ens = Ensemble(settings=IntegrationSettings(record_revs=2))
@@ -37,7 +37,7 @@ def test_healthy_steady_state_matches_frequency_domain(taichi_cpu):
 
 
 def test_gravity_reading_starts_from_the_static_equilibrium(taichi_cpu):
-    from ensemble.engine import Ensemble
+    from ensemble.engine.driver import Ensemble
 
     ens = Ensemble(settings=IntegrationSettings(gravity=True, record_revs=4,
                                                 transient_revs=150))

@@ -4,7 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ensemble.newmark import IntegrationSettings
+from ensemble.engine.integration import IntegrationSettings
 
 # Periodic cases of each fault (motion types from test_reference_full_order).
 PERIODIC = pd.DataFrame({"gamma": [2.0, 3.0, 4.0], "case": ["rub", "looseness", "coupled"]})
@@ -12,7 +12,7 @@ PP = ["pp_y23_m", "pp_z23_m", "pp_y26_m", "pp_y_p_m"]
 
 
 def test_halving_the_step_changes_periodic_amplitudes_little(taichi_cpu):
-    from ensemble.engine import Ensemble
+    from ensemble.engine.driver import Ensemble
 
     out = []
     for N in (1280, 2560):  # the rule gives 1280, 896 and 640 for these speeds
@@ -27,7 +27,7 @@ def _short(**kw):
 
 
 def test_variant_alone_equals_variant_in_a_batch_of_1000(taichi_cpu):
-    from ensemble.engine import Ensemble
+    from ensemble.engine.driver import Ensemble
 
     rng = np.random.default_rng(4)
     n = 1000
@@ -45,7 +45,7 @@ def test_variant_alone_equals_variant_in_a_batch_of_1000(taichi_cpu):
 
 
 def test_a_diverging_variant_is_flagged_and_leaves_neighbours_alone(taichi_cpu):
-    from ensemble.engine import Ensemble
+    from ensemble.engine.driver import Ensemble
 
     ens = Ensemble(settings=_short(divergence_limit=1e-3))
     calm = pd.DataFrame({"gamma": [5.5, 5.5, 5.5], "case": "coupled"})
@@ -62,7 +62,7 @@ def test_a_diverging_variant_is_flagged_and_leaves_neighbours_alone(taichi_cpu):
 
 @pytest.mark.parametrize("switching", ["located", "endpoint"])
 def test_numpy_backend_matches_taichi(switching, taichi_cpu):
-    from ensemble.engine import Ensemble
+    from ensemble.engine.driver import Ensemble
 
     df = pd.DataFrame({"gamma": [5.5, 6.0, 5.5], "case": ["rub", "looseness", "coupled"],
                        "record": [False, False, True]})
@@ -76,8 +76,8 @@ def test_numpy_backend_matches_taichi(switching, taichi_cpu):
 
 
 def test_bad_settings_and_rotor_are_refused():
-    from ensemble.engine import Ensemble
-    from ensemble.examples import uniform_beam
+    from ensemble.engine.driver import Ensemble
+    from ensemble.model.examples import uniform_beam
 
     with pytest.raises(ValueError, match="IntegrationSettings.record_revs"):
         IntegrationSettings(record_revs=0)
@@ -86,7 +86,7 @@ def test_bad_settings_and_rotor_are_refused():
 
 
 def test_augmented_lagrangian_shrinks_the_penetration(taichi_cpu):
-    from ensemble.engine import Ensemble
+    from ensemble.engine.driver import Ensemble
 
     df = pd.DataFrame({"gamma": [2.0, 1.5], "case": ["rub", "rub"], "record": True})
     pen = {}

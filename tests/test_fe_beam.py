@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from ensemble.elements import shaft_element, shear_coefficient
-from ensemble.examples import STEEL, uniform_beam
-from ensemble.model import RotorModel
+from ensemble.model.assembly import RotorModel
+from ensemble.model.elements import shaft_element, shear_coefficient
+from ensemble.model.examples import STEEL, uniform_beam
 
 
 def test_shear_coefficient_solid_circle():
@@ -70,7 +70,7 @@ def test_simply_supported_timoshenko_frequencies_and_convergence_order():
 
 def test_mass_matrix_is_consistent_with_shape_functions():
     """M_t = rho A L int N^T N, M_r = rho I L int N_psi^T N_psi (Friswell et al. 2010)."""
-    from ensemble.elements import planar_timoshenko
+    from ensemble.model.elements import planar_timoshenko
 
     L, phi = 0.0125, 0.7
     x, w = np.polynomial.legendre.leggauss(10)

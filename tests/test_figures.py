@@ -16,9 +16,9 @@ SPEEDS = [0.5, 1.0, 1.5, 2.0, 2.5, 3.0]
 def run(taichi_cpu):
     """6 speeds x (rub, coupled), 3 healthy speeds, and a 3 x 3 gamma-kappa grid (coupled),
     all in one engine run of 32 recorded revolutions."""
-    from ensemble.classify import classify_motion
-    from ensemble.engine import Ensemble
-    from ensemble.newmark import IntegrationSettings
+    from ensemble.analysis.classify import classify_motion
+    from ensemble.engine.driver import Ensemble
+    from ensemble.engine.integration import IntegrationSettings
 
     # (a fixed transient: the figures, not the settling, are under test here)
     ens = Ensemble(settings=IntegrationSettings(record_revs=32, transient_revs=150))

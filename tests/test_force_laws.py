@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import taichi as ti
 
-from ensemble.contact import NO_CONTACT, SLIDING, STICKING, rub_force
-from ensemble.pedestal import EXACT, HEALTHY, SIMPLIFIED, pedestal_force
+from ensemble.faults.pedestal import EXACT, HEALTHY, SIMPLIFIED, pedestal_force
+from ensemble.faults.rub import NO_CONTACT, SLIDING, STICKING, rub_force
 from kernels.contact import rub_force as rub_ti
 from kernels.contact import rub_step_force as rub_step_ti
 from kernels.pedestal import pedestal_force as ped_ti
@@ -131,7 +131,7 @@ M_SUB = 50_000
 
 
 def test_located_pedestal_mean_matches_path_quadrature():
-    from ensemble.pedestal import pedestal_step_force
+    from ensemble.faults.pedestal import pedestal_step_force
 
     rng = np.random.default_rng(5)
     n = 400
@@ -159,7 +159,7 @@ def test_located_pedestal_mean_matches_path_quadrature():
 def test_located_pedestal_damping_impulse_is_exact_and_continuous():
     """c(y) y' = dD(y)/dt: the damping impulse over a step is D(y1) - D(y0), whatever the
     path; the mean force is continuous in y1 (an implicit step always has a root)."""
-    from ensemble.pedestal import pedestal_step_force
+    from ensemble.faults.pedestal import pedestal_step_force
 
     c_p, c_l = C_B + BETA * K_B, C_B1 + BETA * K_B1
     y0, y1 = -2e-6, 6e-6  # pressed for a quarter of the path, lifted for the rest
@@ -196,7 +196,7 @@ def _return_map_quadrature(xn0, xn1, slip, ft_prev, c_rub):
 
 
 def test_located_rub_means_match_the_return_map_on_the_path():
-    from ensemble.contact import rub_step_force
+    from ensemble.faults.rub import rub_step_force
 
     rng = np.random.default_rng(6)
     n = 300
@@ -218,7 +218,7 @@ def test_located_rub_means_match_the_return_map_on_the_path():
 def test_located_penalty_is_the_discrete_energy_gradient():
     """Frictionless, undamped: F_N_bar = (V(x1) - V(x0)) / (x1 - x0), V = eps_N <x - g0>^2 / 2:
     the average-acceleration step then conserves energy through an impact."""
-    from ensemble.contact import rub_step_force
+    from ensemble.faults.rub import rub_step_force
 
     rng = np.random.default_rng(7)
     xn0 = G0 + rng.normal(0, 3e-6, 500)
@@ -242,7 +242,7 @@ def _rub_step_kernel(inp: ti.types.ndarray(dtype=ti.f64, ndim=2),
 
 
 def test_taichi_located_rub_matches_numpy(taichi_cpu):
-    from ensemble.contact import rub_step_force
+    from ensemble.faults.rub import rub_step_force
 
     rng = np.random.default_rng(8)
     n = 4000
@@ -272,7 +272,7 @@ def _ped_step_kernel(inp: ti.types.ndarray(dtype=ti.f64, ndim=2),
 
 
 def test_taichi_located_pedestal_matches_numpy(taichi_cpu):
-    from ensemble.pedestal import pedestal_step_force
+    from ensemble.faults.pedestal import pedestal_step_force
 
     rng = np.random.default_rng(9)
     n = 3000

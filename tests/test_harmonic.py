@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from ensemble.elements import shear_coefficient
-from ensemble.examples import STEEL, jeffcott
-from ensemble.harmonic import bode_table, unbalance_response
-from ensemble.model import RotorModel
-from ensemble.rotor_file import Damping
+from ensemble.model.assembly import RotorModel
+from ensemble.model.elements import shear_coefficient
+from ensemble.model.examples import STEEL, jeffcott
+from ensemble.model.harmonic import bode_table, unbalance_response
+from ensemble.model.rotor_file import Damping
 
 
 def test_jeffcott_unbalance_response_amplitude_and_phase():

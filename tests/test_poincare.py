@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from ensemble.poincare import RTOL, attractor_scale, detect_period
+from ensemble.analysis.poincare import RTOL, attractor_scale, detect_period
 
 OMEGA = 2 * np.pi * 50.0  # rad/s
 

@@ -9,9 +9,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ensemble.classify import classify_motion
-from ensemble.newmark import IntegrationSettings
-from ensemble.reference import run_reference
+from ensemble.analysis.classify import classify_motion
+from ensemble.engine.integration import IntegrationSettings
+from ensemble.engine.reference import run_reference
 
 RECORD = 24
 CASES = [(2.0, "rub", "P1"), (3.0, "looseness", "P3"), (4.0, "coupled", "P1")]
@@ -19,7 +19,7 @@ CASES = [(2.0, "rub", "P1"), (3.0, "looseness", "P3"), (4.0, "coupled", "P1")]
 
 @pytest.mark.parametrize("gamma,case,motion", CASES, ids=[c[1] for c in CASES])
 def test_poincare_points_match_full_model(gamma, case, motion, taichi_cpu):
-    from ensemble.engine import Ensemble
+    from ensemble.engine.driver import Ensemble
 
     ens = Ensemble(settings=IntegrationSettings(record_revs=RECORD))
     df = pd.DataFrame({"gamma": [gamma], "case": [case]})

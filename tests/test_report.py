@@ -3,8 +3,8 @@
 import re
 
 from ensemble.cli import main
-from ensemble.runner import run_sweep
-from ensemble.sweep import load_sweep
+from ensemble.study.runner import run_sweep
+from ensemble.study.sweep import load_sweep
 
 SWEEP = """
 name = "mini"

@@ -4,7 +4,7 @@ from importlib import resources
 
 import pytest
 
-from ensemble.rotor_file import RotorFileError, load_rotor
+from ensemble.model.rotor_file import RotorFileError, load_rotor
 
 DEFAULT = resources.files("ensemble.data").joinpath("default_rotor.toml").read_text()
 

@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from ensemble.damping import rayleigh_coefficients
-from ensemble.examples import STEEL, jeffcott, uniform_beam
-from ensemble.modal import campbell, critical_speeds, modes
-from ensemble.model import RPM, RotorModel
-from ensemble.rotor_file import Disc
+from ensemble.model.assembly import RPM, RotorModel
+from ensemble.model.damping import rayleigh_coefficients
+from ensemble.model.examples import STEEL, jeffcott, uniform_beam
+from ensemble.model.modal import campbell, critical_speeds, modes
+from ensemble.model.rotor_file import Disc
 
 
 @pytest.fixture(scope="module")
@@ -76,7 +76,7 @@ def test_jeffcott_critical_speed(shear):
     model = RotorModel(jeffcott(L, d, m_d, shear=shear, k_support=1e8))
     E, G = STEEL.E, STEEL.E / (2 * (1 + STEEL.nu))
     A, I = np.pi * d**2 / 4, np.pi * d**4 / 64
-    from ensemble.elements import shear_coefficient
+    from ensemble.model.elements import shear_coefficient
 
     k_s = 1e8  # N/m, each support, in series with the shaft
     flex = (L**3 / (48 * E * I) + (L / (4 * shear_coefficient(STEEL.nu) * G * A) if shear else 0)

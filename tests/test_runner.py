@@ -10,7 +10,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from ensemble.store import load_run
+from ensemble.study.store import load_run
 
 TINY = """
 name = "tiny"
@@ -80,8 +80,8 @@ def test_rerun_of_a_finished_sweep_runs_nothing(tmp_path):
 
 @pytest.mark.filterwarnings("ignore::DeprecationWarning", "ignore::ResourceWarning")
 def test_local_dask_cluster_gives_the_same_table(tmp_path):
-    from ensemble.runner import run_sweep
-    from ensemble.sweep import load_sweep
+    from ensemble.study.runner import run_sweep
+    from ensemble.study.sweep import load_sweep
 
     sweep = load_sweep(str(_write(tmp_path)))
     here, _ = run_sweep(sweep, tmp_path / "here", progress=False)

@@ -1,4 +1,4 @@
-"""Settling (``ensemble.settle``) and per-variant verification (``ensemble.verify``).
+"""Settling (``ensemble.engine.settle``) and per-variant verification (``ensemble.engine.verify``).
 
 Settling is checked on a system with a known long transient: the healthy rotor at
 gamma = 6 started from rest, whose free vibration dies out at the slowest modal decay rate
@@ -11,16 +11,16 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ensemble.harmonic import unbalance_response
-from ensemble.newmark import IntegrationSettings
-from ensemble.verify import SUBHARMONIC_TOL, compare
+from ensemble.engine.integration import IntegrationSettings
+from ensemble.engine.verify import SUBHARMONIC_TOL, compare
+from ensemble.model.harmonic import unbalance_response
 
 SHORT = dict(transient_revs=20, record_revs=80)
 
 
 def _healthy_fast(settle_factor, taichi_cpu):
-    from ensemble.engine import Ensemble
-    from ensemble.tables import analyse
+    from ensemble.engine.driver import Ensemble
+    from ensemble.study.tables import analyse
 
     ens = Ensemble(settings=IntegrationSettings(settle_factor=settle_factor, **SHORT))
     res = ens.run(pd.DataFrame({"gamma": [6.0], "case": ["healthy"]}))
@@ -52,7 +52,7 @@ def test_a_long_transient_is_labelled_once_settled(taichi_cpu):
 def test_windows_double_until_the_cap():
     """A variant that never settles gets windows of 80, 160, ... revolutions, each from where
     the last ended, until a new one would start past the cap."""
-    from ensemble.settle import Windows
+    from ensemble.engine.settle import Windows
 
     s = IntegrationSettings(record_revs=80, settle_factor=2.0, settle_record_factor=4)
     win = Windows(np.array([100]), s, 10)
@@ -98,8 +98,8 @@ def test_verification_copies(taichi_cpu):
     """The copies run in the same batch: the main rows are bit-identical to a run without
     verification, the half-step copy takes twice the steps, the nudged one starts 1 um off,
     and robust periodic cases come out robust."""
-    from ensemble.engine import Ensemble
-    from ensemble.tables import analyse
+    from ensemble.engine.driver import Ensemble
+    from ensemble.study.tables import analyse
 
     df = pd.DataFrame({"gamma": [2.0, 3.0], "case": ["rub", "looseness"]})
     s = dict(record_revs=80, transient_revs=150)

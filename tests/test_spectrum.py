@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from ensemble.spectrum import (
+from ensemble.analysis.spectrum import (
     amplitude_spectrum,
     fit_1x,
     fit_harmonics,

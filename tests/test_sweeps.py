@@ -2,7 +2,7 @@
 
 import pytest
 
-from ensemble.sweep import SweepError, builtin_sweeps, load_sweep
+from ensemble.study.sweep import SweepError, builtin_sweeps, load_sweep
 
 
 def test_shipped_studies_expand_as_the_source_describes():

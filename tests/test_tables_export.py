@@ -8,9 +8,9 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
-from ensemble.export import read_parquet, write_csv, write_parquet
-from ensemble.newmark import IntegrationSettings
-from ensemble.tables import analyse
+from ensemble.engine.integration import IntegrationSettings
+from ensemble.study.export import read_parquet, write_csv, write_parquet
+from ensemble.study.tables import analyse
 
 REQUIRED = ["variant_id", "case", "gamma", "speed_rpm", "kappa", "k_b1", "c_b1", "delta_1",
             "gap", "mu", "motion", "period", "rub_contact", "contact_fraction",
@@ -19,7 +19,7 @@ REQUIRED = ["variant_id", "case", "gamma", "speed_rpm", "kappa", "k_b1", "c_b1",
 
 @pytest.fixture(scope="module")
 def tables(taichi_cpu):
-    from ensemble.engine import Ensemble
+    from ensemble.engine.driver import Ensemble
 
     ens = Ensemble(settings=IntegrationSettings(record_revs=128))
     df = pd.DataFrame({"gamma": [2.0, 3.0, 3.5, 0.5], "record": True,

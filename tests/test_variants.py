@@ -6,8 +6,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ensemble.model import RotorModel
-from ensemble.variants import VariantError, c_b1_of_kappa, prepare
+from ensemble.engine.variants import VariantError, c_b1_of_kappa, prepare
+from ensemble.model.assembly import RotorModel
 
 
 @pytest.fixture(scope="module")
@@ -57,8 +57,8 @@ def test_bad_variants(model, cols, where, allowed):
 
 
 def test_errors_come_before_any_kernel(model, monkeypatch):
-    import ensemble.batch as batch
-    from ensemble.engine import Ensemble
+    import ensemble.engine.batch as batch
+    from ensemble.engine.driver import Ensemble
 
     def boom(*a, **k):  # pragma: no cover - must not be reached
         raise AssertionError("a kernel input was built for a bad table")
@@ -71,7 +71,7 @@ def test_errors_come_before_any_kernel(model, monkeypatch):
 def test_eps_T_gaps_take_the_rotor_default(model):
     import dataclasses
 
-    from ensemble.model import RotorModel
+    from ensemble.model.assembly import RotorModel
 
     spec = model.spec
     m = RotorModel(dataclasses.replace(spec, rub=dataclasses.replace(spec.rub, eps_T=1e6)))
@@ -83,7 +83,7 @@ def test_a_loose_pedestal_that_never_settles_is_refused(model):
     """kappa = -4 (k_b1 = 2e-4 N/m) without bolt damping: the pedestal creeps back at
     k_b1 over the Rayleigh damping of the rotor's mass, ~1e-5 1/s, so 18 e-folds would take
     years; refused before any step, with the row and the numbers named."""
-    from ensemble.engine import Ensemble
+    from ensemble.engine.driver import Ensemble
 
     with pytest.raises(VariantError, match=r"row 1 \(variant_id 1\).*slowest mode decays at"):
         Ensemble(model, backend="numpy").run(pd.DataFrame(

@@ -18,8 +18,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..export import write_csv, write_parquet
-    from ..store import TABLES, load_run
+    from ..study.export import write_csv, write_parquet
+    from ..study.store import TABLES, load_run
 
     tables = load_run(args.run_dir)
     to = Path(args.to) if args.to else Path(args.run_dir) / "export"

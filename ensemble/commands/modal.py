@@ -7,11 +7,11 @@ import json
 
 import numpy as np
 
-from ..craig_bampton import craig_bampton
-from ..harmonic import bode_table
-from ..modal import campbell, critical_speeds, modes
-from ..model import RotorModel
-from ..rotor_file import load_rotor
+from ..model.assembly import RotorModel
+from ..model.craig_bampton import craig_bampton
+from ..model.harmonic import bode_table
+from ..model.modal import campbell, critical_speeds, modes
+from ..model.rotor_file import load_rotor
 
 HELP = "natural frequencies at standstill, critical speeds, Campbell and Bode plots"
 

@@ -12,8 +12,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..report import write_report
-    from ..store import load_run
+    from ..figures.report import write_report
+    from ..study.store import load_run
 
     print(write_report(args.run_dir, load_run(args.run_dir)))
     return 0

@@ -25,8 +25,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..runner import print_summary, run_sweep
-    from ..sweep import load_sweep
+    from ..study.runner import print_summary, run_sweep
+    from ..study.sweep import load_sweep
 
     sweeps = [load_sweep(s) for s in args.sweeps]  # every file checked before any runs
     out = Path(args.out)
@@ -39,12 +39,12 @@ def run(args: argparse.Namespace) -> int:
                                     threads=args.threads)
         print_summary(summary, target)
         if not args.no_report:
-            from ..report import write_report
+            from ..figures.report import write_report
 
             index = write_report(target, tables)
             print(f"  report: {index}")
     if len(sweeps) > 1 and not args.no_report:
-        from ..report import write_parent_index
+        from ..figures.report import write_parent_index
 
         print(f"report of all sweeps: {write_parent_index(out, [s.name for s in sweeps])}")
     return 0

@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.transforms import blended_transform_factory
 
-from ..channels import Channels
+from ..model.channels import Channels
 from .style import RC, new_figure
 from .waveforms import CASE_COLOURS, case_name, dof_label, sweep_factor, sweep_label
 

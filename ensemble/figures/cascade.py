@@ -15,8 +15,8 @@ import pandas as pd
 from matplotlib.collections import PolyCollection
 from matplotlib.colors import LogNorm, Normalize
 
-from ..channels import Channels
-from ..spectrum import amplitude_spectrum
+from ..analysis.spectrum import amplitude_spectrum
+from ..model.channels import Channels
 from .style import RC, new_figure
 from .waveforms import SWEEP_SHORT, case_name, dof_label, sweep_factor, sweep_label
 

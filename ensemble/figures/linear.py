@@ -12,7 +12,7 @@ from .style import RC, WHIRL_COLOURS, new_figure
 def campbell_figure(table: pd.DataFrame, critical=(), orders=(1.0,), fig=None):
     """Natural frequency (Hz) against spin speed (r/min), whirl by colour and line style.
 
-    ``table``: :func:`ensemble.modal.campbell`; ``critical``: CriticalSpeed list to mark.
+    ``table``: :func:`ensemble.model.modal.campbell`; ``critical``: CriticalSpeed list to mark.
     """
     with plt.rc_context(RC):
         if fig is None:
@@ -66,7 +66,7 @@ def _runs(g: pd.DataFrame, col: str):
 def bode_figure(table: pd.DataFrame, critical=(), title: str = "", fig=None):
     """Amplitude (um, log) and phase (deg) of the unbalance response against speed.
 
-    ``table``: :func:`ensemble.harmonic.bode_table`, one line per DOF label.
+    ``table``: :func:`ensemble.model.harmonic.bode_table`, one line per DOF label.
     """
     with plt.rc_context(RC):
         if fig is None:

@@ -15,7 +15,7 @@ Grid points missing from the table are drawn hatched grey ("not computed"); cell
 rotor touches the stop (``rub_contact``) can be hatched, and the rub boundary (edges between
 touching and free cells) is drawn as a thick line. Cells whose label is not robust
 (``label_robust`` false: a copy at half the step or from a nudged start got another label,
-``ensemble.verify``) are greyed and cross-hatched in black, so that a reader sees which cells
+``ensemble.engine.verify``) are greyed and cross-hatched in black, so that a reader sees which cells
 of the map are claims and which are not.
 """
 

@@ -3,7 +3,7 @@
 Inputs are the run's tables: ``variants`` (one row per variant: variant_id, case, the swept
 columns, speed_rpm, looseness, liftoff_fraction, ...) and ``histories`` (long: variant_id,
 t_s, the five output DOFs in m, F_N in N, state 1/2/3; names from the rotor's node numbers,
-``ensemble.channels``). Time is shown in revolutions of the rotor,
+``ensemble.model.channels``). Time is shown in revolutions of the rotor,
 counted from the start of the plotted window (``time_unit='rev'``), or in seconds of the
 simulation clock (``time_unit='s'``). The plotted window is the last ``revs`` revolutions of
 the recorded history (the steady state).
@@ -20,7 +20,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from ..channels import Channels
+from ..model.channels import Channels
 from .style import RC, new_figure
 
 CASE_COLOURS = {"rub": "#1f5fa8", "looseness": "#2e8b57", "coupled": "#c0392b",

@@ -40,7 +40,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from .model import Matrices, RotorModel
+from .assembly import RotorModel
+from .matrices import Matrices
 
 GAMMA_MAX = 6.5
 N_HARMONICS = 5

@@ -50,7 +50,7 @@ Two branches, chosen by the period check of ``poincare.detect_period`` on the la
 
 A quasi-periodic orbit whose rotation number is so close to a rational that the record does not
 fill its invariant curve also fails these tests: the record is then too short to decide, and
-'transient' is the honest answer (``ensemble.settle`` then tries a longer record).
+'transient' is the honest answer (``ensemble.engine.settle`` then tries a longer record).
 """
 
 from __future__ import annotations

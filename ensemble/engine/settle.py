@@ -1,7 +1,7 @@
 """Settle before giving up: a variant whose recorded window is not steady keeps integrating.
 
 At the end of a variant's window of ``record_revs`` revolutions its Poincare record is put
-to the classifier's steady-state test (``ensemble.steady.check_steady`` with the channel
+to the classifier's steady-state test (``ensemble.analysis.steady.check_steady`` with the channel
 scales the labels use, :func:`channel_scale`), so the engine and the label agree on what
 "steady" means. A variant that fails starts a fresh window at once, in the same batch while
 the settled variants stop; each new window is twice as long as the last, up to
@@ -22,8 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .poincare import MAX_PERIOD
-from .steady import check_steady
+from ..analysis.poincare import MAX_PERIOD
+from ..analysis.steady import check_steady
 
 
 def channel_scale(pp: np.ndarray, omega: float) -> np.ndarray:

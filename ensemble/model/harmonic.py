@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .model import RPM, Matrices
+from .matrices import RPM, Matrices
 
 
 def dynamic_stiffness(mats: Matrices, omega: float) -> np.ndarray:

@@ -2,7 +2,7 @@
 
 ``analyse(results)`` labels every variant and returns :class:`Tables`:
 
-- ``variants``: parameters, engine measures (``ensemble.results``), and
+- ``variants``: parameters, engine measures (``ensemble.engine.results``), and
   ``motion``/``period`` judged from the whole recorded state (the Poincare samples of the
   five output DOFs and their velocities), ``motion_<y rub>``/``motion_<y bearing>`` judged
   from that node's vertical displacement and velocity alone (the way the source reads its
@@ -15,7 +15,7 @@
   order (f / f_run), label ('1x', '1x/2', '2x+fn1', ...), snr;
 - ``histories``: variant_id, t_s, the five displacements (m), F_N, F_T (N), state.
 
-Channel names come from the rotor's node numbers (``ensemble.channels``): y23 for the rub
+Channel names come from the rotor's node numbers (``ensemble.model.channels``): y23 for the rub
 node and y26 for the pedestal bearing of the default rotor, so ``motion_y23``, ``pp_y26``,
 ...; the columns ``rub_node`` and ``pedestal_bearing_node`` say which is which.
 
@@ -31,12 +31,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from .channels import Channels
-from .classify import Classification, classify_channel, classify_motion
-from .results import Results
-from .settle import channel_scale
-from .spectrum import fit_1x, spectrum_peaks
-from .verify import compare
+from ..analysis.classify import Classification, classify_channel, classify_motion
+from ..analysis.spectrum import fit_1x, spectrum_peaks
+from ..engine.results import Results
+from ..engine.settle import channel_scale
+from ..engine.verify import compare
+from ..model.channels import Channels
 
 INDICATORS = {"steady": "steady", "period": "period_residual", "zero_one": "zero_one_K",
               "lyapunov": "lyapunov_per_rev", "spectrum": "broadband"}
@@ -68,7 +68,7 @@ def classify_row(row: pd.Series, samples: np.ndarray, omega: float, twin=None,
                  channels: Channels | None = None) -> dict:
     """Labels and indicators of one variant (see the module docstring); ``nodes=False``
     labels the whole state only. The key ``_residual`` holds the repeat residual of every
-    candidate period of the whole-state label (for ``ensemble.verify.compare``)."""
+    candidate period of the whole-state label (for ``ensemble.engine.verify.compare``)."""
     ch = channels or Channels.of_table(row.to_frame().T)
     node_labels = (f"motion_{ch.rub_y}", f"motion_{ch.bearing_y}")
     if bool(row.get("diverged", False)):
@@ -115,7 +115,7 @@ def _label_all(res: Results, max_period: int, nodes: bool = True) -> list[dict]:
 
 
 def _verification(main: list[dict], res: Results, max_period: int) -> pd.DataFrame:
-    """Columns of ``ensemble.verify`` for the main rows, from the copies' labels."""
+    """Columns of ``ensemble.engine.verify`` for the main rows, from the copies' labels."""
     cols: dict[str, list] = {"label_robust": [], "robust_note": []}
     copies = {name: _label_all(r, max_period, nodes=False) for name, r in res.copies.items()}
     for name, lab in copies.items():

@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 import scipy.linalg as sla
 
-from .model import RPM, Matrices
+from .matrices import RPM, Matrices
 
 MAX_DAMPING_RATIO = 0.995  # roots more damped than this are not listed as modes
 WHIRL_TOL = 0.05  # |h| below this: planar (no whirl sense, e.g. anisotropic supports at rest)

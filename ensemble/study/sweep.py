@@ -6,7 +6,7 @@
     grid = "full"                     # "full": every combination of the axes; "zip": in step
     chunk_size = 256                  # variants per chunk (the unit of crash safety)
     record = true                     # histories: true, false, or a table of axis values
-    [settings]                        # ensemble.newmark.IntegrationSettings fields
+    [settings]                        # ensemble.engine.integration.IntegrationSettings fields
     record_revs = 256
     [fixed]                           # every variant (any variant-table column)
     gap = 80e-6
@@ -15,11 +15,11 @@
     delta_1 = 1e-3
     [axes]                            # lists, or {start, stop, step} (stop included)
     gamma = { start = 0.5, stop = 6.0, step = 0.5 }
-    [report]                          # figure choices (ensemble.report)
+    [report]                          # figure choices (ensemble.figures.report)
 
 A shorthand ``cases = ["rub", "coupled"]`` is accepted. Errors name the key (and the line,
 for TOML syntax errors) and what is allowed; the variant table is then validated by
-``ensemble.variants.prepare`` before anything runs.
+``ensemble.engine.variants.prepare`` before anything runs.
 """
 
 from __future__ import annotations
@@ -34,8 +34,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .newmark import IntegrationSettings
-from .variants import CASES, KNOWN
+from ..engine.integration import IntegrationSettings
+from ..engine.variants import CASES, KNOWN
 
 TOP_KEYS = {"name", "title", "rotor", "grid", "chunk_size", "record", "settings", "fixed",
             "cases", "axes", "report", "description"}

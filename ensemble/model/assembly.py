@@ -11,7 +11,6 @@ All matrices are dense ``numpy`` arrays in SI units; G is per unit spin speed (r
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
@@ -19,19 +18,8 @@ import numpy as np
 from . import elements
 from .damping import rayleigh_coefficients
 from .elements import DIRECTIONS, DOFS_PER_NODE
+from .matrices import RPM, Matrices  # noqa: F401 (RPM re-exported)
 from .rotor_file import RotorSpec, load_rotor
-
-RPM = 2 * np.pi / 60  # rad/s per r/min
-
-
-@dataclass(frozen=True)
-class Matrices:
-    """Assembled linear matrices of the healthy rotor (SI)."""
-
-    M: np.ndarray
-    K: np.ndarray
-    C: np.ndarray
-    G: np.ndarray
 
 
 class RotorModel:

@@ -33,7 +33,7 @@ import math
 import numpy as np
 import pandas as pd
 
-from .model import RotorModel
+from ..model.assembly import RotorModel
 
 CASES = {"rub": (True, False), "looseness": (False, True), "coupled": (True, True),
          "healthy": (False, False)}

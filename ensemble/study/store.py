@@ -6,7 +6,7 @@
 
 A chunk's hash covers its variant rows, the integration settings, the rotor file and the
 package version, so an edited sweep never reuses stale results. Each file is written to a
-temporary name and renamed (``ensemble.export``); the ``variants`` file of a chunk is written
+temporary name and renamed (``ensemble.study.export``); the ``variants`` file of a chunk is written
 last and marks the chunk done, so a run killed at any instant (SIGKILL included) leaves only
 finished chunks or files that are ignored, and a re-run skips the finished chunks.
 """
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from . import __version__
+from .. import __version__
 from .export import _jsonable, read_parquet, write_parquet
 from .tables import Tables
 

@@ -7,7 +7,7 @@ The copies are extra rows of the same batch, with the variant's own parameters:
 - ``perturbed``: the start displaced by ``verify_perturbation`` (m, default 1 um, about
   1-2 % of the studies' rub gaps) in y and z at the rub node.
 
-They settle like any variant (``ensemble.settle``) and are labelled like it (with their own
+They settle like any variant (``ensemble.engine.settle``) and are labelled like it (with their own
 twin when ``twin`` is on). The variant table gets ``motion_half_step``, ``period_half_step``,
 ``motion_perturbed``, ``period_perturbed``, ``pp_change_half_step`` (largest relative change
 of the peak-to-peak amplitudes of y23, z23, y26, z26, y_p) and
@@ -62,7 +62,7 @@ def _periodic(motion) -> bool:
 def compare(labels: dict[str, tuple[str, int | None, np.ndarray | None]]
             ) -> tuple[bool, str]:
     """(label_robust, note) from {copy: (motion, period, repeat residual per candidate
-    period min(r_p, e_p) of ``ensemble.poincare``)}; 'main' first."""
+    period min(r_p, e_p) of ``ensemble.analysis.poincare``)}; 'main' first."""
     motions = {k: v[0] for k, v in labels.items()}
     if len(set(motions.values())) == 1:
         return True, "all agree"

@@ -14,9 +14,11 @@ import pandas as pd
 
 from kernels import layout as L
 
-from .contact import SLIP_NODAL, SLIP_SURFACE, axes
-from .craig_bampton import ReducedModel
-from .newmark import (
+from ..faults.pedestal import EXACT, HEALTHY, SIMPLIFIED
+from ..faults.rub import SLIP_NODAL, SLIP_SURFACE, axes
+from ..model.craig_bampton import ReducedModel
+from ..model.rotor_file import rub_radius
+from .integration import (
     DECAY_E_FOLDS,
     IntegrationSettings,
     StepOperators,
@@ -26,8 +28,6 @@ from .newmark import (
     steps_per_revolution,
     transient_revolutions,
 )
-from .pedestal import EXACT, HEALTHY, SIMPLIFIED
-from .rotor_file import rub_radius
 from .variants import VariantError
 from .verify import start_offsets
 
@@ -128,7 +128,7 @@ class Batch:
 def steps_and_dt(table: pd.DataFrame, lin: LinearPart, omega: np.ndarray,
                  settings: IntegrationSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(steps per revolution, dt in s, f_res in Hz) per row: the time-step rule of
-    ``ensemble.newmark`` at each row's stiffest fault state."""
+    ``ensemble.engine.integration`` at each row's stiffest fault state."""
     eps_N = table["eps_N"].to_numpy(float)
     loose = table["looseness"].to_numpy(bool)
     exact = table["pedestal_law"].to_numpy() == "exact"
@@ -142,16 +142,17 @@ def steps_and_dt(table: pd.DataFrame, lin: LinearPart, omega: np.ndarray,
         f_res[(eps_N == e) & (k_top == k)] = resolution_frequency_hz(lin.M, K_top,
                                                                      lin.cutoff_hz, e, k)
     steps = steps_per_revolution(omega / (2 * np.pi), f_res, settings)
-    if "step_factor" in table:  # verification copies at a finer step (ensemble.verify)
+    if "step_factor" in table:  # verification copies at a finer step (ensemble.engine.verify)
         steps = steps * table["step_factor"].to_numpy(np.int64)
     return steps, 2 * np.pi / (omega * steps), f_res
 
 
 def planned_transient(table: pd.DataFrame, lin: LinearPart, f_run: np.ndarray,
                       decay_rate: float, settings: IntegrationSettings) -> np.ndarray:
-    """Transient revolutions per row (``ensemble.newmark.transient_revolutions``) from the
-    slowest decay of the healthy rotor and, with looseness, of its lifted state; a row whose
-    decay would need more than MAX_TRANSIENT_REVS is refused with its numbers."""
+    """Transient revolutions per row (``transient_revolutions`` of
+    ``ensemble.engine.integration``) from the slowest decay of the healthy rotor and, with
+    looseness, of its lifted state; a row whose decay would need more than
+    MAX_TRANSIENT_REVS is refused with its numbers."""
     loose = table["looseness"].to_numpy(bool)
     sigma = np.where(loose, np.minimum(decay_rate, lifted_decay_rate(lin, table)), decay_rate)
     if settings.transient_revs is None:

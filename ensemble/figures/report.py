@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .channels import Channels
-from .figures.style import save
-from .tables import Tables
+from ..model.channels import Channels
+from ..study.tables import Tables
+from .style import save
 
 FIG_DIR = "figures"
 
@@ -40,10 +40,10 @@ def _config(tables: Tables) -> dict:
 
 
 def _campbell(tables: Tables, path: Path) -> str | None:
-    from .figures.linear import campbell_figure
-    from .modal import campbell, critical_speeds
-    from .model import RotorModel
-    from .rotor_file import parse_rotor
+    from ..model.assembly import RotorModel
+    from ..model.modal import campbell, critical_speeds
+    from ..model.rotor_file import parse_rotor
+    from .linear import campbell_figure
 
     text = tables.meta.get("rotor_toml")
     if not text:
@@ -57,8 +57,8 @@ def _campbell(tables: Tables, path: Path) -> str | None:
 
 def write_report(out, tables: Tables) -> Path:
     """Write every figure the run supports under ``out/figures`` and ``out/index.html``."""
-    from .figures import bifurcation, cascade, regime, waveforms
-    from .figures import html as html_index
+    from . import bifurcation, cascade, regime, waveforms
+    from . import html as html_index
 
     out = Path(out)
     figdir = out / FIG_DIR
@@ -129,7 +129,7 @@ def write_report(out, tables: Tables) -> Path:
 def write_parent_index(out, names: list[str]) -> Path:
     """An index of several run folders (one per sweep) under ``out``, with the count of
     motion types per case of each."""
-    from .store import load_run
+    from ..study.store import load_run
 
     out = Path(out)
     parts = []

@@ -1,12 +1,12 @@
 """The ensemble engine: ``Ensemble(rotor).run(variants) -> Results``.
 
-Builds the reduced rotor once, packs the variants (``ensemble.batch``), then advances all of
+Builds the reduced rotor once, packs the variants (``ensemble.engine.batch``), then advances all of
 them one revolution per kernel launch (``kernels.newmark.revolution``, or the NumPy twin of
 the same step) and keeps, per variant, the Poincare sample at the end of every recorded
 revolution, its statistics and, for variants with ``record``, the time history. A variant
-whose window is not steady goes on with a longer window (``ensemble.settle``) while the
+whose window is not steady goes on with a longer window (``ensemble.engine.settle``) while the
 others stop; with ``verify`` its verification copies run in the same batch
-(``ensemble.verify``). A variant that diverges is stopped and flagged; the others go on
+(``ensemble.engine.verify``). A variant that diverges is stopped and flagged; the others go on
 untouched.
 
 Memory: Poincare samples take V x record_revs x 10 doubles (plus the longer windows of the
@@ -24,16 +24,16 @@ import pandas as pd
 
 from kernels import layout as L
 
+from ..model.assembly import RotorModel
+from ..model.craig_bampton import craig_bampton, default_retained
+from ..model.rotor_file import RotorSpec, load_rotor
 from . import settle, verify
 from .batch import build_batch, linear_part
-from .craig_bampton import craig_bampton, default_retained
-from .model import RotorModel
-from .newmark import IntegrationSettings, slowest_decay_rate
+from .integration import IntegrationSettings, slowest_decay_rate
 from .results import N_POINCARE, Results
-from .rotor_file import RotorSpec, load_rotor
 from .variants import prepare
 
-OUT_Q = list(L.Q_OUT)  # rub y, z; pedestal bearing y, z; y_p (ensemble.channels)
+OUT_Q = list(L.Q_OUT)  # rub y, z; pedestal bearing y, z; y_p (ensemble.model.channels)
 
 
 def _threadpool_limit():
@@ -100,7 +100,7 @@ class Ensemble:
                     revolution(b.par, b.ipar, b.ops.P1, b.ops.P2, b.ops.H, b.ops.wc, b.ops.ws,
                                b.ops.wg, b.u, b.v, b.ustar, b.fnl, b.hist, b.stats, b.rec)
             else:
-                from .engine_numpy import revolution as step
+                from .numpy_step import revolution as step
             self._step = step
         return self._step
 
@@ -113,7 +113,7 @@ class Ensemble:
             ) -> Results:
         """Integrate every variant; ``progress(revs_done, revs_planned)`` after each launch.
 
-        With ``settings.verify`` each variant's verification copies (``ensemble.verify``)
+        With ``settings.verify`` each variant's verification copies (``ensemble.engine.verify``)
         run in the same batch and come back in ``Results.copies``."""
         table = self.prepare(variants)
         s = self.settings

@@ -27,16 +27,16 @@ import numpy as np
 import pandas as pd
 import scipy.linalg as sla
 
-from .channels import Channels
-from .contact import axes
-from .model import RotorModel
-from .pedestal import EXACT, HEALTHY, SIMPLIFIED
-from .rotor_file import rub_radius
+from ..faults.pedestal import EXACT, HEALTHY, SIMPLIFIED
+from ..faults.rub import axes
+from ..model.assembly import RotorModel
+from ..model.channels import Channels
+from ..model.rotor_file import rub_radius
 
 
 @dataclass
 class ReferenceRun:
-    poincare: np.ndarray  # (revs, 10): the five output DOFs (ensemble.channels), velocities
+    poincare: np.ndarray  # (revs, 10): the five output DOFs (ensemble.model.channels), velocities
     contact_fraction: float
     history: pd.DataFrame | None
     steps_per_rev: int
@@ -265,7 +265,7 @@ def run_reference(model: RotorModel, row: pd.Series, steps_per_rev: int, revs: i
                   record_from: int = 0, samples_per_rev: int = 0,
                   newton_tol: float = 1e-12, max_iter: int = 30,
                   switching: str = "located") -> ReferenceRun:
-    """Integrate one prepared variant row (``ensemble.variants.prepare``) for ``revs``
+    """Integrate one prepared variant row (``ensemble.engine.variants.prepare``) for ``revs``
     revolutions from rest; Poincare samples are kept from revolution ``record_from`` on,
     and ``samples_per_rev`` > 0 also keeps a history over that window. ``switching``:
     'located' or 'endpoint' (module doc). (The options are the run's: length, window,

@@ -9,18 +9,18 @@ and what the engine measured over the recorded window:
 - ``liftoff_fraction``: share of steps with the pedestal lifted (y_p > 0);
   ``base_contacts_per_rev``: pedestal landings on its base per revolution;
 - ``pp_<dof>_m``: peak-to-peak displacement (m) of the five output DOFs, named from the
-  rotor's nodes (``ensemble.channels``: y23, z23, y26, z26, y_p for the default rotor), whose
+  rotor's nodes (``ensemble.model.channels``: y23, z23, y26, z26, y_p for the default rotor), whose
   roles ``rub_node`` and ``pedestal_bearing_node`` are columns too;
 - ``diverged``, ``newton_failures`` (steps whose Newton iteration did not converge),
   ``newton_iters_mean``; ``steps_per_rev``, ``dt_s``, ``record_revs``;
 - ``transient_revs``: revolutions integrated before the recorded window, i.e. what the
-  variant needed to settle (``ensemble.settle``): the planned transient
+  variant needed to settle (``ensemble.engine.settle``): the planned transient
   ``transient_planned_revs`` plus the ``settle_windows - 1`` windows that were not yet
   steady; ``record_revs``: the length of the labelled window (longer than the setting for
   the variants that needed it; their whole window is in ``long_poincare``).
 
 With verification (``IntegrationSettings.verify``) ``copies`` holds the Results of each
-variant's copies (``ensemble.verify``), row for row.
+variant's copies (``ensemble.engine.verify``), row for row.
 """
 
 from __future__ import annotations
@@ -32,8 +32,8 @@ import pandas as pd
 
 from kernels import layout as L
 
-from . import __version__
-from .channels import Channels
+from .. import __version__
+from ..model.channels import Channels
 
 N_POINCARE = 10  # Poincare channels: five displacements and their velocities
 
@@ -51,7 +51,7 @@ class Results:
 
     @classmethod
     def from_batch(cls, table, batch, win, histories, engine) -> Results:
-        """Results of a finished batch; ``win``: its ``ensemble.settle.Windows``."""
+        """Results of a finished batch; ``win``: its ``ensemble.engine.settle.Windows``."""
         V = batch.n_variants
         st = batch.stats[:V]
         s = engine.settings

@@ -1,8 +1,9 @@
 """The same revolution as ``kernels.newmark.revolution``, vectorised over variants in NumPy.
 
-It reads and writes the same :class:`ensemble.batch.Batch` arrays with the same layout, and
-uses the NumPy force laws (``ensemble.contact``, ``ensemble.pedestal``). It is the baseline of
-``benchmarks/throughput.py`` and a cross-check of the kernel; it is not the fast path.
+It reads and writes the same :class:`ensemble.engine.batch.Batch` arrays with the same
+layout, and uses the NumPy force laws (``ensemble.faults.rub``, ``ensemble.faults.pedestal``).
+It is the baseline of ``benchmarks/throughput.py`` and a cross-check of the kernel; it is not
+the fast path.
 Variants of equal steps per revolution advance together (one batched matrix product per
 step); the Newton iteration runs until every variant of the group has converged.
 """
@@ -14,8 +15,8 @@ import numpy as np
 from kernels import layout as L
 from kernels.layout import BACKTRACK_MIN
 
-from .contact import rub_force, rub_step_force
-from .pedestal import pedestal_force, pedestal_step_force
+from ..faults.pedestal import pedestal_force, pedestal_step_force
+from ..faults.rub import rub_force, rub_step_force
 
 
 def revolution(b) -> None:

@@ -1,6 +1,6 @@
 """Run a sweep in chunks, in this process or on a Dask cluster, into a run folder.
 
-In-process (the default) one :class:`~ensemble.engine.Ensemble` steps each chunk with all
+In-process (the default) one :class:`~ensemble.engine.driver.Ensemble` steps each chunk with all
 cores. With ``dask`` (a scheduler address, or ``"local:N"`` for a local cluster of N worker
 processes) each pending chunk is a task; a worker process builds its own engine once (one
 Taichi runtime per process, CPU threads = cores / workers on a local cluster) and sends the
@@ -20,10 +20,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .engine import Ensemble
-from .modal import modes
-from .newmark import IntegrationSettings
-from .rotor_file import load_rotor, parse_rotor
+from ..engine.driver import Ensemble
+from ..engine.integration import IntegrationSettings
+from ..model.modal import modes
+from ..model.rotor_file import load_rotor, parse_rotor
 from .store import RunDir, chunk_hash
 from .sweep import Sweep
 from .tables import Tables, analyse
