@@ -31,7 +31,7 @@ def test_healthy_steady_state_matches_frequency_domain(taichi_cpu):
             got = _fit_1x(last.t_s.to_numpy(), last[name].to_numpy(), g * model.omega_n1)
             # Issue 3: amplitude and phase within 0.5 %. The budget: the reduction (0.07 %
             # at nodes 23 and 26, see test_craig_bampton), Newmark's phase error
-            # (Omega dt)^2 / 12 < 1e-5, and the transient left after 9 e-folds (1e-4).
+            # (Omega dt)^2 / 12 < 1e-5, and the transient left after 18 e-folds (1.5e-8).
             assert abs(got - U[k, j]) / abs(U[k, j]) < 5e-3, (g, name, got, U[k, j])
     assert not res.table.rub_contact.any() and (res.table.newton_failures == 0).all()
 

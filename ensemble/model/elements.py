@@ -1,4 +1,5 @@
-"""Element matrices: Timoshenko shaft element, rigid disc, bearing and pedestal springs.
+"""Element matrices: the Timoshenko shaft element and the rigid disc (the bearing and
+pedestal springs are assembled in ``ensemble.model.assembly``).
 
 DOFs of a node, in this order: ``[y, z, theta_y, theta_z]`` (docs/model.md s. 1); the
 shaft spins about +x at Omega (rad/s), so a forward whirl turns from +y towards +z.
