@@ -216,6 +216,25 @@ def test_regime_map_missing_and_labels(run, tmp_path):
         regime.regime_map(pd.concat([grid, grid]))
 
 
+def test_regime_map_marks_cells_that_are_not_robust(run, tmp_path):
+    """label_robust false: the cell is greyed and cross-hatched, and the legend says why."""
+    from matplotlib.patches import Rectangle
+
+    grid = run["variants"].query("study == 'grid'").copy()
+    plain = regime.regime_map(grid)
+    n_plain = sum(isinstance(p, Rectangle) for p in plain.axes[0].patches)
+    grid["label_robust"] = [True, False, True, True, True, False, True, True, True]
+    fig = regime.regime_map(grid)
+    crossed = [p for p in fig.axes[0].patches
+               if isinstance(p, Rectangle) and p.get_hatch() == "xxx"]
+    assert len(crossed) == 2
+    assert len([p for p in fig.axes[0].patches if isinstance(p, Rectangle)]) == n_plain + 2
+    marks = " ".join(t.get_text() for lg in _motion_legend(fig)[1] for t in lg.get_texts())
+    assert "not robust" in marks
+    save(fig, tmp_path / "regime_robust.png")
+    _check_png(tmp_path / "regime_robust.png")
+
+
 def test_write_index(run, tmp_path):
     v = run["variants"]
     figs = []
