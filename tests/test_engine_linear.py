@@ -36,6 +36,34 @@ def test_healthy_steady_state_matches_frequency_domain(taichi_cpu):
     assert not res.table.rub_contact.any() and (res.table.newton_failures == 0).all()
 
 
+def test_fine_steps_keep_the_slow_dynamics(taichi_cpu):
+    """At 80 points per period (dt = 1.9 us) the step's departure from the identity is
+    (Omega dt)^2 ~ 1e-7 for the rotor's first mode and 6e-11 for a weak bolt's creep mode, so
+    the operators must carry it to far better than that (``step_operators``): the healthy
+    steady state still matches the frequency domain, and a pedestal on a 20 N/m bolt
+    (kappa = 1), started from rest, creeps back instead of growing (it did, by 5 % a
+    revolution, when P1 was formed as a product)."""
+    from ensemble.engine.driver import Ensemble
+
+    s = IntegrationSettings(points_per_period=80, transient_revs=40, record_revs=2,
+                            settle_factor=1.0)
+    ens = Ensemble(settings=s)
+    res = ens.run(pd.DataFrame({"gamma": [1.0], "case": ["healthy"], "record": True}))
+    model = ens.model
+    U = unbalance_response(model.matrices(), model.unbalance, [model.omega_n1])[0]
+    last = res.histories[0].iloc[-ens.settings.samples_per_rev:]
+    got = _fit_1x(last.t_s.to_numpy(), last["y23"].to_numpy(), model.omega_n1)
+    j = model.dof(23, "y")
+    assert abs(got - U[j]) / abs(U[j]) < 5e-3
+    s = IntegrationSettings(points_per_period=80, transient_revs=0, record_revs=24,
+                            settle_factor=1.0)
+    p = Ensemble(settings=s).run(pd.DataFrame({"gamma": [1.0], "case": ["looseness"],
+                                               "kappa": [1.0], "gap": [50e-6]})).poincare[0]
+    y_p = p[:, 4]
+    assert not res.table.diverged.any() and y_p.max() < 1.5e-3  # lifted ~1.2 mm at most
+    assert y_p[-1] < 0.8 * y_p.max()  # and on its way back
+
+
 def test_gravity_reading_starts_from_the_static_equilibrium(taichi_cpu):
     from ensemble.engine.driver import Ensemble
 

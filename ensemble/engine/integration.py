@@ -138,21 +138,37 @@ class StepOperators:
 # Many arguments on purpose: the step's matrices and its per-variant arrays.
 def step_operators(  # noqa: PLR0913
         M, K, C, G, f_u, F_g, omega, dt, scale, n_nl: int = 3) -> StepOperators:
-    """Build the operators for every variant (omega, dt, scale: arrays of length V)."""
+    """Build the operators for every variant (omega, dt, scale: arrays of length V).
+
+    P1 is formed as I - 2 K_eff^-1 K, the same matrix as K_eff^-1 (4 M / dt^2 + 2 C_W / dt -
+    K) but with its small departure from the identity, which carries the slow modes,
+    computed directly instead of as the difference of two O(1) numbers: the reduced mass
+    matrix's condition number (~1e9 for the default rotor) made the product form lose
+    ~5e-9 absolute, as much as (Omega dt)^2 of the rotor's first mode at 80 points per period
+    and far more than that of a weak bolt's creep mode, which then grew instead of decaying.
+    """
     omega, dt, scale = (np.asarray(a, dtype=float) for a in (omega, dt, scale))
+    n = M.shape[0]
     a0 = (4.0 / dt**2)[:, None, None]
     a1 = (2.0 / dt)[:, None, None]
     CW = C[None] + omega[:, None, None] * G[None]
     K_eff = K[None] + a1 * CW + a0 * M[None]
-    inv = np.linalg.inv(K_eff)
-    P1 = inv @ (a0 * M[None] + a1 * CW - K[None])
-    P2 = inv @ ((4.0 / dt)[:, None, None] * M[None])
-    amp = scale * omega**2
-    wc = (inv @ f_u.real) * amp[:, None]
-    ws = (inv @ f_u.imag) * amp[:, None]
-    wg = inv @ (2.0 * F_g)
+    V = len(dt)
+    rhs = np.concatenate([np.broadcast_to(K, (V, n, n)),
+                          (4.0 / dt)[:, None, None] * M[None],
+                          np.broadcast_to(np.eye(n)[:, :n_nl], (V, n, n_nl)),
+                          np.broadcast_to(np.column_stack([f_u.real, f_u.imag, 2.0 * F_g]),
+                                          (V, n, 3))], axis=2)
+    X = np.linalg.solve(K_eff, rhs)
+    P1 = np.eye(n)[None] - 2.0 * X[:, :, :n]
+    P2 = X[:, :, n:2 * n]
+    H = X[:, :, 2 * n:2 * n + n_nl]
+    amp = (scale * omega**2)[:, None]
+    loads = X[:, :, 2 * n + n_nl:]
     return StepOperators(np.ascontiguousarray(P1), np.ascontiguousarray(P2),
-                         np.ascontiguousarray(inv[:, :, :n_nl]), wc, ws, wg)
+                         np.ascontiguousarray(H), np.ascontiguousarray(loads[:, :, 0] * amp),
+                         np.ascontiguousarray(loads[:, :, 1] * amp),
+                         np.ascontiguousarray(loads[:, :, 2]))
 
 
 def slowest_decay_rate(M, K, C, G=None, omega: float = 0.0) -> float:
