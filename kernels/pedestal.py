@@ -16,35 +16,6 @@ def branch(y: ti.f64, law: ti.i32, delta_1: ti.f64) -> ti.i32:
 
 
 @ti.func
-# Many arguments on purpose: a ti.func takes its scalars one by one.
-def pedestal_force(y: ti.f64, v: ti.f64, y_prev: ti.f64, law: ti.i32, k_b: ti.f64,  # noqa: PLR0913
-                   c_b: ti.f64, k_b1: ti.f64, c_b1: ti.f64, k_b2: ti.f64, delta_1: ti.f64,
-                   beta_s: ti.f64):
-    """Returns [F, dF/dy, dF/dv, lifted] (a healthy, bolted pedestal never lifts); the
-    damping branch is that of y_prev, the position at the start of the step."""
-    b = branch(y, law, delta_1)
-    fk = k_b * y
-    kt = k_b
-    if b == 1:
-        fk = k_b1 * y
-        kt = k_b1
-    elif b == 2:
-        if law == EXACT:
-            fk = k_b1 * y + k_b2 * (y - delta_1)
-            kt = k_b1 + k_b2
-        else:
-            fk = k_b1 * delta_1 + k_b * (y - delta_1)
-    b0 = branch(y_prev, law, delta_1)
-    c_eff = c_b + beta_s * k_b
-    if b0 == 1:
-        c_eff = c_b1 + beta_s * k_b1
-    elif b0 == 2 and law == EXACT:
-        c_eff = c_b + beta_s * (k_b1 + k_b2)
-    lifted = 1.0 if (y > 0.0 and law != HEALTHY) else 0.0
-    return ti.Vector([fk + c_eff * v, kt, c_eff, lifted], dt=ti.f64)
-
-
-@ti.func
 def spring(y: ti.f64, law: ti.i32, k_b: ti.f64, k_b1: ti.f64, k_b2: ti.f64,
            delta_1: ti.f64):
     """[F_k, tangent stiffness] of the base spring at y (``ensemble.faults.pedestal._spring``)."""
@@ -73,6 +44,19 @@ def damping(b: ti.i32, law: ti.i32, k_b: ti.f64, c_b: ti.f64, k_b1: ti.f64, c_b1
     elif b == 2 and law == EXACT:
         c = c_b + beta_s * (k_b1 + k_b2)
     return c
+
+
+@ti.func
+# Many arguments on purpose: a ti.func takes its scalars one by one.
+def pedestal_force(y: ti.f64, v: ti.f64, y_prev: ti.f64, law: ti.i32, k_b: ti.f64,  # noqa: PLR0913
+                   c_b: ti.f64, k_b1: ti.f64, c_b1: ti.f64, k_b2: ti.f64, delta_1: ti.f64,
+                   beta_s: ti.f64):
+    """Returns [F, dF/dy, dF/dv, lifted] (a healthy, bolted pedestal never lifts); the
+    damping branch is that of y_prev, the position at the start of the step."""
+    sp = spring(y, law, k_b, k_b1, k_b2, delta_1)
+    c_eff = damping(branch(y_prev, law, delta_1), law, k_b, c_b, k_b1, c_b1, k_b2, beta_s)
+    lifted = 1.0 if (y > 0.0 and law != HEALTHY) else 0.0
+    return ti.Vector([sp[0] + c_eff * v, sp[1], c_eff, lifted], dt=ti.f64)
 
 
 @ti.func
