@@ -21,6 +21,11 @@ def test_shipped_studies_expand_as_the_source_describes():
     atlas = load_sweep("atlas_gamma_kappa")
     assert len(atlas.variants) == 126 * 33 >= 4000 and not atlas.variants.record.any()
     assert {"paper_speed", "atlas_gamma_delta"} <= set(builtin_sweeps())
+    verified = load_sweep("atlas_gamma_kappa_verified")
+    assert len(verified.variants) == 25 * 9 and verified.settings.verify
+    for name in ("paper_speed", "paper_bolt_small_lift", "paper_bolt_large_lift"):
+        s = load_sweep(name).settings
+        assert s.verify and s.twin and s.record_revs == 256
 
 
 def _sweep(tmp_path, text):
