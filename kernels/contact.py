@@ -2,6 +2,8 @@
 
 import taichi as ti
 
+from .layout import AT_LIMIT
+
 
 @ti.func
 # Many arguments on purpose: a ti.func takes its scalars one by one.
@@ -49,7 +51,7 @@ def friction_on_path(f0: ti.f64, la: ti.f64, lb: ti.f64, l1: ti.f64, r_e: ti.f64
         sig0 = 1.0 if f0 > 0.0 else -1.0
     elif r_e != 0.0:
         sig0 = 1.0 if r_e > 0.0 else -1.0
-    slide_through = ti.abs(f0) >= la and sig0 * r_e >= l1
+    slide_through = ti.abs(f0) >= la * (1.0 - AT_LIMIT) and sig0 * r_e >= l1
     ts = ta
     sig = sig0
     if not slide_through:
@@ -102,8 +104,10 @@ def rub_step_force(  # noqa: PLR0913
         l1 = mu * de
         r_e = -eps_t * slip
         f0 = 0.0
+        clipped = False
         if in0:
             f0 = ti.min(ti.max(f_t_prev, -la), la)
+            clipped = ti.abs(f_t_prev) > la
         fr = friction_on_path(f0, la, lb, l1, r_e, ta, tb)
         slide_through = fr[3] > 0.5
         ts = fr[1]
@@ -116,7 +120,7 @@ def rub_step_force(  # noqa: PLR0913
             out[3] = sig * lb if sliding_end else fs
             out[4] = 2.0 if sliding_end else 3.0
         switch = (not slide_through) and ts > ta and ts < tb
-        if in0 != in1 or switch:
+        if in0 != in1 or switch or (clipped and c_rub != 0.0):
             out[5] = 1.0
         elif in0 and in1:
             out[6] = 0.5 * eps_n + c_rub / dt

@@ -41,6 +41,9 @@ NO_CONTACT, SLIDING, STICKING = 1, 2, 3
 # Pedestal laws (ensemble.faults.pedestal, kernels.pedestal)
 HEALTHY, EXACT, SIMPLIFIED = 0, 1, 2
 
+# Located rub: |F_T| within this relative distance of mu F_N counts as on the limit
+AT_LIMIT = 1e-9
+
 # Newton: smallest fraction of a step tried by the backtracking before a new full step
 BACKTRACK_MIN = 1e-3
 

@@ -187,3 +187,11 @@ def test_a_record_of_three_slow_cycles_is_too_short():
     # Chaos with its slow content does not trip the check (Ueda: largest share 0.30).
     sec = known.duffing(7.5, 256)[0]
     assert classify_motion(sec).motion == "chaotic"
+
+
+def test_a_still_channel_does_not_veto_the_label():
+    """A channel that moves at noise level (1e-13 of its scale) carries no slow content."""
+    chaos = known.logistic(4.0, 256)
+    still = 1e-13 * np.sin(2 * np.pi * 3 * np.arange(256) / 256)
+    c = classify_motion(np.column_stack([chaos, still]), channel_scale=np.array([1.0, 1.0]))
+    assert c.motion == "chaotic"

@@ -285,3 +285,41 @@ def test_taichi_located_pedestal_matches_numpy(taichi_cpu):
                             D1, BETA)
     for c, want in enumerate([p.F, p.dF_dy1, p.lifted, p.event]):
         np.testing.assert_allclose(out[:, c], np.asarray(want, float), rtol=1e-12, atol=1e-9)
+
+
+def test_located_rub_derivatives_hold_wherever_no_event_is_flagged():
+    """The kernel uses the analytic derivatives unless ``event``: they must then be right,
+    contact damping and a carried friction force clipped to a moving limit included."""
+    from ensemble.faults.rub import rub_step_force
+
+    rng = np.random.default_rng(11)
+    n = 5000
+    xn0 = G0 + rng.normal(0, 3e-6, n)
+    xn1 = xn0 + rng.normal(0, 3e-6, n)
+    slip, ft = rng.normal(0, 2e-6, n), rng.normal(0, 200, n)
+    c = rng.choice([0.0, 300.0], n)
+
+    def law(a, b, s):
+        return rub_step_force(a, b, s, ft, 0.0, G0, EPS_N, EPS_T, c, MU, DT)
+
+    r = law(xn0, xn1, slip)
+    h = 1e-13
+    dn = (law(xn0, xn1 + h, slip).F_T - law(xn0, xn1 - h, slip).F_T) / (2 * h)
+    dnn = (law(xn0, xn1 + h, slip).F_N - law(xn0, xn1 - h, slip).F_N) / (2 * h)
+    dt_ = (law(xn0, xn1, slip + h).F_T - law(xn0, xn1, slip - h).F_T) / (2 * h)
+    ok = ~r.event
+    scale = EPS_N + 300.0 / DT
+    for got, want in ((r.dFT_dxn, dn), (r.dFN_dxn, dnn), (r.dFT_dxt, dt_)):
+        assert np.abs(got - want)[ok].max() < 1e-4 * scale
+
+
+def test_sliding_on_goes_on_without_an_event():
+    """A friction force carried on the limit (to the Newton tolerance) with the push still
+    outwards keeps sliding: no sliver of sticking, no switch flagged."""
+    from ensemble.faults.rub import rub_step_force
+
+    x0, x1 = G0 + 2e-6, G0 + 2.1e-6
+    limit = MU * EPS_N * (x0 - G0)
+    for carried in (limit, limit * (1 - 1e-12)):
+        r = rub_step_force(x0, x1, -1e-6, carried, 0.0, G0, EPS_N, EPS_T, 0.0, MU, DT)
+        assert r.state == SLIDING and not r.event

@@ -173,14 +173,17 @@ def block_trend(
     return float(abs(change[j])), float(t[j])
 
 
-def slow_content(s: np.ndarray, *, cycles: int = SLOW_CYCLES) -> float:
+def slow_content(s: np.ndarray, scale: np.ndarray | None = None, *, rtol: float = RTOL,
+                 cycles: int = SLOW_CYCLES) -> float:
     """Largest share over channels of the mean-free, Hann-windowed variance at fewer than
-    ``cycles`` cycles per record (module doc); nan if no channel varies."""
+    ``cycles`` cycles per record (module doc); channels that move by no more than rtol of
+    their effective ``scale`` (noise level, as for the other tests) are left out; nan if
+    none is left."""
     worst = float("nan")
     w = np.hanning(s.shape[0])
     for c in range(s.shape[1]):
         x = s[:, c] - s[:, c].mean()
-        if not np.ptp(x) > 0:
+        if not np.ptp(x) > (0.0 if scale is None else rtol * scale[c]):
             continue
         power = np.abs(np.fft.rfft(x * w)) ** 2
         total = power[1:].sum()
@@ -189,7 +192,6 @@ def slow_content(s: np.ndarray, *, cycles: int = SLOW_CYCLES) -> float:
     return worst
 
 
-# Many arguments on purpose: keyword-only tolerances, each with a documented default.
 def check_steady(  # noqa: PLR0913
         samples: np.ndarray,
         *,
@@ -220,7 +222,7 @@ def check_steady(  # noqa: PLR0913
         return SteadyState(reason == "periodic", reason, pc.period, drift, shift, spread, ext,
                            float("nan"), trend, t, pc)
     lc = line_change(s, line_tol=line_tol)
-    slow = slow_content(s)
+    slow = slow_content(s, scale, rtol=rtol)
     if shift > shift_tol or spread > ratio_tol or ext > ratio_tol:
         verdict, reason = False, "halves differ"
     elif lc > line_tol:

@@ -28,7 +28,7 @@ import pandas as pd
 import scipy.linalg as sla
 
 from ..faults.pedestal import EXACT, HEALTHY, SIMPLIFIED
-from ..faults.rub import axes
+from ..faults.rub import AT_LIMIT, axes
 from ..model.assembly import RotorModel
 from ..model.channels import Channels
 from ..model.rotor_file import rub_radius
@@ -139,7 +139,7 @@ class _Laws:
         grow = mu * de  # d(mu F_N)/dtau
         F = min(max(f_t_prev, -mu * normal(ta)), mu * normal(ta)) if in0 else 0.0
         side = np.sign(F) if F != 0 else np.sign(rate)
-        sliding = abs(F) >= mu * normal(ta) and side * rate >= grow
+        sliding = abs(F) >= mu * normal(ta) * (1.0 - AT_LIMIT) and side * rate >= grow
         tau, ft_bar = ta, 0.0
         if not sliding:
             up = ta + (mu * normal(ta) - F) / (rate - grow) if rate > grow else np.inf

@@ -42,7 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from kernels.layout import NO_CONTACT, SLIDING, STICKING  # noqa: F401 (re-exported)
+from kernels.layout import AT_LIMIT, NO_CONTACT, SLIDING, STICKING  # noqa: F401 (re-exported)
 
 SLIP_NODAL, SLIP_SURFACE = 0, 1  # delta_g_T = delta x_t  |  delta x_t + s R Omega dt
 
@@ -145,8 +145,11 @@ def rub_step_force(x_n0, x_n1, slip, F_T_prev, lam, g0, eps_N, eps_T, c_rub, mu,
     La, Lb, l1 = mu * Na, mu * Nb, mu * de
     r_e = -eps_T * slip
     F0 = np.where(in0, np.clip(F_T_prev, -La, La), 0.0)
+    clipped = in0 & (np.abs(F_T_prev) > La)  # the limit moved under a carried force
     sig0 = np.where(F0 != 0, np.sign(F0), np.sign(r_e))
-    at_limit = np.abs(F0) >= La
+    # At the limit within a relative AT_LIMIT: a force carried from a sliding step sits on
+    # the limit up to the Newton tolerance, which must not read as a sliver of sticking.
+    at_limit = np.abs(F0) >= La * (1.0 - AT_LIMIT)
     slide_through = touching & at_limit & (sig0 * r_e >= l1)
     # Sticking from ta: F = F0 + r_e (tau - ta) until |F| reaches L(tau) = La + l1 (tau - ta).
     up, down = r_e - l1, -r_e - l1
@@ -165,7 +168,9 @@ def rub_step_force(x_n0, x_n1, slip, F_T_prev, lam, g0, eps_N, eps_T, c_rub, mu,
     F_T_end = np.where(contact_end, np.where(sliding_end, sig * Lb, Fs), 0.0)
     state = np.where(contact_end, np.where(sliding_end, SLIDING, STICKING), NO_CONTACT)
     switch = touching & ~slide_through & (ts > ta) & (ts < tb)
-    event = (in0 != in1) | switch
+    # With contact damping the limit at tau = 0 depends on x_n1 (through the path velocity):
+    # a carried force clipped to it then depends on x_n1 too, beyond the analytic terms.
+    event = (in0 != in1) | switch | (clipped & (c_rub != 0))
     both = in0 & in1 & ~event
     dFN = np.where(both, 0.5 * eps_N + c_rub / dt, 0.0)
     dFT_dxt = np.where(both & ~slide_through, -0.5 * eps_T, 0.0)

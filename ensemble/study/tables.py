@@ -137,7 +137,10 @@ def _verification(main: list[dict], res: Results, max_period: int) -> pd.DataFra
         a = res.table[pp].to_numpy(float)
         b = res.copies["half_step"].table[pp].to_numpy(float)
         with np.errstate(invalid="ignore", divide="ignore"):
-            out["pp_change_half_step"] = np.nanmax(np.abs(b / a - 1), axis=1)
+            change = np.abs(b / a - 1)
+        finite = np.isfinite(change)
+        out["pp_change_half_step"] = np.where(finite.any(axis=1), np.where(
+            finite, change, -np.inf).max(axis=1), np.nan)
     return out
 
 def _spectra(res: Results, natural_hz, periods: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
