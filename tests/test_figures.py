@@ -165,6 +165,18 @@ def test_bifurcation(run, tmp_path, panels):
     _check_png(tmp_path / "bif.png")
 
 
+def test_bifurcation_marks_labels_that_are_not_robust(run):
+    v, p = _speed(run).copy(), run["poincare"]
+    v["label_robust"] = True
+    v.loc[v.index[0], "label_robust"] = False
+    fig = bifurcation.bifurcation_figure(v, p)
+    shown = [t.get_text() for t in fig.axes[0].texts]
+    assert shown.count(bifurcation.motion_abbreviation(v["motion"].iloc[0]) + "?") >= 1
+    assert sum(t.endswith("?") for t in shown) == 1
+    assert any("not robust" in t.get_text() for t in fig.texts)
+    fig.clf()
+
+
 def test_motion_categories():
     assert regime.motion_category("P7") == "P5-P12"
     assert regime.motion_category("P7", group_high=False) == "P7"

@@ -4,7 +4,9 @@ Inputs: ``variants`` (variant_id, case, the swept column, optionally ``motion``)
 ``poincare`` (long: variant_id, rev, the five output DOFs in m, v_* in m/s). Displacements are
 plotted in µm, velocities in mm/s. A P-n motion shows n points per swept value, a
 quasi-periodic or chaotic one a smear. Motion labels, when annotated, are abbreviated:
-P1 ... P12, QP quasi-periodic, CH chaotic, TR transient, DIV diverged.
+P1 ... P12, QP quasi-periodic, CH chaotic, TR transient, DIV diverged; a trailing '?' marks
+a label that verification found not robust (``label_robust`` false: it changes at half the
+step or from a nudged start).
 """
 
 from __future__ import annotations
@@ -56,6 +58,7 @@ def bifurcation_figure(  # noqa: PLR0913
     k = sweep_factor(sweep)
     ylab, yk = _dof_axis(dof)
     cols = ["variant_id", "case", sweep] + ([motion_col] if motion_col in variants else [])
+    shaky = _not_robust(variants)
     pts = poincare.merge(variants[cols], on="variant_id", how="inner")
     if last is not None:
         pts = pts[pts["rev"] >= pts.groupby("variant_id")["rev"].transform("max") - last + 1]
@@ -78,7 +81,8 @@ def bifurcation_figure(  # noqa: PLR0913
                     label=case_name(case), rasterized=len(p) > 2000)
             if annotate and motion_col in variants:
                 row_j = 0 if panels else j
-                _annotate(ax, variants[variants["case"] == case], sweep, k, off, motion_col,
+                _annotate(ax, variants[variants["case"] == case], shaky, sweep, k, off,
+                          motion_col,
                           row_j, CASE_COLOURS.get(case, f"C{j}") if not panels else "0.15")
         for ax in axes:
             ax.set_ylabel(ylab)
@@ -101,20 +105,32 @@ def bifurcation_figure(  # noqa: PLR0913
         if annotate and motion_col in variants:
             used = {motion_abbreviation(m) for m in variants[motion_col]} & set(
                 ABBREVIATIONS.values())
-            if used:
-                names = {v: k for k, v in ABBREVIATIONS.items()}
-                note = ", ".join(f"{a} {names[a]}" for a in ABBREVIATIONS.values() if a in used)
+            names = {v: k for k, v in ABBREVIATIONS.items()}
+            notes = [f"{a} {names[a]}" for a in ABBREVIATIONS.values() if a in used]
+            if shaky.any():
+                notes.append("? not robust (changes at half the step or from a nudged start)")
+            if notes:
+                note = ", ".join(notes)
                 fig.text(0.99, 0.005, note, ha="right", va="bottom", fontsize=7, color="0.3")
         fig.tight_layout()
     return fig
 
 
-def _annotate(ax, rows: pd.DataFrame, sweep: str, k: float, off: float, motion_col: str,
-              j: int, colour) -> None:
-    """Motion labels above the axes, one row of text per case (row j)."""
+def _not_robust(variants: pd.DataFrame) -> pd.Series:
+    """True where verification marked the label not robust (False without verification)."""
+    if "label_robust" not in variants:
+        return pd.Series(False, index=variants.index)
+    return ~variants["label_robust"].fillna(True).astype(bool)
+
+
+# Keyword drawing options of the caller, passed through.
+def _annotate(ax, rows: pd.DataFrame, shaky: pd.Series, sweep: str, k: float,  # noqa: PLR0913
+              off: float, motion_col: str, j: int, colour) -> None:
+    """Motion labels above the axes, one row of text per case (row j); '?' if not robust."""
     tr = blended_transform_factory(ax.transData, ax.transAxes)
-    for _, r in rows.iterrows():
-        ax.annotate(motion_abbreviation(r[motion_col]), (r[sweep] * k + off, 1.0),
+    for i, r in rows.iterrows():
+        text = motion_abbreviation(r[motion_col]) + ("?" if shaky[i] else "")
+        ax.annotate(text, (r[sweep] * k + off, 1.0),
                     xycoords=tr, xytext=(0, 2 + 11 * j), textcoords="offset points",
                     ha="center", va="bottom", fontsize=6.5, color=colour,
                     annotation_clip=False)
