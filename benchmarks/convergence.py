@@ -110,24 +110,27 @@ def compare(a: pd.DataFrame, b: pd.DataFrame) -> dict:
 
 def print_agreement(runs: dict, res: list[int], end: list[int]) -> None:
     print("\nLabels against twice the resolution (share equal: paper studies / atlas sample / "
-          "all), transient share, pp change of y23 and y26 (median / 95 % / max):")
+          "all), transient share, pp change of y23 and y26 (median / 95 % / max), wall time of the "
+          "run:")
     for switching, resolutions in (("located", res), ("endpoint", end)):
         for ppp in resolutions:
             a = runs[switching, ppp]
             fine = runs.get((switching, 2 * ppp))
             if fine is None:
                 fine = runs.get(("located", 2 * ppp))
+            wall = a.groupby("group").wall_s.first().sum()
             tr = _share(a.motion == "transient")
             tr_paper = _share(a.motion[a.group.isin(STUDIES)] == "transient")
             line = f"  {switching:8s} {ppp:3d} pts/period:"
             if fine is None:
-                print(f"{line} (no run at {2 * ppp})  transient {tr:.3f} (paper {tr_paper:.3f})")
+                print(f"{line} (no run at {2 * ppp})  transient {tr:.3f} (paper {tr_paper:.3f})"
+                      f"  wall {wall:.0f} s")
                 continue
             c = compare(a, fine)
             against = "" if (switching, 2 * ppp) in runs else " (vs located)"
             print(f"{line} labels {c['paper']:.3f} / {c['atlas']:.3f} / {c['all']:.3f}{against}"
                   f"  transient {tr:.3f} (paper {tr_paper:.3f})  pp {100 * c['pp_median']:.3g}"
-                  f" / {100 * c['pp_p95']:.3g} / {100 * c['pp_max']:.3g} %")
+                  f" / {100 * c['pp_p95']:.3g} / {100 * c['pp_max']:.3g} %  wall {wall:.0f} s")
 
 
 def print_pp_order(runs: dict, res: list[int], end: list[int]) -> None:
