@@ -55,6 +55,14 @@ def start_offsets(table: pd.DataFrame, n: int) -> np.ndarray:
     return out
 
 
+def not_robust(variants: pd.DataFrame, col: str = "label_robust") -> pd.Series:
+    """True where verification marked a variant's label not robust; False where it was not
+    verified (no ``col`` column, or a missing value)."""
+    if col not in variants:
+        return pd.Series(False, index=variants.index)
+    return ~variants[col].fillna(True).astype(bool)
+
+
 def _periodic(motion) -> bool:
     return isinstance(motion, str) and motion.startswith("P") and motion[1:].isdigit()
 

@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.transforms import blended_transform_factory
 
+from ..engine.verify import not_robust
 from ..model.channels import Channels
 from .style import RC, new_figure
 from .waveforms import CASE_COLOURS, case_name, dof_label, sweep_factor, sweep_label
@@ -58,7 +59,7 @@ def bifurcation_figure(  # noqa: PLR0913
     k = sweep_factor(sweep)
     ylab, yk = _dof_axis(dof)
     cols = ["variant_id", "case", sweep] + ([motion_col] if motion_col in variants else [])
-    shaky = _not_robust(variants)
+    shaky = not_robust(variants)
     pts = poincare.merge(variants[cols], on="variant_id", how="inner")
     if last is not None:
         pts = pts[pts["rev"] >= pts.groupby("variant_id")["rev"].transform("max") - last + 1]
@@ -114,13 +115,6 @@ def bifurcation_figure(  # noqa: PLR0913
                 fig.text(0.99, 0.005, note, ha="right", va="bottom", fontsize=7, color="0.3")
         fig.tight_layout()
     return fig
-
-
-def _not_robust(variants: pd.DataFrame) -> pd.Series:
-    """True where verification marked the label not robust (False without verification)."""
-    if "label_robust" not in variants:
-        return pd.Series(False, index=variants.index)
-    return ~variants["label_robust"].fillna(True).astype(bool)
 
 
 # Keyword drawing options of the caller, passed through.

@@ -30,6 +30,7 @@ from matplotlib.colors import BoundaryNorm, ListedColormap, to_rgb
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
 
+from ..engine.verify import not_robust
 from .bifurcation import motion_abbreviation
 from .style import RC, new_figure
 from .waveforms import case_name, sweep_factor, sweep_label
@@ -105,7 +106,8 @@ def _grid(variants, x, y, case, motion_col, group_high, contact_col, robust_col)
             out[iy, ix] = v[col].fillna(missing).astype(bool).to_numpy()
         return out
 
-    shaky = ~mask(robust_col, True) if robust_col in v else mask(robust_col, True)
+    shaky = np.zeros_like(code, dtype=bool)
+    shaky[iy, ix] = not_robust(v, robust_col).to_numpy()
     return _Grid(xs, ys, code, mask(contact_col, False), shaky, labels, order,
                  [c for c in order if c in cats])
 

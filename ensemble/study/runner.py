@@ -22,6 +22,7 @@ import pandas as pd
 
 from ..engine.driver import Ensemble
 from ..engine.integration import IntegrationSettings
+from ..engine.verify import not_robust
 from ..model.modal import modes
 from ..model.rotor_file import load_rotor, parse_rotor
 from .store import RunDir, chunk_hash
@@ -157,7 +158,7 @@ def summary(tables: Tables, wall_s: float, ran: int, chunks: int, ran_ids=()) ->
            "settled_late": int((v.transient_revs > v.transient_planned_revs).sum())
            if "transient_planned_revs" in v else 0}
     if "label_robust" in v:
-        shaky = v[~v.label_robust.astype(bool)]
+        shaky = v[not_robust(v)]
         out["not_robust"] = shaky[["variant_id", "case", *[a for a in tables.meta.get(
             "axes", {}) if a in v], "robust_note"]]
     return out
