@@ -12,7 +12,8 @@ light):
 - analysis: :func:`analyse` (labels, spectra, tables) -> :class:`Tables`,
   :func:`classify_motion` (one Poincare record);
 - studies: :func:`load_sweep`, :class:`Sweep`, :func:`run_sweep` (a crash-safe run folder),
-  :func:`load_run`;
+  :func:`load_run`; :class:`Design` (a sampled design) and :func:`sensitivity` (its
+  Sobol / Morris / RBD-FAST indices);
 - export and figures: :func:`write_parquet`, :func:`write_csv`, :func:`read_parquet`,
   :func:`write_report`, :func:`regime_map`, :func:`bifurcation_figure`.
 """
@@ -31,7 +32,8 @@ _API = {
     "analyse": "study.tables", "Tables": "study.tables",
     "classify_motion": "analysis.classify",
     "load_sweep": "study.sweep", "Sweep": "study.sweep", "run_sweep": "study.runner",
-    "load_run": "study.store",
+    "load_run": "study.store", "sensitivity": "study.sensitivity",
+    "Design": "study.design",
     "write_parquet": "study.export", "write_csv": "study.export",
     "read_parquet": "study.export",
     "write_report": "figures.report", "regime_map": "figures.regime",

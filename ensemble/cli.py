@@ -6,12 +6,14 @@ import argparse
 import sys
 
 from . import __version__
-from .commands import export, modal, report, run
+from .commands import export, modal, report, run, sensitivity
 from .engine.variants import VariantError
 from .model.rotor_file import RotorFileError
+from .study.design import DesignError
 from .study.sweep import SweepError
 
-COMMANDS = {"run": run, "report": report, "export": export, "modal": modal}
+COMMANDS = {"run": run, "report": report, "export": export, "modal": modal,
+            "sensitivity": sensitivity}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -30,7 +32,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return COMMANDS[args.command].run(args)
-    except (RotorFileError, SweepError, VariantError, FileNotFoundError) as exc:
+    except (RotorFileError, SweepError, DesignError, VariantError, FileNotFoundError) as exc:
         print(f"rotor-ensemble: error: {exc}", file=sys.stderr)
         return 2
 

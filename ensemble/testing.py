@@ -1,7 +1,9 @@
 """Systems with known motion, for tests and examples of the classification.
 
 The logistic map (P2 / P4 / P3 / chaos at r = 3.2 / 3.5 / 3.83 / 4, Lyapunov exponent ln 2
-at r = 4) and the Duffing oscillator x'' + 0.05 x' + x^3 = b cos t (Ueda's chaotic attractor
+at r = 4), the forced hardening Duffing oscillator with its two coexisting orbits and the
+harmonic-balance folds that bound them (``forced_duffing``, ``duffing_folds``), and the
+Duffing oscillator x'' + 0.05 x' + x^3 = b cos t (Ueda's chaotic attractor
 at b = 7.5), integrated with a fixed-step RK4 whose products are written out (x * x * x) so
 that the chaotic trajectory is the same on every platform.
 """
@@ -70,6 +72,72 @@ def duffing(b, n_rec, n_trans=100, twin_d0=0.0):
             sep.append(d)
             xt, vt = x + (xt - x) * twin_d0 / d, v + (vt - v) * twin_d0 / d
     return np.array(sec), np.array(ts), np.array(sep)
+
+
+# --- The forced hardening Duffing oscillator: coexisting periodic orbits ---------------------
+
+
+def forced_duffing(omega, x, v, *, periods: int, record: int, zeta: float = 0.05,  # noqa: PLR0913
+                   beta: float = 0.5, force: float = 0.2, spp: int = 24) -> dict:
+    """x'' + 2 zeta x' + x + beta x^3 = force cos(omega t) from (x, v) at t = 0, for arrays
+    of omega, x, v (one trajectory each, stepped together): fixed-step RK4, ``spp`` steps a
+    forcing period, ``periods`` periods of which the last ``record`` are kept.
+
+    Returns ``samples`` (n, record, 2): (x, v) once a period at phase 0 of the forcing;
+    ``pp`` (n,): peak-to-peak of x over the recorded periods (at the RK4 steps); ``x``,
+    ``v``: the final state. Inside the hysteresis band of harmonic balance (a resonance
+    bent to the right) a large-amplitude and a small-amplitude orbit coexist."""
+    w = np.atleast_1d(np.asarray(omega, float))
+    x = np.broadcast_to(np.asarray(x, float), w.shape).copy()
+    v = np.broadcast_to(np.asarray(v, float), w.shape).copy()
+    h = 2 * np.pi / w / spp
+
+    def acc(t, x, v):
+        return force * np.cos(w * t) - 2 * zeta * v - x - beta * x * x * x
+
+    samples = np.empty((len(w), record, 2))
+    lo, hi = np.full(len(w), np.inf), np.full(len(w), -np.inf)
+    for k in range(periods):
+        if k >= periods - record:
+            samples[:, k - periods + record] = np.stack([x, v], axis=1)
+        for i in range(spp):
+            t = (k * spp + i) * h
+            k1x, k1v = v, acc(t, x, v)
+            k2x, k2v = v + 0.5 * h * k1v, acc(t + 0.5 * h, x + 0.5 * h * k1x, v + 0.5 * h * k1v)
+            k3x, k3v = v + 0.5 * h * k2v, acc(t + 0.5 * h, x + 0.5 * h * k2x, v + 0.5 * h * k2v)
+            k4x, k4v = v + h * k3v, acc(t + h, x + h * k3x, v + h * k3v)
+            x = x + h / 6 * (k1x + 2 * k2x + 2 * k3x + k4x)
+            v = v + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+            if k >= periods - record:
+                lo, hi = np.minimum(lo, x), np.maximum(hi, x)
+    return {"samples": samples, "pp": hi - lo, "x": x, "v": v}
+
+
+def duffing_folds(zeta: float = 0.05, beta: float = 0.5, force: float = 0.2) -> dict:
+    """One-term harmonic balance of :func:`forced_duffing`, x = A cos(omega t - phi):
+
+        [(1 - omega^2) A + 3/4 beta A^3]^2 + (2 zeta omega A)^2 = force^2.
+
+    Returns the fold frequencies ``jump_up`` (the lower fold: where a run-down jumps up to the
+    resonant branch) and ``jump_down`` (the peak: where a run-up falls off it), and
+    ``amplitude(omega)``: the amplitudes A of the branches at omega, smallest first."""
+    A = np.linspace(1e-3, 20.0, 400_001)
+    p = 1 + 0.75 * beta * A**2
+    c = p - 2 * zeta**2
+    disc = c * c - p * p + (force / A) ** 2
+    ok = disc >= 0
+    w_plus = np.sqrt(c + np.sqrt(np.where(ok, disc, np.nan)))
+    d = np.diff(w_plus)
+    lower = np.flatnonzero((d[:-1] < 0) & (d[1:] > 0))
+    top = np.flatnonzero(ok)[-1]
+
+    def amplitude(omega: float) -> np.ndarray:
+        g = (p - omega**2) ** 2 * A**2 + (2 * zeta * omega * A) ** 2 - force**2
+        roots = np.flatnonzero(np.sign(g[:-1]) != np.sign(g[1:]))
+        return A[roots]
+
+    return {"jump_up": float(w_plus[lower[0] + 1]), "jump_down": float(w_plus[top]),
+            "amplitude": amplitude}
 
 
 # --- Single-DOF oscillators with a switching law, in closed form ------------------------------

@@ -5,6 +5,7 @@ import matplotlib.image as mpimg
 import numpy as np
 import pandas as pd
 import pytest
+from matplotlib.colors import to_rgba
 
 from ensemble.figures import bifurcation, cascade, html, regime, waveforms
 from ensemble.figures.style import save
@@ -268,3 +269,56 @@ def test_write_index(run, tmp_path):
     for m in v["motion"].unique():
         assert m in text
     assert "<script" not in text
+
+
+def _three_axis_table():
+    """A synthetic gamma x kappa x delta_1 table (the figures only read labels)."""
+    rows = []
+    for d in (5e-5, 2e-4, np.inf):
+        for g in (1.0, 2.0, 3.0, 4.0):
+            for k in (0.0, 2.0, 4.0):
+                m = "P1" if g < 2.5 else ("P2" if d < 1e-4 else "chaotic")
+                rows.append(dict(case="coupled", gamma=g, kappa=k, delta_1=d, motion=m,
+                                 rub_contact=g > 1.5, label_robust=not (g == 4.0 and k == 0)))
+    return pd.DataFrame(rows)
+
+
+def test_regime_small_multiples_share_axes_colours_and_legend(tmp_path):
+    from ensemble.figures import facets
+
+    v = _three_axis_table().iloc[:-1]  # one cell of the last panel missing
+    fig = facets.regime_facets(v, "gamma", "kappa", "delta_1", case="coupled", ncols=2)
+    shown = [ax for ax in fig.axes if ax.get_visible()]
+    assert [ax.get_title() for ax in shown] == [r"$\delta_1$ = 0.05 mm", r"$\delta_1$ = 0.2 mm",
+                                               r"$\delta_1$ = ∞ (never reached)"]
+    assert len({ax.get_xlim() for ax in shown}) == 1 and len({ax.get_ylim() for ax in shown}) == 1
+    legend = " ".join(t.get_text() for t in fig.legends[0].get_texts())
+    for word in ("P1", "P2", "chaotic", "touches", "not robust", "not computed"):
+        assert word in legend
+    # Same label, same colour in every panel: the cell colours come from MOTION_COLOURS.
+    colours = {tuple(np.round(c, 3)) for ax in shown for c in ax.collections[0].get_facecolors()}
+    allowed = {tuple(np.round(to_rgba(regime.MOTION_COLOURS[c]), 3))
+               for c in ("P1", "P2", "chaotic")}
+    assert colours <= allowed
+    save(fig, tmp_path / "facets.png")
+    _check_png(tmp_path / "facets.png")
+
+
+def test_regime_shares_against_the_third_axis(tmp_path):
+    from ensemble.figures import facets
+
+    v = _three_axis_table()
+    t = facets.share_table(v, "delta_1", case="coupled")
+    cats = [c for c in t.columns if c not in ("touches_stop", "not_robust", "n")]
+    np.testing.assert_allclose(t[cats].sum(axis=1), 1.0)
+    assert list(t.n) == [12, 12, 12] and np.isinf(t.index[-1])
+    np.testing.assert_allclose(t.loc[5e-5, ["P1", "P2"]], [6 / 12, 6 / 12])
+    np.testing.assert_allclose(t.loc[np.inf, ["P1", "chaotic"]], [0.5, 0.5])
+    np.testing.assert_allclose(t.touches_stop, 9 / 12)
+    np.testing.assert_allclose(t.not_robust, 1 / 12)
+    fig = facets.regime_shares(v, "delta_1", case="coupled")
+    ax = fig.axes[0]
+    assert [x.get_text() for x in ax.get_xticklabels()] == ["0.05", "0.2", "∞"]
+    assert "(mm)" in ax.get_xlabel() and "Share" in ax.get_ylabel()
+    save(fig, tmp_path / "shares.png")
+    _check_png(tmp_path / "shares.png")

@@ -73,3 +73,18 @@ def test_bad_sweep_files_name_the_key(tmp_path, text, words):
 def test_unknown_sweep_name():
     with pytest.raises(SweepError, match="built-in: atlas_gamma_delta"):
         load_sweep("paper_sped")
+
+
+def test_a_sweep_of_billions_of_variants_is_refused_by_its_count_before_it_is_built(tmp_path):
+    import resource
+    import time
+
+    p = tmp_path / "huge.toml"
+    p.write_text('name = "huge"\ncases = ["coupled"]\n[axes]\n'
+                 "gamma = { start = 0.1, stop = 50.0, step = 1e-4 }\n"
+                 "kappa = { start = 0.0, stop = 8.0, step = 1e-3 }\n")
+    t0, rss0 = time.perf_counter(), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    with pytest.raises(SweepError, match=r"3,992,507,001 variants \(499001 x 8001 axis"):
+        load_sweep(str(p))
+    assert time.perf_counter() - t0 < 10
+    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - rss0 < 500_000  # kB

@@ -35,9 +35,29 @@ def run(args: argparse.Namespace) -> int:
             sw.chunk_size = args.chunk_size
         target = out / sw.name if len(sweeps) > 1 else out
         print(f"{sw.name}: {sw.title} ({len(sw.variants)} variants) -> {target}")
-        tables, summary = run_sweep(sw, target, dask=args.dask, progress=not args.quiet,
-                                    threads=args.threads)
-        print_summary(summary, target)
+        if sw.continue_axis:
+            from ..study.continuation import JUMPS_FILE, run_continuation
+
+            if args.dask:
+                print("  (a continuation runs its points one after another: in this process)")
+            tables, summary = run_continuation(sw, target, progress=not args.quiet,
+                                               threads=args.threads)
+            print_summary(summary, target)
+            jumps = summary["jumps"]
+            print(f"  jumps ({len(jumps)}): {target / JUMPS_FILE}")
+            if len(jumps):
+                print("    " + jumps.to_string(index=False).replace("\n", "\n    "))
+        else:
+            tables, summary = run_sweep(sw, target, dask=args.dask, progress=not args.quiet,
+                                        threads=args.threads)
+            print_summary(summary, target)
+        if sw.design is not None:
+            from ..study.sensitivity import FILE, sensitivity
+            from .sensitivity import print_ranking
+
+            table = sensitivity(target)
+            print(f"  sensitivity indices ({sw.design.method}): {target / FILE}")
+            print_ranking(table)
         if not args.no_report:
             from ..figures.report import write_report
 

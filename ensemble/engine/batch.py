@@ -28,6 +28,7 @@ from .integration import (
     steps_per_revolution,
     transient_revolutions,
 )
+from .starts import random_states
 from .variants import VariantError
 from .verify import start_offsets
 
@@ -171,8 +172,11 @@ def planned_transient(table: pd.DataFrame, lin: LinearPart, f_run: np.ndarray,
     return transient_revolutions(f_run, sigma, settings)
 
 
-def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction: str,
-                decay_rate: float, settings: IntegrationSettings) -> Batch:
+def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction: str,  # noqa: PLR0913
+                decay_rate: float, settings: IntegrationSettings, initial=None) -> Batch:
+    """The batch of ``table``; ``initial`` (``ensemble.engine.starts.States``, one per row):
+    the rows start there instead of at rest (continuation), random starts (a ``start``
+    column) are added on top of either (``ensemble.engine.starts``)."""
     V = len(table)
     omega = table["gamma"].to_numpy(float) * omega_n1
     steps, dt, f_res = steps_and_dt(table, lin, omega, settings)
@@ -184,8 +188,17 @@ def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction
     rec_slots = np.where(record, np.cumsum(record) - 1, -1)
     n = lin.M.shape[0]
     u = np.tile(lin.q_static, (V, 1)) + start_offsets(table, n)
+    vel = np.zeros((V, n))
     fnl = np.zeros((V, L.N_NL))
     fnl[:, 2] = lin.k_base * lin.q_static[L.Q_PED]  # pressed by gravity (or zero)
+    h0 = None
+    if initial is not None:
+        u += initial.u - lin.q_static
+        vel, fnl, h0 = initial.v.copy(), initial.fnl.copy(), initial.hist
+    rand = random_states(table, lin, omega)
+    if rand is not None:
+        u += rand[:, 0]
+        vel += rand[:, 1]
     if settings.twin:
         par, ipar, steps, transient = (np.concatenate([a, a]) for a in (par, ipar, steps,
                                                                          transient))
@@ -194,23 +207,28 @@ def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction
                                                                 ops.ws, ops.wg)))
         u = np.concatenate([u, u])
         u[V:, L.Q_RUB_Y] += settings.twin_perturbation
+        vel = np.concatenate([vel, vel])
         fnl = np.concatenate([fnl, fnl])
+        h0 = None if h0 is None else np.concatenate([h0, h0])
     Vt = len(u)
     stats = padded(Vt, L.N_STATS)
     stats[:, L.S_MIN : L.S_MIN + 5] = np.inf
     stats[:, L.S_MAX : L.S_MAX + 5] = -np.inf
     hist = padded(Vt, L.N_HIST)
-    hist[:, L.H_STATE] = 1.0
-    hist[:, L.H_LIFTED] = (u[:, L.Q_PED] > 0).astype(float)
-    u_pad, fnl_pad = padded(Vt, n), padded(Vt, L.N_NL)
-    u_pad[:, :n], fnl_pad[:, :L.N_NL] = u, fnl
+    if h0 is not None:
+        hist[:, :L.N_HIST] = h0
+    else:
+        hist[:, L.H_STATE] = 1.0
+        hist[:, L.H_LIFTED] = (u[:, L.Q_PED] > 0).astype(float)
+    u_pad, v_pad, fnl_pad = padded(Vt, n), padded(Vt, n), padded(Vt, L.N_NL)
+    u_pad[:, :n], v_pad[:, :n], fnl_pad[:, :L.N_NL] = u, vel, fnl
     n_rec = max(int(record.sum()), 1)
     return Batch(par=np.ascontiguousarray(par), ipar=np.ascontiguousarray(ipar), ops=ops,
-                 u=u_pad, v=padded(Vt, n), ustar=padded(Vt, n), fnl=fnl_pad, hist=hist,
+                 u=u_pad, v=v_pad, ustar=padded(Vt, n), fnl=fnl_pad, hist=hist,
                  stats=stats,
                  rec=np.zeros((n_rec, settings.samples_per_rev, L.N_REC)), steps=steps,
                  transient=transient, rec_slots=rec_slots, n_variants=V,
-                 extra={"f_res_hz": f_res, "dt": dt})
+                 extra={"f_res_hz": f_res, "dt": dt, "u0": u[:V].copy(), "v0": vel[:V].copy()})
 
 
 def _parameters(table, lin, omega, dt, steps, direction, settings):

@@ -25,12 +25,14 @@ import pandas as pd
 from kernels import layout as L
 
 from ..model.assembly import RotorModel
+from ..model.channels import Channels
 from ..model.craig_bampton import craig_bampton, default_retained
 from ..model.rotor_file import RotorSpec, load_rotor
 from . import settle, verify
 from .batch import build_batch, linear_part
 from .integration import IntegrationSettings, slowest_decay_rate
 from .results import N_POINCARE, Results
+from .starts import States
 from .variants import prepare
 
 OUT_Q = list(L.Q_OUT)  # rub y, z; pedestal bearing y, z; y_p (ensemble.model.channels)
@@ -109,17 +111,24 @@ class Ensemble:
         s = self.settings
         return prepare(variants, self.model, s.pedestal_law, s.slip)
 
-    def run(self, variants: pd.DataFrame, progress: Callable[[int, int], None] | None = None
-            ) -> Results:
+    def run(self, variants: pd.DataFrame, progress: Callable[[int, int], None] | None = None,
+            starts: States | None = None) -> Results:
         """Integrate every variant; ``progress(revs_done, revs_planned)`` after each launch.
 
-        With ``settings.verify`` each variant's verification copies (``ensemble.engine.verify``)
-        run in the same batch and come back in ``Results.copies``."""
+        ``starts``: a state per variant to start from (``ensemble.engine.starts``; default:
+        at rest, or the random start of a ``start`` column); ``Results.final`` holds where
+        each variant ended. With ``settings.verify`` each variant's verification copies
+        (``ensemble.engine.verify``) run in the same batch and come back in
+        ``Results.copies``."""
         table = self.prepare(variants)
         s = self.settings
+        if starts is not None and len(starts) != len(table):
+            raise ValueError(f"{len(starts)} start states for {len(table)} variants")
         rows = verify.expand(table, s.verify_perturbation) if s.verify else table
+        if starts is not None and s.verify:
+            starts = States.concat([starts] * (1 + len(verify.COPIES)))
         batch = build_batch(rows, self.linear, self.model.omega_n1,
-                            self.model.spec.rub.direction, self.decay_rate, s)
+                            self.model.spec.rub.direction, self.decay_rate, s, starts)
         step = self._stepper()
         V = batch.n_variants
         win = settle.Windows(batch.transient[:V], s, N_POINCARE)
@@ -159,7 +168,22 @@ class Ensemble:
                 if progress is not None:
                     progress(r, int(np.max(np.where(win.done, r, win.start + win.length))))
         res = Results.from_batch(rows, batch, win, histories, self)
-        return verify.split(res) if s.verify else res
+        if starts is not None or "start" in rows or "direction" in rows:
+            self._start_columns(res.table, batch)
+        n, V = self.linear.M.shape[0], len(table)
+        final = States(batch.u[:V, :n].copy(), batch.v[:V, :n].copy(),
+                       batch.fnl[:V, :L.N_NL].copy(), batch.hist[:V, :L.N_HIST].copy())
+        res = verify.split(res) if s.verify else res
+        res.final = final
+        return res
+
+    def _start_columns(self, table: pd.DataFrame, batch) -> None:
+        """Where each row started: ``start_<dof>_m`` and ``start_v<dof>_m_s`` of the five
+        output DOFs (the rest of the state follows from the seed, ``ensemble.engine.starts``)."""
+        ch = Channels.of_spec(self.model.spec)
+        for c, dof in zip(OUT_Q, ch.dofs, strict=True):
+            table[f"start_{dof}_m"] = batch.extra["u0"][:, c]
+            table[f"start_v{dof}_m_s"] = batch.extra["v0"][:, c]
 
     @staticmethod
     def _new_window(batch, rows, n_main) -> None:

@@ -48,6 +48,7 @@ class Results:
     copies: dict[str, Results] = field(default_factory=dict)  # verification copies
     long_poincare: dict[int, np.ndarray] = field(default_factory=dict)  # row -> whole window
     long_twin: dict[int, np.ndarray] = field(default_factory=dict)  # row -> its twin logs
+    final: object = None  # ensemble.engine.starts.States where each variant ended
 
     @classmethod
     def from_batch(cls, table, batch, win, histories, engine) -> Results:

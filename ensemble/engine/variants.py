@@ -22,7 +22,8 @@ Columns (SI; any not given takes the rotor file's value or the default below):
 | ``record`` | keep the time history of this variant (bool) | |
 | ``variant_id`` | integer id, unique (default 0, 1, ...) | |
 
-Columns named ``study``, ``label`` or starting with ``tag_`` are carried through untouched;
+Columns named ``study``, ``label``, ``design_row``, ``start``, ``cell``, ``start_seed``,
+``start_box``, ``direction``, ``step`` or starting with ``tag_`` are carried through untouched;
 any other column is an error (a misspelt parameter must not be ignored silently).
 """
 
@@ -58,7 +59,10 @@ CHOICES = {"pedestal_law": ("exact", "simplified"), "slip": ("nodal", "surface")
            "case": tuple(CASES)}
 FLAGS = ("rub", "looseness", "record")
 KNOWN = set(RANGES) | set(CHOICES) | set(FLAGS) | {"speed_rpm", "variant_id"}
-PASSTHROUGH = ("study", "label")
+# design_row: ensemble.study.design; start, cell, start_seed, start_box: ensemble.engine.starts;
+# direction, step: ensemble.study.continuation
+PASSTHROUGH = ("study", "label", "design_row", "start", "cell", "start_seed", "start_box",
+               "direction", "step")
 
 
 class VariantError(ValueError):
@@ -109,7 +113,8 @@ def prepare(variants: pd.DataFrame, model: RotorModel, pedestal_law: str = "exac
                if c not in KNOWN and c not in PASSTHROUGH and not str(c).startswith("tag_")]
     if unknown:
         raise VariantError(f"variants column {unknown[0]!r} is not a parameter; allowed: "
-                           f"{', '.join(sorted(KNOWN))} (and study, label, tag_*)")
+                           f"{', '.join(sorted(KNOWN))} (and {', '.join(PASSTHROUGH)}, "
+                           f"tag_*)")
     if "variant_id" not in df:
         df.insert(0, "variant_id", np.arange(len(df)))
     ids = pd.to_numeric(df["variant_id"], errors="coerce")

@@ -57,7 +57,7 @@ def _campbell(tables: Tables, path: Path) -> str | None:
 
 def write_report(out, tables: Tables) -> Path:
     """Write every figure the run supports under ``out/figures`` and ``out/index.html``."""
-    from . import bifurcation, cascade, regime, waveforms
+    from . import bifurcation, cascade, waveforms
     from . import html as html_index
 
     out = Path(out)
@@ -74,7 +74,11 @@ def write_report(out, tables: Tables) -> Path:
         figs.append((title, f"{FIG_DIR}/{name}", caption))
 
     cases = [c for c in ("rub", "looseness", "coupled", "healthy") if c in set(v.case)]
-    one_axis = sweep in v and v[sweep].nunique() > 1
+    # One variant per value of the swept axis; a sampled design, a multi-start run and a
+    # continuation have several (their own figures).
+    meta = tables.meta
+    one_axis = (sweep in v and v[sweep].nunique() > 1 and not meta.get("design")
+                and (meta.get("starts") or 1) == 1 and not meta.get("continue_axis"))
     if len(h) and one_axis:
         for case in cases:
             for dof in cfg["cascade_dofs"]:
@@ -110,8 +114,29 @@ def write_report(out, tables: Tables) -> Path:
             add(bifurcation.bifurcation_figure(v, p, dof=dof, sweep=sweep),
                 f"bifurcation_{dof}_{sweep}.png", f"Bifurcation diagram: {dof} against {sweep}",
                 "Poincare samples (once per revolution) of the recorded window.")
-    reg = cfg.get("regime")
-    if reg and {reg["x"], reg["y"]} <= set(v.columns):
+    if (meta.get("starts") or 1) > 1:
+        _multistart(out, tables, cfg, cases, add)
+    else:
+        _regimes(v, cfg.get("regime"), cases, add)
+    if meta.get("continue_axis"):
+        _continuation(out, tables, cfg, add)
+    _sensitivity(out, tables, add)
+    caption = _campbell(tables, figdir / "campbell.png")
+    if caption:
+        figs.append(("Campbell diagram", f"{FIG_DIR}/campbell.png", caption))
+    return html_index.write_index(out, figs, v, title=tables.meta.get("sweep_title",
+                                                                      "rotor-ensemble run"))
+
+
+def _regimes(v, reg: dict | None, cases: list[str], add) -> None:
+    """Regime maps over the [report] regime axes: one per case, or small multiples over a
+    third axis (``facet``) with the regime shares."""
+    from . import regime, waveforms
+
+    facet = (reg or {}).get("facet")
+    if reg and facet and {reg["x"], reg["y"], facet} <= set(v.columns):
+        _facets(v, reg, cases, add)
+    elif reg and {reg["x"], reg["y"]} <= set(v.columns):
         for case in cases:
             add(regime.regime_map(v, x=reg["x"], y=reg["y"], case=case),
                 f"regime_{case}_{reg['x']}_{reg['y']}.png",
@@ -119,11 +144,106 @@ def write_report(out, tables: Tables) -> Path:
                 "Motion type over the two swept axes; hatched cells touch the stop; grey "
                 "cross-hatched cells have a label that is not robust (another label at half "
                 "the step or from a nudged start).")
-    caption = _campbell(tables, figdir / "campbell.png")
-    if caption:
-        figs.append(("Campbell diagram", f"{FIG_DIR}/campbell.png", caption))
-    return html_index.write_index(out, figs, v, title=tables.meta.get("sweep_title",
-                                                                      "rotor-ensemble run"))
+
+def _multistart(out: Path, tables: Tables, cfg: dict, cases: list[str], add) -> None:
+    """Multistable cells on the regime map, and the basins of the most evenly split cells."""
+    from ..study.attractors import FILE, attractor_table
+    from ..study.export import read_parquet
+    from . import basins, waveforms
+
+    path = out / FILE
+    att = read_parquet(path)[0] if path.exists() else attractor_table(tables)
+    v = tables.variants
+    reg = cfg.get("regime")
+    if reg and {reg["x"], reg["y"]} <= set(v.columns):
+        for case in cases:
+            add(basins.multistability_map(v, att, reg["x"], reg["y"], case),
+                f"multistable_{case}_{reg['x']}_{reg['y']}.png",
+                f"Multistable cells: {waveforms.case_name(case)}",
+                f"Colour: the motion from rest (start 0); dotted cells: more than one "
+                f"attractor among the {tables.meta['starts']} starts (attractors.parquet).")
+    chosen = [basins.cell_at(att, where) for where in cfg.get("basins", [])]
+    for cell in chosen or basins.pick_cells(att, n=2):
+        add(basins.basin_figure(v, att, cell), f"basins_cell{cell}.png",
+            f"Basins of cell {cell}", "Basin share of each attractor, and the starts "
+            "(displacement and velocity at the rub node) coloured by the attractor they "
+            "end on.")
+
+
+def _continuation(out: Path, tables: Tables, cfg: dict, add) -> None:
+    """Hysteresis (amplitude up and down with the jumps) and up/down bifurcation diagrams."""
+    from ..study.continuation import JUMPS_FILE
+    from ..study.export import read_parquet
+    from . import hysteresis
+
+    meta = tables.meta
+    axis = meta["continue_axis"]
+    axes = list(meta.get("axes") or {})
+    jumps = read_parquet(out / JUMPS_FILE)[0]
+    keys = meta.get("chain_keys")
+    add(hysteresis.hysteresis_figure(tables.variants, jumps, axis, axes, keys=keys),
+        f"hysteresis_{axis}.png", f"Run-up and run-down against {axis}",
+        "Peak-to-peak amplitude at the rub node; arrows: the jumps (jumps.parquet).")
+    for dof in cfg["cascade_dofs"]:
+        add(hysteresis.bifurcation_updown(tables.variants, tables.poincare, axis, axes, dof,
+                                          keys=keys),
+            f"bifurcation_updown_{dof}_{axis}.png", f"Bifurcation diagram up and down: {dof}",
+            "Poincare samples of the run-up (filled) and run-down (open).")
+
+
+def _facets(v, reg: dict, cases: list[str], add) -> None:
+    """A three-axis atlas: regime small multiples over ``facet`` and the regime shares."""
+    from . import facets, waveforms
+
+    x, y, facet = reg["x"], reg["y"], reg["facet"]
+    for case in cases:
+        name = waveforms.case_name(case)
+        add(facets.regime_facets(v, x, y, facet, case=case),
+            f"regime_{case}_{x}_{y}_by_{facet}.png", f"Regime maps by {facet}: {name}",
+            f"Motion type over {x} and {y}, one panel per value of {facet} (same axes and "
+            "colours); hatched cells touch the stop, the thick line is the rub boundary.")
+        add(facets.regime_shares(v, facet, case=case), f"regime_shares_{case}_{facet}.png",
+            f"Regime shares against {facet}: {name}",
+            f"Share of the {x}-{y} cells in each motion type for each {facet}; line: share "
+            "of cells where the rotor touches the stop.")
+
+
+def _sensitivity(out: Path, tables: Tables, add) -> None:
+    """Index bars, the Morris plane and output-parameter scatter plots of a sampled run, one
+    set per copy of the design (case x fixed axis values)."""
+    from ..analysis.sensitivity import group_columns
+    from ..study.design import design_of_meta
+    from ..study.sensitivity import load_sensitivity, sensitivity
+    from . import sensitivity as fig
+
+    design = design_of_meta(tables.meta)
+    if design is None:
+        return
+    table = load_sensitivity(out)
+    if table is None:
+        table = sensitivity(out if (out / "variants.parquet").exists() else tables)
+    groups = group_columns(tables.variants, design, tables.meta.get("axes") or ())
+    for key, _ in table.groupby(groups, sort=True) if groups else [((), table)]:
+        key = key if isinstance(key, tuple) else (key,)
+        group = dict(zip(groups, key, strict=True))
+        tag = "_".join(f"{k}{v:g}" if not isinstance(v, str) else v for k, v in group.items())
+        title = fig.group_title(group)
+        what = {"sobol": "Sobol first-order (S1) and total (ST) indices",
+                "morris": "Morris mu* (normalised by the largest)",
+                "lhs": "first-order indices (RBD-FAST)",
+                "random": "first-order indices (RBD-FAST)"}[design.method]
+        add(fig.index_bars(table, group, design), f"sensitivity_bars_{tag}.png",
+            f"Sensitivity indices: {title}",
+            f"{what} of each output, per sampled parameter; error bars are 95 % bootstrap "
+            "intervals. Table: sensitivity.parquet.")
+        if design.method == "morris":
+            add(fig.morris_plane(table, group, design), f"sensitivity_morris_{tag}.png",
+                f"Morris mu*-sigma plane: {title}",
+                "Far from the origin: influential; above the dashed line sigma = mu*: the "
+                "effect depends on the other parameters or is non-linear.")
+        add(fig.scatter_grid(tables.variants, group, design),
+            f"sensitivity_scatter_{tag}.png", f"Outputs against parameters: {title}",
+            "One dot a run of the design, coloured by its motion type.")
 
 
 def write_parent_index(out, names: list[str]) -> Path:

@@ -41,11 +41,13 @@ SWEEP_AXES = {
     "gap": (r"Rub clearance $g_0$ (µm)", 1e6),
     "mu": (r"Friction coefficient $\mu$ (-)", 1.0),
     "unbalance_scale": ("Unbalance scale (-)", 1.0),
+    "eps_N": (r"Contact stiffness $\varepsilon_N$ (N/m)", 1.0),
 }
 SWEEP_SHORT = {"gamma": (r"$\gamma$", ""), "speed_rpm": ("speed", " r/min"),
                "kappa": (r"$\kappa$", ""), "delta_1": (r"$\delta_1$", " mm"),
                "gap": ("$g_0$", " µm"), "mu": (r"$\mu$", ""), "k_b1": ("$k_{b1}$", " N/m"),
-               "c_b1": ("$c_{b1}$", " N s/m")}
+               "c_b1": ("$c_{b1}$", " N s/m"), "eps_N": (r"$\varepsilon_N$", " N/m"),
+               "unbalance_scale": ("unbalance", "x")}
 
 def dof_label(dof: str) -> str:
     """Math-text name of an output channel: 'y23' -> '$y_{23}$', 'y_p' -> '$y_p$'."""

@@ -113,6 +113,10 @@ def run_sweep(sweep: Sweep, out, dask: str | None = None, progress: bool = True,
             bar.update(base + len(rows) - bar.n)
     bar.close()
     tables = run.assemble([(i, h) for i, h, _ in keys], meta=_sweep_meta(sweep))
+    if sweep.starts > 1:
+        from .attractors import write_attractors
+
+        write_attractors(out, tables)
     ran = set(np.concatenate([rows.variant_id.to_numpy() for *_, rows in pending] or [[]]))
     return tables, summary(tables, time.perf_counter() - t0, len(pending), len(keys), ran)
 
@@ -128,7 +132,9 @@ def _ticker(bar, base: float, n: int) -> Callable[[int, int], None]:
 
 def _sweep_meta(sweep: Sweep) -> dict:
     return dict(sweep=sweep.name, sweep_title=sweep.title, sweep_toml=sweep.text,
-                axes={k: list(v) for k, v in sweep.axes.items()}, report=sweep.report)
+                axes={k: list(v) for k, v in sweep.axes.items()}, report=sweep.report,
+                design=sweep.design.to_dict() if sweep.design else None,
+                starts=sweep.starts, continue_axis=sweep.continue_axis)
 
 
 def _with_sweep(tab: Tables, sweep: Sweep) -> Tables:

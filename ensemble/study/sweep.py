@@ -17,6 +17,15 @@
     gamma = { start = 0.5, stop = 6.0, step = 0.5 }
     [report]                          # figure choices (ensemble.figures.report)
 
+    starts = 8                        # starts per cell: 0 at rest, the others random
+    start_seed = 2026                 # (ensemble.engine.starts); start_box = 2.0
+    continue = "gamma"                # or: each gamma starts where the last one ended,
+                                      # up and down (ensemble.study.continuation)
+
+Instead of (or besides) ``[axes]``, a ``[design]`` table samples parameter ranges (Sobol,
+Morris, Latin hypercube, random: ``ensemble.study.design``); the axes then repeat the whole
+design at each of their combinations, and every row records its ``design_row``.
+
 A shorthand ``cases = ["rub", "coupled"]`` is accepted. Errors name the key (and the line,
 for TOML syntax errors) and what is allowed; the variant table is then validated by
 ``ensemble.engine.variants.prepare`` before anything runs.
@@ -25,6 +34,7 @@ for TOML syntax errors) and what is allowed; the variant table is then validated
 from __future__ import annotations
 
 import itertools
+import math
 import re
 import tomllib
 from dataclasses import dataclass, field, fields
@@ -35,10 +45,13 @@ import numpy as np
 import pandas as pd
 
 from ..engine.integration import IntegrationSettings
-from ..engine.variants import CASES, KNOWN
+from ..engine.starts import DEFAULT_BOX
+from ..engine.variants import CASES, KNOWN, RANGES
+from .design import Design, DesignError, parse_design
 
 TOP_KEYS = {"name", "title", "rotor", "grid", "chunk_size", "record", "settings", "fixed",
-            "cases", "axes", "report", "description"}
+            "cases", "axes", "report", "description", "design", "starts", "start_seed",
+            "start_box", "continue"}
 MAX_VARIANTS = 1_000_000
 
 
@@ -58,6 +71,9 @@ class Sweep:
     report: dict = field(default_factory=dict)
     source: str = ""
     text: str = ""
+    design: Design | None = None  # a sampled design (``[design]``), else a grid
+    starts: int = 1  # starts per cell (``ensemble.engine.starts``)
+    continue_axis: str | None = None  # continuation along this axis (run-up and run-down)
 
 
 def builtin_sweeps() -> dict[str, Path]:
@@ -125,7 +141,7 @@ def load_sweep(name_or_path: str) -> Sweep:
 
 def _line_of(text: str, message: str) -> int | None:
     """Line of the key a message starts with ('[axes].gama: ...' -> the line of 'gama')."""
-    key = re.match(r"^(\[\[?[\w ]+\]?\](?: #\d+)?\.)?(\w+)", message)
+    key = re.match(r"^(\[\[?[\w. ]+\]?\](?: #\d+)?\.)?(\w+)", message)
     if not key:
         return None
     name = key.group(2)
@@ -140,45 +156,43 @@ def _build(data: dict, path: Path, text: str) -> Sweep:
     if unknown:
         raise SweepError(f"{sorted(unknown)[0]}: unknown key; allowed "
                          f"{', '.join(sorted(TOP_KEYS))}")
-    allowed_settings = {f.name for f in fields(IntegrationSettings)}
-    st = data.get("settings", {})
-    bad = set(st) - allowed_settings
-    if bad:
-        raise SweepError(f"[settings].{sorted(bad)[0]}: unknown; allowed "
-                         f"{', '.join(sorted(allowed_settings))}")
-    try:
-        settings = IntegrationSettings(**st)
-    except (TypeError, ValueError) as exc:
-        raise SweepError(f"[settings]: {exc}") from None
+    settings = _settings(data.get("settings", {}))
     fixed = data.get("fixed", {})
     bad = set(fixed) - KNOWN
     if bad:
         raise SweepError(f"[fixed].{sorted(bad)[0]}: not a variant parameter")
     axes_raw = data.get("axes", {})
-    if not axes_raw:
-        raise SweepError("[axes]: at least one swept axis is needed")
+    design = _design(data, fixed, axes_raw)
+    if not axes_raw and design is None:
+        raise SweepError("[axes]: at least one swept axis (or a [design]) is needed")
     bad = set(axes_raw) - KNOWN
     if bad:
         raise SweepError(f"[axes].{sorted(bad)[0]}: not a variant parameter")
     axes = {k: _axis_values(k, v) for k, v in axes_raw.items()}
-    grid = data.get("grid", "full")
-    if grid == "full":
-        combos = list(itertools.product(*axes.values()))
-    elif grid == "zip":
-        lengths = {len(v) for v in axes.values()}
-        if len(lengths) != 1:
-            raise SweepError("grid = 'zip': every axis needs the same number of values")
-        combos = list(zip(*axes.values(), strict=True))
-    else:
-        raise SweepError(f"grid: {grid!r}; allowed 'full' or 'zip'")
     cases = _cases(data.get("cases"))
+    starts = _starts(data, axes)
+    grid = data.get("grid", "full")
+    n_combos = (math.prod(len(v) for v in axes.values()) if grid == "full"
+                else len(next(iter(axes.values()), [None])))
+    n_rows = len(cases) * n_combos * (design.rows if design else 1) * starts["starts"]
+    if n_rows > MAX_VARIANTS:  # counted before anything is built
+        raise SweepError(f"{n_rows:,} variants ({' x '.join(str(len(v)) for v in axes.values())}"
+                         f" axis values, {len(cases)} case(s)"
+                         + (f", {design.rows} design rows" if design else "")
+                         + (f", {starts['starts']} starts" if starts["starts"] > 1 else "")
+                         + f"); allowed at most {MAX_VARIANTS:,} in one sweep file")
+    combos = _combos(axes, grid)
     rows = []
     for case in cases:
         for combo in combos:
             rows.append({**fixed, **case, **dict(zip(axes, combo, strict=True))})
-    if len(rows) > MAX_VARIANTS:
-        raise SweepError(f"{len(rows)} variants; allowed at most {MAX_VARIANTS}")
     df = pd.DataFrame(rows)
+    if design is not None:  # the whole design at every case and axis combination
+        df = df.merge(design.sample(), how="cross")
+    if starts["starts"] > 1:  # N starts per cell, start 0 the state at rest
+        df = df.assign(cell=np.arange(len(df))).merge(
+            pd.DataFrame({"start": np.arange(starts["starts"])}), how="cross")
+        df["start_seed"], df["start_box"] = starts["start_seed"], starts["start_box"]
     df.insert(0, "variant_id", np.arange(len(df)))
     df["record"] = _record(data.get("record", len(df) <= 200), df)
     chunk = data.get("chunk_size", 256)
@@ -189,7 +203,73 @@ def _build(data: dict, path: Path, text: str) -> Sweep:
     if rotor_path is not None and not Path(rotor_path).is_file():
         raise SweepError(f"rotor: {rotor!r} is not 'default' or a rotor file")
     return Sweep(data.get("name", path.stem), data.get("title", path.stem), rotor_path,
-                 settings, df, axes, chunk, data.get("report", {}), str(path), text)
+                 settings, df, axes, chunk, data.get("report", {}), str(path), text, design,
+                 starts["starts"], starts["continue"])
+
+
+def _settings(st: dict) -> IntegrationSettings:
+    allowed = {f.name for f in fields(IntegrationSettings)}
+    bad = set(st) - allowed
+    if bad:
+        raise SweepError(f"[settings].{sorted(bad)[0]}: unknown; allowed "
+                         f"{', '.join(sorted(allowed))}")
+    try:
+        return IntegrationSettings(**st)
+    except (TypeError, ValueError) as exc:
+        raise SweepError(f"[settings]: {exc}") from None
+
+
+def _combos(axes: dict, grid: str) -> list[tuple]:
+    if grid == "full":
+        return list(itertools.product(*axes.values()))
+    if grid == "zip":
+        if len({len(v) for v in axes.values()}) != 1:
+            raise SweepError("grid = 'zip': every axis needs the same number of values")
+        return list(zip(*axes.values(), strict=True))
+    raise SweepError(f"grid: {grid!r}; allowed 'full' or 'zip'")
+
+
+def _starts(data: dict, axes: dict) -> dict:
+    """Multi-start cells (``starts``, ``start_seed``, ``start_box``) and continuation
+    (``continue``: the axis along which each point starts where the previous one ended)."""
+    out = {"starts": data.get("starts", 1), "start_seed": data.get("start_seed", 0),
+           "start_box": data.get("start_box", DEFAULT_BOX), "continue": data.get("continue")}
+    for key, low in (("starts", 1), ("start_seed", 0)):
+        v = out[key]
+        if isinstance(v, bool) or not isinstance(v, int) or v < low:
+            raise SweepError(f"{key}: {v!r}; allowed integers >= {low}")
+    box = out["start_box"]
+    if isinstance(box, bool) or not isinstance(box, (int, float)) or not box > 0:
+        raise SweepError(f"start_box: {box!r}; allowed numbers > 0 (x the linear unbalance "
+                         f"response)")
+    cont = out["continue"]
+    if cont is not None:
+        if cont not in axes or len(axes[cont]) < 2:
+            raise SweepError(f"continue: {cont!r}; allowed an [axes] key with at least two "
+                             f"values ({', '.join(axes) or 'none'})")
+        if out["starts"] > 1:
+            raise SweepError("starts: a continuation sweep starts each point from the last "
+                             "one; allowed 1 with 'continue'")
+        if "design" in data:
+            raise SweepError("continue: not with a [design]; allowed on grids")
+    return out
+
+
+def _design(data: dict, fixed: dict, axes: dict) -> Design | None:
+    """The sweep's [design], checked against the fixed values and axes it must not repeat."""
+    if "design" not in data:
+        return None
+    numeric = set(RANGES) | {"speed_rpm"}
+    try:
+        design = parse_design(data["design"], numeric)
+    except DesignError as exc:
+        raise SweepError(str(exc)) from None
+    for name in design.names:
+        if name in fixed or name in axes:
+            where = "[fixed]" if name in fixed else "[axes]"
+            raise SweepError(f"[design.ranges].{name}: also given in {where}; a parameter is "
+                             f"either sampled or fixed/swept")
+    return design
 
 
 def _record(spec, df: pd.DataFrame) -> np.ndarray:

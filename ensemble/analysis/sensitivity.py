@@ -1,0 +1,160 @@
+"""Global sensitivity indices of a sampled design, with bootstrap confidence intervals.
+
+The method follows the design (``ensemble.study.design``), and SALib does the estimation:
+
+- ``sobol`` (Saltelli sample, N (D + 2) rows): first-order S1 and total ST indices,
+  Jansen / Saltelli estimators (SALib ``analyze.sobol``), ``S1 = V[E(Y|X_i)] / V(Y)``,
+  ``ST = E[V(Y|X_~i)] / V(Y)``;
+- ``morris`` (trajectories): mu* (mean absolute elementary effect, in output units per
+  whole range of the parameter), sigma (their standard deviation: interaction or
+  non-linearity) and mu*'s confidence interval (SALib ``analyze.morris``);
+- ``lhs`` / ``random``: S1 by RBD-FAST (SALib ``analyze.rbd_fast``, Tarantola et al. 2006;
+  Plischke 2010): the rows are re-ordered along each input in turn and the power of the
+  output at the first M = 10 harmonics of that ordering is V[E(Y|X_i)].
+
+Confidence intervals are 95 % bootstrap intervals (half-widths, as SALib gives them), from
+``RESAMPLES`` resamples seeded with the design's seed. Rows whose output is missing (a
+diverged variant, a Lyapunov exponent that could not be estimated) are dropped where the
+method allows (lhs / random: the row; morris: its trajectory); a Sobol design with a missing
+output gives no indices for it, and the ``note`` says why. So does an output that is
+constant over the design (no variance to share out).
+"""
+
+from __future__ import annotations
+
+import re
+import warnings
+
+import numpy as np
+import pandas as pd
+
+from ..model.channels import Channels
+from ..study.design import Design
+
+RESAMPLES = 500
+CONF_LEVEL = 0.95
+COLUMNS = ["output", "parameter", "method", "S1", "S1_conf", "ST", "ST_conf", "mu_star",
+           "sigma", "mu_star_conf", "n_used", "n_design", "note"]
+
+
+def outputs(variants: pd.DataFrame) -> dict[str, tuple[np.ndarray, str]]:
+    """The outputs of a run's variant table: name -> (values, unit). Numeric: pp at the rub
+    node and the pedestal bearing (um), contact fraction, max normal force (N), lift-off
+    fraction, largest Lyapunov exponent (1/rev); binary (0/1): periodic (a P<n> label),
+    chaotic, rubs (any contact), lifts (the pedestal ever lifts)."""
+    ch = Channels.of_table(variants)
+    motion = variants["motion"].astype(str)
+    diverged = variants["diverged"].to_numpy(bool)
+
+    def num(col: str, scale: float = 1.0) -> np.ndarray:
+        x = pd.to_numeric(variants[col], errors="coerce").to_numpy(float) * scale
+        return np.where(diverged | ~np.isfinite(x), np.nan, x)
+
+    def flag(x) -> np.ndarray:
+        return np.where(diverged, np.nan, np.asarray(x, dtype=float))
+
+    return {
+        f"pp_{ch.rub_y}_um": (num(f"pp_{ch.rub_y}_m", 1e6), "um"),
+        f"pp_{ch.bearing_y}_um": (num(f"pp_{ch.bearing_y}_m", 1e6), "um"),
+        "contact_fraction": (num("contact_fraction"), "-"),
+        "max_normal_force_N": (num("max_normal_force_N"), "N"),
+        "liftoff_fraction": (num("liftoff_fraction"), "-"),
+        "lyapunov_per_rev": (num("motion_lyapunov_per_rev"), "1/rev"),
+        "periodic": (flag(motion.str.fullmatch(r"P\d+")), "0/1"),
+        "chaotic": (flag(motion == "chaotic"), "0/1"),
+        "rubs": (flag(variants["contact_fraction"].fillna(0) > 0), "0/1"),
+        "lifts": (flag(variants["liftoff_fraction"].fillna(0) > 0), "0/1"),
+    }
+
+
+def _rows(design: Design, method: str, res: dict | None, n_used: int, note: str) -> list:
+    out = []
+    for i, name in enumerate(design.names):
+        def get(key, i=i):
+            return float(np.asarray(res[key])[i]) if res is not None and key in res else np.nan
+
+        out.append({"parameter": name, "method": method, "S1": get("S1"),
+                    "S1_conf": get("S1_conf"), "ST": get("ST"), "ST_conf": get("ST_conf"),
+                    "mu_star": get("mu_star"), "sigma": get("sigma"),
+                    "mu_star_conf": get("mu_star_conf"), "n_used": n_used,
+                    "n_design": design.rows, "note": note})
+    return out
+
+
+def indices(design: Design, x: np.ndarray, y: np.ndarray) -> pd.DataFrame:
+    """Indices of one output ``y`` over the design rows ``x`` (rows in ``design_row``
+    order, columns ``design.names``): one row per parameter, columns of COLUMNS but
+    ``output``."""
+    from SALib.analyze import morris, rbd_fast, sobol
+
+    problem = design.problem
+    y = np.asarray(y, dtype=float)
+    x = np.asarray(x, dtype=float)
+    if len(y) != design.rows:
+        raise ValueError(f"{len(y)} outputs for a design of {design.rows} rows")
+    d = len(design.names)
+    keep = np.isfinite(y)
+    if design.method == "morris":  # drop whole trajectories with a missing output
+        keep = np.repeat(keep.reshape(-1, d + 1).all(axis=1), d + 1)
+    note = "" if keep.all() else f"{int((~np.isfinite(y)).sum())} missing outputs"
+    if design.method == "sobol" and not keep.all():
+        return pd.DataFrame(_rows(design, design.method, None, 0, note + "; Sobol needs all"))
+    if keep.sum() < 2 or np.ptp(y[keep]) == 0:
+        why = "constant over the design" if keep.sum() >= 2 else "too few outputs"
+        return pd.DataFrame(_rows(design, design.method, None, int(keep.sum()),
+                                  "; ".join(filter(None, [note, why]))))
+    kw = dict(num_resamples=RESAMPLES, conf_level=CONF_LEVEL, seed=design.seed)
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore")  # SALib's advice on N; the note carries n_used
+        if design.method == "sobol":
+            res = sobol.analyze(problem, y, calc_second_order=False, **kw)
+        elif design.method == "morris":
+            res = morris.analyze(problem, x[keep], y[keep], num_levels=design.levels, **kw)
+        else:
+            res = rbd_fast.analyze(problem, x[keep], y[keep], **kw)
+    return pd.DataFrame(_rows(design, design.method, res, int(keep.sum()), note))
+
+
+def group_columns(variants: pd.DataFrame, design: Design, axes=()) -> list[str]:
+    """The columns that tell one copy of the design from another: case and the fixed axes."""
+    return [c for c in ("case", *axes) if c in variants and c not in design.names]
+
+
+def sensitivity_table(variants: pd.DataFrame, design: Design, axes=()) -> pd.DataFrame:
+    """Every output's indices for every copy of the design (case x axis values): the
+    columns of COLUMNS, after the group columns (``case``, ``gamma``, ...)."""
+    groups = group_columns(variants, design, axes)
+    parts = []
+    for key, g in variants.groupby(groups, sort=True) if groups else [((), variants)]:
+        key = key if isinstance(key, tuple) else (key,)
+        g = g.sort_values("design_row")
+        if len(g) != design.rows or (g.design_row.to_numpy() != np.arange(design.rows)).any():
+            raise ValueError(f"group {dict(zip(groups, key, strict=True))}: {len(g)} of the "
+                             f"design's {design.rows} rows; run the whole design first")
+        x = g[design.names].to_numpy(float)
+        for name, (y, unit) in outputs(g).items():
+            t = indices(design, x, y)
+            t.insert(0, "output", name)
+            t.insert(1, "unit", unit)
+            for col, val in zip(groups, key, strict=True):
+                t.insert(groups.index(col), col, val)
+            parts.append(t)
+    return pd.concat(parts, ignore_index=True)
+
+
+def ranking(table: pd.DataFrame, output: str, **where) -> pd.Series:
+    """Parameters of ``output`` (in the group ``where``) ranked by ST, else mu*, else S1."""
+    t = table[table.output == output]
+    for k, v in where.items():
+        t = t[np.isclose(t[k], v)] if np.issubdtype(t[k].dtype, np.number) else t[t[k] == v]
+    for col in ("ST", "mu_star", "S1"):
+        if t[col].notna().any():
+            return t.set_index("parameter")[col].sort_values(ascending=False)
+    return pd.Series(dtype=float)
+
+
+def output_label(name: str, unit: str) -> str:
+    """An axis label for an output: 'pp y23 (µm)', 'contact fraction', ..."""
+    pretty = re.sub(r"_(um|N)$", "", name).replace("_", " ").replace("liftoff", "lift-off")
+    pretty = pretty.replace("per rev", "exponent")
+    return pretty if unit in ("-", "0/1") else f"{pretty} ({unit.replace('um', 'µm')})"

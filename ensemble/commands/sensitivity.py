@@ -1,0 +1,45 @@
+"""``rotor-ensemble sensitivity``: Sobol / Morris / RBD-FAST indices of a sampled run."""
+
+from __future__ import annotations
+
+import argparse
+
+HELP = "sensitivity indices of a run of a sampled design (writes DIR/sensitivity.parquet)"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("run_dir", metavar="DIR", help="a run folder of a sweep with a [design]")
+    p.add_argument("--no-report", action="store_true", help="the table only, no figures")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..study.sensitivity import FILE, sensitivity
+    from ..study.store import load_run
+
+    tables = load_run(args.run_dir)
+    table = sensitivity(args.run_dir)
+    print(f"{args.run_dir}/{FILE}: {len(table)} rows")
+    print_ranking(table)
+    if not args.no_report:
+        from ..figures.report import write_report
+
+        print(f"report: {write_report(args.run_dir, tables)}")
+    return 0
+
+
+def print_ranking(table) -> None:
+    """The parameters of each output in each group, most influential first."""
+    import pandas as pd
+
+    key = "ST" if table.ST.notna().any() else ("mu_star" if table.mu_star.notna().any()
+                                               else "S1")
+    groups = list(table.columns[: list(table.columns).index("output")])  # case, gamma...
+    for gkey, g in table.groupby(groups, sort=True) if groups else [((), table)]:
+        gkey = gkey if isinstance(gkey, tuple) else (gkey,)
+        print("  " + ", ".join(f"{k} = {v}" for k, v in zip(groups, gkey, strict=True))
+              + f" (ranked by {key}):")
+        for out, o in g.groupby("output", sort=False):
+            o = o.sort_values(key, ascending=False)
+            ranked = ", ".join(f"{p} {v:.2f}" for p, v in zip(o.parameter, o[key],
+                                                              strict=True) if pd.notna(v))
+            print(f"    {out:<22} {ranked or o.note.iloc[0]}")

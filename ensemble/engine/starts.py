@@ -1,0 +1,107 @@
+"""Start states: where a variant's integration begins (multi-start cells, continuation).
+
+A state is what the step carries from one revolution to the next (``kernels.newmark``): the
+reduced coordinates u (m; the five output DOFs are physical, ``kernels.layout.Q_OUT``), their
+velocities v (m/s), the fault forces f (N) of the last step and the contact history (friction
+force, contact state, lifted flag). Every run ends at a whole revolution, where the rotor
+angle is 0 again, so a final state is a valid start of any later run.
+
+Random starts (a variant-table column ``start`` > 0) are drawn in a box scaled by the
+linear unbalance response of the healthy reduced rotor at the variant's speed:
+
+    (K - Omega^2 M + i Omega (C + Omega G)) U = Omega^2 f_u s_u        (s_u: unbalance_scale)
+    u_j = b |U_j| xi_j,   v_j = b Omega |U_j| eta_j,   xi, eta ~ uniform(-1, 1)
+
+with b = ``start_box`` (default 1), from a generator seeded with (``start_seed``, ``cell``,
+``start``): the same cell and start number always get the same state, whatever the number of
+starts, and ``start = 0`` is the zero state (the rotor at rest). The fault forces of a
+random start are those of its first step (f = 0 carried in, the contact free).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from kernels import layout as L
+
+DEFAULT_BOX = 1.0
+
+
+@dataclass
+class States:
+    """States of V rows: u, v (V, n); fnl (V, N_NL); hist (V, N_HIST)."""
+
+    u: np.ndarray
+    v: np.ndarray
+    fnl: np.ndarray
+    hist: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.u)
+
+    def take(self, idx) -> States:
+        idx = np.asarray(idx)
+        return States(self.u[idx].copy(), self.v[idx].copy(), self.fnl[idx].copy(),
+                      self.hist[idx].copy())
+
+    @classmethod
+    def concat(cls, parts: list[States]) -> States:
+        return cls(*(np.concatenate([getattr(p, f) for p in parts])
+                     for f in ("u", "v", "fnl", "hist")))
+
+    @classmethod
+    def zeros(cls, V: int, n: int) -> States:
+        hist = np.zeros((V, L.N_HIST))
+        hist[:, L.H_STATE] = 1.0
+        return cls(np.zeros((V, n)), np.zeros((V, n)), np.zeros((V, L.N_NL)), hist)
+
+    def save(self, path) -> None:
+        """To ``path`` (.npz), through a temporary file and a rename (never half a file)."""
+        path = Path(path)
+        tmp = path.with_name(f".{path.name}.tmp.npz")
+        np.savez(tmp, u=self.u, v=self.v, fnl=self.fnl, hist=self.hist)
+        tmp.replace(path)
+
+    @classmethod
+    def load(cls, path) -> States:
+        with np.load(path) as z:
+            return cls(z["u"], z["v"], z["fnl"], z["hist"])
+
+
+def linear_amplitudes(lin, omega: np.ndarray, unbalance_scale: np.ndarray) -> np.ndarray:
+    """|U| (V, n) of the healthy reduced rotor (base spring and damping restored at the
+    pedestal DOF) at each variant's speed; m for the physical DOFs."""
+    K, C = lin.K.copy(), lin.C.copy()
+    K[L.Q_PED, L.Q_PED] += lin.k_base
+    C[L.Q_PED, L.Q_PED] += lin.c_base + lin.beta_s * lin.k_base
+    out = np.empty((len(omega), len(K)))
+    for i, (w, s) in enumerate(zip(omega, unbalance_scale, strict=True)):
+        Z = K - w**2 * lin.M + 1j * w * (C + w * lin.G)
+        out[i] = np.abs(np.linalg.solve(Z, w**2 * lin.f_u * s))
+    return out
+
+
+def random_states(table: pd.DataFrame, lin, omega: np.ndarray) -> np.ndarray | None:
+    """(u, v) offsets (V, 2, n) of the rows with ``start`` > 0 (None if there is no such
+    row); rows with start 0 get zeros."""
+    if "start" not in table or not (table["start"].to_numpy() > 0).any():
+        return None
+    start = table["start"].to_numpy(int)
+    cell = table["cell"].to_numpy(int) if "cell" in table else table["variant_id"].to_numpy()
+    seed = table["start_seed"].to_numpy(int) if "start_seed" in table else np.zeros(len(table))
+    box = (table["start_box"].to_numpy(float) if "start_box" in table
+           else np.full(len(table), DEFAULT_BOX))
+    n = lin.M.shape[0]
+    out = np.zeros((len(table), 2, n))
+    rows = np.flatnonzero(start > 0)
+    amp = linear_amplitudes(lin, omega[rows], table["unbalance_scale"].to_numpy(float)[rows])
+    for a, k in zip(amp, rows, strict=True):
+        rng = np.random.default_rng([int(seed[k]), int(cell[k]), int(start[k])])
+        xi = rng.uniform(-1.0, 1.0, size=(2, n))
+        out[k, 0] = box[k] * a * xi[0]
+        out[k, 1] = box[k] * omega[k] * a * xi[1]
+    return out

@@ -1,0 +1,157 @@
+"""Sensitivity figures: index bars with confidence intervals, the Morris mu*-sigma plane, and
+scatter plots of each output against each sampled parameter, coloured by regime.
+
+Each figure shows one copy of the design (one case at one set of fixed axis values, e.g. the
+coupled fault at gamma = 3); ``group`` names it in the title.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from matplotlib.patches import Patch
+from matplotlib.ticker import NullFormatter
+
+from ..analysis.sensitivity import output_label, outputs
+from ..study.design import Design
+from .regime import MOTION_COLOURS, category_order, motion_category
+from .style import new_figure
+from .waveforms import SWEEP_SHORT, case_name, sweep_factor, sweep_label
+
+BAR_COLOURS = {"S1": "#1f77b4", "ST": "#ff7f0e", "mu_star": "#2ca02c"}
+MOTION_OUTPUTS = ("periodic", "chaotic")  # binary outputs that repeat the regime colours
+
+
+def group_title(group: dict) -> str:
+    """'coupled fault, gamma = 3' from {'case': 'coupled', 'gamma': 3.0}."""
+    parts = [case_name(group["case"])] if "case" in group else []
+    for k, v in group.items():
+        if k != "case":
+            sym, unit = SWEEP_SHORT.get(k, (k, ""))
+            parts.append(f"{sym} = {float(v) * sweep_factor(k):g}{unit}")
+    return ", ".join(parts)
+
+
+def _select(table: pd.DataFrame, group: dict) -> pd.DataFrame:
+    t = table
+    for k, v in group.items():
+        t = t[np.isclose(t[k].astype(float), float(v))] if k != "case" else t[t[k] == v]
+    return t
+
+
+def _param_label(name: str) -> str:
+    return SWEEP_SHORT.get(name, (name, ""))[0]
+
+
+def _panels(n: int, ncols: int = 5, size=(2.4, 2.2)):
+    nrows = -(-n // ncols)
+    ncols = min(n, ncols)
+    fig, axes = new_figure(nrows, ncols, size=(size[0] * ncols, size[1] * nrows + 0.6),
+                           squeeze=False)
+    for ax in axes.flat[n:]:
+        ax.set_visible(False)
+    return fig, axes.flat
+
+
+def index_bars(table: pd.DataFrame, group: dict, design: Design):
+    """One panel per output: S1 and ST (Sobol), S1 (LHS / random) or mu* normalised by its
+    largest (Morris), per parameter, with the 95 % bootstrap interval as error bars."""
+    t = _select(table, group)
+    names = list(dict.fromkeys(t.output))
+    fig, axes = _panels(len(names))
+    params = design.names
+    x = np.arange(len(params))
+    cols = ["mu_star"] if design.method == "morris" else (
+        ["S1", "ST"] if design.method == "sobol" else ["S1"])
+    width = 0.8 / len(cols)
+    for ax, name in zip(axes, names, strict=False):
+        o = t[t.output == name].set_index("parameter").reindex(params)
+        scale = 1.0
+        if design.method == "morris":
+            top = o["mu_star"].max()
+            scale = 1.0 / top if np.isfinite(top) and top > 0 else 1.0
+        for k, col in enumerate(cols):
+            conf = o["mu_star_conf" if col == "mu_star" else f"{col}_conf"] * scale
+            ax.bar(x + (k - (len(cols) - 1) / 2) * width, o[col] * scale, width,
+                   yerr=conf, capsize=2, color=BAR_COLOURS[col], ecolor="#333333",
+                   error_kw={"linewidth": 0.8},
+                   label={"S1": "first order $S_1$", "ST": "total $S_T$",
+                          "mu_star": r"$\mu^*$ / max"}[col])
+        ax.set_xticks(x, [_param_label(p) for p in params], rotation=45, ha="right")
+        ax.set_title(output_label(name, o["unit"].iloc[0]))
+        ax.axhline(0, color="k", linewidth=0.6)
+        if o["note"].astype(str).str.len().max() > 0 and o[cols[0]].isna().all():
+            ax.text(0.5, 0.5, o["note"].iloc[0], transform=ax.transAxes, ha="center",
+                    va="center", fontsize=7, wrap=True)
+        ax.set_ylim(min(-0.05, ax.get_ylim()[0]), max(1.05, ax.get_ylim()[1]))
+        ax.grid(axis="x", visible=False)
+    axes[0].set_ylabel("index (-)")
+    axes[0].legend(loc="upper left", fontsize=7.5)
+    what = {"sobol": "Sobol indices", "morris": r"Morris $\mu^*$",
+            "lhs": "first-order indices (RBD-FAST)", "random": "first-order indices (RBD-FAST)"}
+    fig.suptitle(f"{what[design.method]}, {group_title(group)}; error bars: 95 % bootstrap "
+                 f"interval, {int(t.n_used.max())} runs", y=1.0)
+    fig.tight_layout()
+    return fig
+
+
+def morris_plane(table: pd.DataFrame, group: dict, design: Design):
+    """mu* against sigma per output (Morris designs): parameters far from the origin matter;
+    above the line sigma = mu* they act through interactions or non-linearly."""
+    t = _select(table, group)
+    names = [n for n in dict.fromkeys(t.output) if t[t.output == n].mu_star.notna().any()]
+    fig, axes = _panels(max(len(names), 1))
+    for ax, name in zip(axes, names, strict=False):
+        o = t[t.output == name]
+        ax.scatter(o.mu_star, o.sigma, s=18, color="#1f77b4", zorder=3)
+        for _, r in o.iterrows():
+            ax.annotate(_param_label(r.parameter), (r.mu_star, r.sigma), fontsize=7,
+                        xytext=(3, 2), textcoords="offset points")
+        top = float(np.nanmax([o.mu_star.max(), o.sigma.max(), 1e-300]))
+        line = np.array([0, 1.1 * top])
+        ax.plot(line, line, "--", color="#888888", linewidth=0.8, label=r"$\sigma = \mu^*$")
+        ax.set_xlim(0, 1.1 * top)
+        ax.set_ylim(0, 1.1 * top)
+        unit = o.unit.iloc[0]
+        ax.set_title(output_label(name, unit))
+        ax.set_xlabel(r"$\mu^*$" + ("" if unit in ("-", "0/1") else f" ({unit})"))
+    axes[0].set_ylabel(r"$\sigma$")
+    axes[0].legend(loc="upper left", fontsize=7.5)
+    fig.suptitle(f"Morris screening, {group_title(group)} "
+                 f"({design.n} trajectories, {design.levels} levels)", y=1.0)
+    fig.tight_layout()
+    return fig
+
+
+def scatter_grid(variants: pd.DataFrame, group: dict, design: Design):
+    """Each numeric output (rows) against each sampled parameter (columns), one dot a run,
+    coloured by its motion type (the regime map's colours)."""
+    v = _select(variants, group)
+    outs = {k: val for k, val in outputs(v).items()
+            if val[1] != "0/1" and np.isfinite(val[0]).any()}
+    params = design.names
+    fig, axes = new_figure(len(outs), len(params), size=(1.75 * len(params) + 1.2,
+                                                          1.45 * len(outs) + 0.8),
+                           squeeze=False, sharex="col", sharey="row")
+    cats = v.motion.map(motion_category).fillna("other")
+    colours = cats.map(MOTION_COLOURS).to_numpy()
+    for i, (name, (y, unit)) in enumerate(outs.items()):
+        for j, p in enumerate(params):
+            ax = axes[i, j]
+            ax.scatter(v[p].to_numpy(float) * sweep_factor(p), y, s=6, c=colours,
+                       linewidths=0, rasterized=True)
+            if design.ranges[j].scale == "log":
+                ax.set_xscale("log")
+                ax.xaxis.set_minor_formatter(NullFormatter())
+            if j == 0:
+                ax.set_ylabel(output_label(name, unit), fontsize=8)
+            if i == len(outs) - 1:
+                ax.set_xlabel(sweep_label(p), fontsize=8)
+            ax.tick_params(labelsize=7)
+    present = [c for c in category_order() if c in set(cats)]
+    handles = [Patch(color=MOTION_COLOURS[c], label=c) for c in present]
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
+    fig.legend(handles=handles, loc="lower center", ncol=min(len(present), 6), fontsize=8,
+               bbox_to_anchor=(0.5, 0.95), frameon=False)
+    fig.suptitle(f"Outputs against the sampled parameters, {group_title(group)}", y=1.0)
+    return fig

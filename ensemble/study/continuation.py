@@ -1,0 +1,176 @@
+"""Continuation sweeps: run-up and run-down along one axis, each point starting where the
+previous one ended, and the jumps between them.
+
+A sweep with ``continue = "gamma"`` cuts its variants into chains (one per case and value
+of every other axis: they run side by side in one ensemble) and walks each chain up the axis
+from rest, then back down from the last point's final state (``march``). Every point is a
+chunk of the run folder (``ensemble.study.store``) with its final states beside it
+(``c<k>-<hash>.state.npz``, written before the chunk's done-marker), and its hash covers the
+hash of the point before, so a killed run resumes at the first point it had not finished.
+
+The tables get ``direction`` (``up`` | ``down``), ``step`` (position along the chain) and
+``cell`` (the variant id of the grid point, the same in both directions); ``jumps.parquet``
+lists the jumps (``find_jumps``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..engine.driver import Ensemble
+from ..engine.starts import States
+from ..model.channels import Channels
+from ..model.rotor_file import load_rotor
+from .export import write_parquet
+from .runner import _bar, _sweep_meta, natural_frequencies, summary
+from .store import RunDir, chunk_hash
+from .sweep import Sweep
+from .tables import analyse
+
+JUMPS_FILE = "jumps.parquet"
+JUMP_REL = 0.2  # an amplitude jump: > 20 % of the larger amplitude ...
+JUMP_FACTOR = 4.0  # ... and > 4 x the chain's median change between neighbouring points
+
+
+def sweep_order(n_points: int) -> list[tuple[str, int]]:
+    """The points of a chain in the order they run: up 0 ... n-1, then down n-1 ... 0."""
+    return [("up", k) for k in range(n_points)] + [("down", k)
+                                                   for k in range(n_points - 1, -1, -1)]
+
+
+def march(n_points: int, integrate: Callable, start=None) -> list:
+    """Walk a chain up and down: ``integrate(direction, k, state)`` runs point k from
+    ``state`` (None: at rest) and returns (result, final state); the down pass starts from
+    the final state of the top point of the up pass. Returns the results in run order."""
+    results, state = [], start
+    for direction, k in sweep_order(n_points):
+        res, state = integrate(direction, k, state)
+        results.append(res)
+    return results
+
+
+def find_jumps(table: pd.DataFrame, axis: str, keys: list[str], amplitude: str,
+               label: str = "motion") -> pd.DataFrame:
+    """Abrupt changes between neighbouring points of each chain and direction, in the order
+    of travel: the label changes (``kind`` 'label'), or the amplitude changes by more than
+    JUMP_REL of the larger one and JUMP_FACTOR x the chain's median change ('amplitude'),
+    or both ('label+amplitude')."""
+    rows = []
+    for key, g in table.groupby([*keys, "direction"], sort=True):
+        key = key if isinstance(key, tuple) else (key,)
+        up = key[-1] == "up"
+        g = g.sort_values(axis, ascending=up)
+        a = g[amplitude].to_numpy(float)
+        lab = g[label].astype(str).to_numpy()
+        d = np.abs(np.diff(a))
+        rel = d / np.maximum(np.maximum(a[1:], a[:-1]), 1e-300)
+        typical = np.median(d) if len(d) else 0.0
+        for i in range(len(d)):
+            amp = rel[i] > JUMP_REL and d[i] > JUMP_FACTOR * typical
+            lbl = lab[i] != lab[i + 1]
+            if not (amp or lbl):
+                continue
+            rows.append({**dict(zip([*keys, "direction"], key, strict=True)),
+                         f"from_{axis}": g[axis].iloc[i], f"to_{axis}": g[axis].iloc[i + 1],
+                         "from_motion": lab[i], "to_motion": lab[i + 1],
+                         f"from_{amplitude}": a[i], f"to_{amplitude}": a[i + 1],
+                         "kind": "+".join(k for k, on in (("label", lbl), ("amplitude", amp))
+                                          if on)})
+    cols = [*keys, "direction", f"from_{axis}", f"to_{axis}", "from_motion", "to_motion",
+            f"from_{amplitude}", f"to_{amplitude}", "kind"]
+    return pd.DataFrame(rows, columns=cols)
+
+
+PARAMETERS = ("gap", "mu", "eps_N", "kappa", "k_b1", "c_b1", "delta_1", "unbalance_scale",
+              "c_rub", "eps_T", "pedestal_law", "slip")
+
+
+def chain_keys(table: pd.DataFrame, axis: str, axes: list[str]) -> list[str]:
+    """What tells the chains apart: the case, the other axes, and any parameter that the
+    [[cases]] set differently (two coupled cases at two kappa values are two chains)."""
+    keys = ["case", *[a for a in axes if a != axis]]
+    first = table[np.isclose(table[axis], table[axis].min())]
+    extra = [c for c in PARAMETERS if c in table and c not in keys and c != axis
+             and first[c].nunique() > 1]
+    if "kappa" in extra:  # k_b1 and c_b1 follow from it
+        extra = [c for c in extra if c not in ("k_b1", "c_b1", "k_b2")]
+    return keys + extra
+
+
+def chains(table: pd.DataFrame, axis: str, axes: list[str]) -> tuple[list[str], list]:
+    """The chain keys (``chain_keys``) and, per point of the axis, the rows of every chain
+    at it (one row per chain, in chain order)."""
+    keys = chain_keys(table, axis, axes)
+    values = np.sort(table[axis].unique())
+    points = []
+    for v in values:
+        rows = table[np.isclose(table[axis], v)].sort_values(keys, kind="stable")
+        if rows.duplicated(keys).any():
+            raise ValueError(f"continue = {axis!r}: two variants share a chain at "
+                             f"{axis} = {v:g} ({', '.join(keys)} equal)")
+        points.append(rows)
+    n = {len(p) for p in points}
+    if len(n) != 1:
+        raise ValueError(f"continue = {axis!r}: every chain needs every {axis} value "
+                         f"(a full grid)")
+    return keys, points
+
+
+def run_continuation(sweep: Sweep, out, progress: bool = True, threads: int | None = None):
+    """Run a continuation sweep into ``out``: the tables (as ``run_sweep``), the jumps and a
+    summary."""
+    t0 = time.perf_counter()
+    ens = Ensemble(load_rotor(sweep.rotor), sweep.settings, threads=threads)
+    table = ens.prepare(sweep.variants)
+    axis = sweep.continue_axis
+    keys, points = chains(table, axis, list(sweep.axes))
+    settings = dataclasses.asdict(sweep.settings)
+    rotor_text = ens.model.spec.text
+    run = RunDir(out)
+    run.prepare(sweep.text)
+    order = sweep_order(len(points))
+    bar = _bar(len(order) * len(points[0]), 0, progress, sweep.name)
+    done_keys, ran = [], []
+    natural = natural_frequencies(ens)
+    prev_hash = {"h": ""}
+    ran_chunks = {"n": 0}
+
+    def integrate(direction: str, k: int, state):
+        index = len(done_keys)
+        rows = points[k].assign(cell=points[k].variant_id, direction=direction, step=index,
+                                variant_id=points[k].variant_id + (0 if direction == "up"
+                                                                   else len(table)))
+        h = chunk_hash(rows.assign(after=prev_hash["h"]), settings, rotor_text)
+        prev_hash["h"] = h
+        done_keys.append((index, h))
+        state_path = run.chunks / f"c{index:05d}-{h}.state.npz"
+        if run.done(index, h) and state_path.exists():
+            bar.update(len(rows))
+            return None, States.load(state_path)
+        res = ens.run(rows, starts=state)
+        tab = analyse(res, natural_hz=natural)
+        tab.meta.update(_sweep_meta(sweep))
+        for old in run.chunks.glob(f"c{index:05d}-*.state.npz"):
+            old.unlink()
+        res.final.save(state_path)
+        run.write_chunk(index, h, tab)
+        ran.extend(rows.variant_id)
+        ran_chunks["n"] += 1
+        bar.update(len(rows))
+        return None, res.final
+
+    march(len(points), integrate)
+    bar.close()
+    tables = run.assemble(done_keys, meta={**_sweep_meta(sweep), "chain_keys": keys})
+    pp = f"pp_{Channels.of_table(tables.variants).rub_y}_m"
+    jumps = find_jumps(tables.variants, axis, keys, pp)
+    write_parquet(jumps, Path(out) / JUMPS_FILE, {**tables.meta, "table": "jumps"})
+    s = summary(tables, time.perf_counter() - t0, ran_chunks["n"], len(done_keys), set(ran))
+    s["jumps"] = jumps
+    return tables, s
