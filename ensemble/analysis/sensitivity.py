@@ -40,8 +40,10 @@ COLUMNS = ["output", "parameter", "method", "S1", "S1_conf", "ST", "ST_conf", "m
 def outputs(variants: pd.DataFrame) -> dict[str, tuple[np.ndarray, str]]:
     """The outputs of a run's variant table: name -> (values, unit). Numeric: pp at the rub
     node and the pedestal bearing (um), contact fraction, max normal force (N), lift-off
-    fraction, largest Lyapunov exponent (1/rev); binary (0/1): periodic (a P<n> label),
-    chaotic, rubs (any contact), lifts (the pedestal ever lifts)."""
+    fraction, largest Lyapunov exponent (1/rev: from the twins, for every variant, where the
+    run has them; else the label's indicator, which only aperiodic variants get); binary
+    (0/1): periodic (a P<n> label), chaotic, rubs (any contact), lifts (the pedestal ever
+    lifts)."""
     ch = Channels.of_table(variants)
     motion = variants["motion"].astype(str)
     diverged = variants["diverged"].to_numpy(bool)
@@ -59,7 +61,8 @@ def outputs(variants: pd.DataFrame) -> dict[str, tuple[np.ndarray, str]]:
         "contact_fraction": (num("contact_fraction"), "-"),
         "max_normal_force_N": (num("max_normal_force_N"), "N"),
         "liftoff_fraction": (num("liftoff_fraction"), "-"),
-        "lyapunov_per_rev": (num("motion_lyapunov_per_rev"), "1/rev"),
+        "lyapunov_per_rev": (num("lyapunov_twin_per_rev" if "lyapunov_twin_per_rev" in variants
+                                 else "motion_lyapunov_per_rev"), "1/rev"),
         "periodic": (flag(motion.str.fullmatch(r"P\d+")), "0/1"),
         "chaotic": (flag(motion == "chaotic"), "0/1"),
         "rubs": (flag(variants["contact_fraction"].fillna(0) > 0), "0/1"),

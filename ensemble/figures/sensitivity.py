@@ -16,7 +16,7 @@ from ..analysis.sensitivity import output_label, outputs
 from ..study.design import Design
 from .regime import MOTION_COLOURS, category_order, motion_category
 from .style import new_figure
-from .waveforms import SWEEP_SHORT, case_name, sweep_factor, sweep_label
+from .waveforms import SWEEP_SHORT, case_name, sweep_factor
 
 BAR_COLOURS = {"S1": "#1f77b4", "ST": "#ff7f0e", "mu_star": "#2ca02c"}
 MOTION_OUTPUTS = ("periodic", "chaotic")  # binary outputs that repeat the regime colours
@@ -57,12 +57,14 @@ def index_bars(table: pd.DataFrame, group: dict, design: Design):
     """One panel per output: S1 and ST (Sobol), S1 (LHS / random) or mu* normalised by its
     largest (Morris), per parameter, with the 95 % bootstrap interval as error bars."""
     t = _select(table, group)
-    names = list(dict.fromkeys(t.output))
-    fig, axes = _panels(len(names))
-    params = design.names
-    x = np.arange(len(params))
     cols = ["mu_star"] if design.method == "morris" else (
         ["S1", "ST"] if design.method == "sobol" else ["S1"])
+    every = list(dict.fromkeys(t.output))
+    names = [n for n in every if t[t.output == n][cols[0]].notna().any()]
+    empty = {n: t[t.output == n].note.iloc[0] for n in every if n not in names}
+    fig, axes = _panels(max(len(names), 1))
+    params = design.names
+    x = np.arange(len(params))
     width = 0.8 / len(cols)
     for ax, name in zip(axes, names, strict=False):
         o = t[t.output == name].set_index("parameter").reindex(params)
@@ -80,9 +82,6 @@ def index_bars(table: pd.DataFrame, group: dict, design: Design):
         ax.set_xticks(x, [_param_label(p) for p in params], rotation=45, ha="right")
         ax.set_title(output_label(name, o["unit"].iloc[0]))
         ax.axhline(0, color="k", linewidth=0.6)
-        if o["note"].astype(str).str.len().max() > 0 and o[cols[0]].isna().all():
-            ax.text(0.5, 0.5, o["note"].iloc[0], transform=ax.transAxes, ha="center",
-                    va="center", fontsize=7, wrap=True)
         ax.set_ylim(min(-0.05, ax.get_ylim()[0]), max(1.05, ax.get_ylim()[1]))
         ax.grid(axis="x", visible=False)
     axes[0].set_ylabel("index (-)")
@@ -92,6 +91,11 @@ def index_bars(table: pd.DataFrame, group: dict, design: Design):
     fig.suptitle(f"{what[design.method]}, {group_title(group)}; error bars: 95 % bootstrap "
                  f"interval, {int(t.n_used.max())} runs", y=1.0)
     fig.tight_layout()
+    if empty:  # outputs without indices, and why
+        why = "; ".join(f"{output_label(n, t[t.output == n].unit.iloc[0])}: {note}"
+                        for n, note in empty.items())
+        fig.text(0.01, -0.01, f"No indices: {why}.", fontsize=7.5, color="0.3", va="top",
+                 wrap=True)
     return fig
 
 
@@ -146,12 +150,15 @@ def scatter_grid(variants: pd.DataFrame, group: dict, design: Design):
             if j == 0:
                 ax.set_ylabel(output_label(name, unit), fontsize=8)
             if i == len(outs) - 1:
-                ax.set_xlabel(sweep_label(p), fontsize=8)
+                sym, unit = SWEEP_SHORT.get(p, (p, ""))
+                unit = unit.strip()
+                ax.set_xlabel(f"{sym} ({unit})" if unit and unit != "x" else sym, fontsize=9)
             ax.tick_params(labelsize=7)
     present = [c for c in category_order() if c in set(cats)]
     handles = [Patch(color=MOTION_COLOURS[c], label=c) for c in present]
-    fig.tight_layout(rect=(0, 0, 1, 0.95))
-    fig.legend(handles=handles, loc="lower center", ncol=min(len(present), 6), fontsize=8,
-               bbox_to_anchor=(0.5, 0.95), frameon=False)
-    fig.suptitle(f"Outputs against the sampled parameters, {group_title(group)}", y=1.0)
+    fig.tight_layout(rect=(0, 0, 1, 0.93))
+    fig.legend(handles=handles, loc="lower center", ncol=min(len(present), 8), fontsize=8,
+               bbox_to_anchor=(0.5, 0.935), frameon=False)
+    fig.suptitle(f"Outputs against the sampled parameters, {group_title(group)} (colour: "
+                 "motion type)", y=0.995)
     return fig

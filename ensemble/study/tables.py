@@ -8,8 +8,10 @@
   from that node's vertical displacement and velocity alone (the way the source reads its
   spectra), each with ``decided_by`` and the indicator values (``*_steady``,
   ``*_period_residual``, ``*_zero_one_K``, ``*_lyapunov_per_rev``, ``*_broadband``), the
-  peak-to-peak amplitudes ``pp_<y rub>``/``pp_<y bearing>`` (m) and, for variants with a
-  history, the 1x amplitude (m) and phase (deg, x = A cos(Omega t + phase)) there;
+  peak-to-peak amplitudes ``pp_<y rub>``/``pp_<y bearing>`` (m), with twins
+  ``lyapunov_twin_per_rev`` (the largest Lyapunov exponent of every variant, periodic ones
+  included) and, for variants with a history, the 1x amplitude (m) and phase (deg,
+  x = A cos(Omega t + phase)) there;
 - ``poincare``: variant_id, rev, the 10 channels (m, m/s);
 - ``peaks``: spectrum peaks of recorded variants: variant_id, dof, freq_hz, amplitude_m,
   order (f / f_run), label ('1x', '1x/2', '2x+fn1', ...), snr;
@@ -31,6 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from ..analysis import chaos
 from ..analysis.classify import Classification, classify_channel, classify_motion
 from ..analysis.spectrum import fit_1x, spectrum_peaks
 from ..engine.results import Results
@@ -114,6 +117,22 @@ def _label_all(res: Results, max_period: int, nodes: bool = True) -> list[dict]:
     return labels
 
 
+def _twin_exponents(res: Results) -> np.ndarray | None:
+    """The largest Lyapunov exponent per revolution of every variant from its twin
+    (Benettin, ``chaos.lyapunov_from_separation``), periodic ones included (they get the
+    negative exponent of their slowest decay); None without twins."""
+    if res.twin_log_separation is None:
+        return None
+    d0 = res.meta["settings"].get("twin_perturbation")
+    out = np.full(len(res.table), np.nan)
+    for k in range(len(res.table)):
+        twin = res.twin_record(k)
+        if twin is not None and np.isfinite(twin).all() and len(twin) >= 2:
+            out[k] = chaos.lyapunov_from_separation(twin + np.log(d0), is_log=True,
+                                                    renormalised=True, d0=d0).per_sample
+    return out
+
+
 def _verification(main: list[dict], res: Results, max_period: int) -> pd.DataFrame:
     """Columns of ``ensemble.engine.verify`` for the main rows, from the copies' labels."""
     cols: dict[str, list] = {"label_robust": [], "robust_note": []}
@@ -193,6 +212,9 @@ def analyse(res: Results, max_period: int = 12, natural_hz=()) -> Tables:
     if res.copies:
         parts.append(_verification(labels, res, max_period))
     variants = pd.concat(parts, axis=1)
+    twin = _twin_exponents(res)
+    if twin is not None:
+        variants["lyapunov_twin_per_rev"] = twin
     for dof in (ch.rub_y, ch.bearing_y):
         variants[f"pp_{dof}"] = variants[f"pp_{dof}_m"]
     variants["gap_um"] = variants["gap"] * 1e6
