@@ -36,17 +36,14 @@ def run(args: argparse.Namespace) -> int:
         target = out / sw.name if len(sweeps) > 1 else out
         print(f"{sw.name}: {sw.title} ({len(sw.variants)} variants) -> {target}")
         if sw.continue_axis:
-            from ..study.continuation import JUMPS_FILE, run_continuation
+            from ..study.continuation import JUMPS_FILE, print_jumps, run_continuation
 
             if args.dask:
                 print("  (a continuation runs its points one after another: in this process)")
             tables, summary = run_continuation(sw, target, progress=not args.quiet,
                                                threads=args.threads)
             print_summary(summary, target)
-            jumps = summary["jumps"]
-            print(f"  jumps ({len(jumps)}): {target / JUMPS_FILE}")
-            if len(jumps):
-                print("    " + jumps.to_string(index=False).replace("\n", "\n    "))
+            print_jumps(summary["jumps"], target / JUMPS_FILE)
         else:
             tables, summary = run_sweep(sw, target, dask=args.dask, progress=not args.quiet,
                                         threads=args.threads)

@@ -1,8 +1,9 @@
 """Continuation figures: run-up and run-down drawn apart, with the jumps between them.
 
 ``hysteresis_figure``: peak-to-peak amplitude against the continued axis, run-up solid with
-upward triangles, run-down dashed with downward ones, each jump an arrow; one panel per
-chain (case and the values of the other axes). ``bifurcation_updown``: the Poincare samples
+upward triangles, run-down dashed with downward ones, the stretches where they differ
+shaded and the jumps that bound them drawn as arrows; one panel per chain (case and the
+values of the other axes). ``bifurcation_updown``: the Poincare samples
 of both directions, run-up filled and run-down open, side by side at each value.
 """
 
@@ -11,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from ..study.continuation import HYSTERESIS_REL
 from .bifurcation import _dof_axis
 from .style import new_figure
 from .waveforms import SWEEP_SHORT, case_name, dof_label, sweep_factor, sweep_label
@@ -62,9 +64,19 @@ def hysteresis_figure(variants: pd.DataFrame, jumps: pd.DataFrame, axis: str = "
             st = STYLES[direction]
             ax.plot(d[axis] * k, d[pp] * 1e6, ms=4, lw=1.2, mfc="white" if direction == "down"
                     else st["color"], **st)
+        up = g[g.direction == "up"].set_index(axis)[pp]
+        down = g[g.direction == "down"].set_index(axis)[pp].reindex(up.index)
+        apart = ((up - down).abs() / np.maximum(up, down) > HYSTERESIS_REL).to_numpy()
+        xs = up.index.to_numpy(float) * k
+        for i in np.flatnonzero(apart):  # the stretches where two motions coexist
+            lo = xs[i] - 0.5 * (xs[i] - xs[i - 1] if i else 0.0)
+            hi = xs[i] + 0.5 * (xs[i + 1] - xs[i] if i + 1 < len(xs) else 0.0)
+            ax.axvspan(lo, hi, color="#f3d9a4", alpha=0.6, lw=0, zorder=0)
         j = jumps
         for c, v in key.items():
             j = j[j[c] == v] if c == "case" else j[np.isclose(j[c], v)]
+        if "hysteresis" in j:
+            j = j[j.hysteresis]
         for r in j[j.kind.str.contains("amplitude")].itertuples():
             x = 0.5 * (getattr(r, f"from_{axis}") + getattr(r, f"to_{axis}")) * k
             y0, y1 = getattr(r, f"from_{pp}") * 1e6, getattr(r, f"to_{pp}") * 1e6
@@ -75,6 +87,7 @@ def hysteresis_figure(variants: pd.DataFrame, jumps: pd.DataFrame, axis: str = "
         ax.set_ylabel(f"pp of {dof_label(dof)} (µm)")
     first, last = chains[0][0], chains[-1][0]
     first.plot([], [], color="0.3", lw=0, marker=r"$\uparrow$", ms=8, label="jump")
+    first.fill_between([], [], color="#f3d9a4", alpha=0.6, label="up and down differ")
     first.legend(loc="best", fontsize=8)
     last.set_xlabel(sweep_label(axis))
     fig.suptitle("Run-up and run-down (each point starts where the previous one ended)",

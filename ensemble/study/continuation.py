@@ -10,7 +10,8 @@ hash of the point before, so a killed run resumes at the first point it had not 
 
 The tables get ``direction`` (``up`` | ``down``), ``step`` (position along the chain) and
 ``cell`` (the variant id of the grid point, the same in both directions); ``jumps.parquet``
-lists the jumps (``find_jumps``).
+lists the jumps (``find_jumps``), each marked where it bounds a stretch on which run-up and
+run-down differ (``hysteresis``).
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ from .tables import analyse
 JUMPS_FILE = "jumps.parquet"
 JUMP_REL = 0.2  # an amplitude jump: > 20 % of the larger amplitude ...
 JUMP_FACTOR = 4.0  # ... and > 4 x the chain's median change between neighbouring points
+HYSTERESIS_REL = 0.05  # up and down differ: another label, or amplitudes > 5 % apart
 
 
 def sweep_order(n_points: int) -> list[tuple[str, int]]:
@@ -60,7 +62,8 @@ def find_jumps(table: pd.DataFrame, axis: str, keys: list[str], amplitude: str,
     """Abrupt changes between neighbouring points of each chain and direction, in the order
     of travel: the label changes (``kind`` 'label'), or the amplitude changes by more than
     JUMP_REL of the larger one and JUMP_FACTOR x the chain's median change ('amplitude'),
-    or both ('label+amplitude')."""
+    or both ('label+amplitude'); ``hysteresis``: the jump starts or ends at a point where
+    run-up and run-down differ (``hysteresis``)."""
     rows = []
     for key, g in table.groupby([*keys, "direction"], sort=True):
         key = key if isinstance(key, tuple) else (key,)
@@ -84,7 +87,29 @@ def find_jumps(table: pd.DataFrame, axis: str, keys: list[str], amplitude: str,
                                           if on)})
     cols = [*keys, "direction", f"from_{axis}", f"to_{axis}", "from_motion", "to_motion",
             f"from_{amplitude}", f"to_{amplitude}", "kind"]
-    return pd.DataFrame(rows, columns=cols)
+    jumps = pd.DataFrame(rows, columns=cols)
+    band = hysteresis(table, axis, keys, amplitude, label)
+    inside = {(*(r[k] for k in keys), round(float(r[axis]), 12))
+              for _, r in band[band.differs].iterrows()}
+    jumps["hysteresis"] = [any((*(r[k] for k in keys), round(float(r[f"{end}_{axis}"]), 12))
+                               in inside for end in ("from", "to")) for _, r in jumps.iterrows()]
+    return jumps
+
+
+def hysteresis(table: pd.DataFrame, axis: str, keys: list[str], amplitude: str,
+               label: str = "motion") -> pd.DataFrame:
+    """Run-up against run-down at every point of every chain: ``differs`` where the two
+    directions ended on different motions (another label, or amplitudes more than
+    HYSTERESIS_REL apart): the points where two attractors coexist."""
+    idx = [*keys, axis]
+    up = table[table.direction == "up"].set_index(idx)
+    down = table[table.direction == "down"].set_index(idx)
+    both = up[[label, amplitude]].join(down[[label, amplitude]], lsuffix="_up",
+                                        rsuffix="_down", how="inner")
+    a, b = both[f"{amplitude}_up"], both[f"{amplitude}_down"]
+    rel = (a - b).abs() / np.maximum(np.maximum(a, b), 1e-300)
+    both["differs"] = (both[f"{label}_up"] != both[f"{label}_down"]) | (rel > HYSTERESIS_REL)
+    return both.reset_index()
 
 
 PARAMETERS = ("gap", "mu", "eps_N", "kappa", "k_b1", "c_b1", "delta_1", "unbalance_scale",
@@ -174,3 +199,14 @@ def run_continuation(sweep: Sweep, out, progress: bool = True, threads: int | No
     s = summary(tables, time.perf_counter() - t0, ran_chunks["n"], len(done_keys), set(ran))
     s["jumps"] = jumps
     return tables, s
+
+
+def print_jumps(jumps: pd.DataFrame, path) -> None:
+    """The jumps by kind, and those of the amplitude that bound a hysteresis stretch."""
+    kinds = ", ".join(f"{n} {k}" for k, n in jumps.kind.value_counts().items())
+    print(f"  jumps: {len(jumps)} ({kinds or 'none'}): {path}")
+    hyst = jumps[jumps.hysteresis & jumps.kind.str.contains("amplitude")]
+    print(f"  amplitude jumps where run-up and run-down differ: {len(hyst)}")
+    if len(hyst):
+        print("    " + hyst.drop(columns="hysteresis").to_string(index=False)
+              .replace("\n", "\n    "))
