@@ -1,13 +1,17 @@
 """Coexisting attractors: which starts of one cell end on the same attractor.
 
-Two starts share an attractor when they have the same motion label and their Poincare sets
-coincide, measured in channels scaled by the cell's attractor size (the largest
-peak-to-peak of each output DOF over the starts' whole orbits; velocities: Omega x that):
+Two starts share an attractor when their Poincare sets coincide, measured in channels
+scaled by the cell's attractor size (the largest peak-to-peak of each output DOF over the
+starts' whole orbits; velocities: Omega x that):
 
-- periodic (P<n>): every one of the n points of one set lies within ``PERIODIC_TOL`` of a
-  point of the other (a P2 orbit seen from either of its two points is one orbit);
-- aperiodic (quasi-periodic, chaotic) and unsettled (transient): the centroids, and the
-  extents (5th to 95th percentile of each channel), agree within ``CLOUD_TOL``;
+- periodic (P<n>, both the same n): every one of the n points of one set lies within
+  ``PERIODIC_TOL`` of a point of the other (a P2 orbit seen from either of its two points
+  is one orbit);
+- aperiodic (quasi-periodic, chaotic) and unsettled (transient), whatever their labels: a
+  recurrence test, each set's points lie about as close to the other set as to their own,
+  or within ``CLOUD_TOL`` of it (``_cloud_match``). Starts on one set whose records got
+  different labels (a torus at the edge of chaos) are one attractor whose label is not
+  unanimous, not two attractors;
 - diverged starts are one group of their own.
 
 Starts are taken in order (start 0, the state at rest, first); each joins the first group it
@@ -22,7 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 
 PERIODIC_TOL = 0.02  # of the cell's attractor size, per channel
-CLOUD_TOL = 0.10
+CLOUD_RATIO = 3.0
+CLOUD_TOL = 0.05  # two sets closer than this (of the cell's attractor size) are one
 
 
 @dataclass(frozen=True)
@@ -42,26 +47,46 @@ def _periodic_match(a: np.ndarray, b: np.ndarray, n: int, scale: np.ndarray) -> 
     return bool((d.min(axis=1) < PERIODIC_TOL).all() and (d.min(axis=0) < PERIODIC_TOL).all())
 
 
-def _cloud_match(a: np.ndarray, b: np.ndarray, scale: np.ndarray) -> bool:
-    def describe(x):
-        x = x[np.isfinite(x).all(axis=1)] / scale
-        lo, hi = np.percentile(x, [5, 95], axis=0)
-        return x.mean(axis=0), hi - lo
+def _nearest(a: np.ndarray, b: np.ndarray, same: bool) -> float:
+    """Mean distance (Euclidean, scaled channels) from each point of a to its nearest point of
+    b (not itself when a is b)."""
+    d = np.sqrt(((a[:, None, :] - b[None, :, :]) ** 2).sum(axis=2))
+    if same:
+        np.fill_diagonal(d, np.inf)
+    return float(d.min(axis=1).mean())
 
-    (ca, ea), (cb, eb) = describe(a), describe(b)
-    return bool(np.abs(ca - cb).max() < CLOUD_TOL and np.abs(ea - eb).max() < CLOUD_TOL)
+
+def _cloud_match(a: np.ndarray, b: np.ndarray, scale: np.ndarray) -> bool:
+    """A recurrence test between two sampled sets: the points of each lie as close to the
+    other set as to their own (mean nearest-neighbour distance across at most CLOUD_RATIO x
+    the larger one within) or within CLOUD_TOL of it, so two samplings of one torus or
+    chaotic set match and two separate sets do not."""
+    a = a[np.isfinite(a).all(axis=1)] / scale
+    b = b[np.isfinite(b).all(axis=1)] / scale
+    if len(a) < 2 or len(b) < 2:
+        return False
+    # A set whose points nearly repeat (a long period read as quasi-periodic) has ~0 within:
+    # then the two coincide when they do to the periodic tolerance.
+    limit = max(CLOUD_RATIO * max(_nearest(a, a, True), _nearest(b, b, True)), CLOUD_TOL)
+    return _nearest(a, b, False) < limit and _nearest(b, a, False) < limit
+
+
+def _periodic(s: Start) -> bool:
+    return s.period is not None and s.motion.startswith("P")
 
 
 def same_attractor(a: Start, b: Start, scale: np.ndarray) -> bool:
-    """Whether starts a and b ended on one attractor (module docstring)."""
-    if a.motion != b.motion:
-        return False
-    if a.motion == "diverged":
-        return True
+    """Whether starts a and b ended on one attractor (module docstring). Two periodic
+    starts must have the same period and points; two aperiodic or unsettled ones are compared
+    as sets, whatever their labels (a torus that one start's record calls chaotic is still
+    the torus); a periodic start never matches an aperiodic one."""
+    if "diverged" in (a.motion, b.motion):
+        return a.motion == b.motion
     if not (np.isfinite(a.samples).any() and np.isfinite(b.samples).any()):
         return False
-    if a.period is not None and a.motion.startswith("P"):
-        return _periodic_match(a.samples, b.samples, int(a.period), scale)
+    if _periodic(a) or _periodic(b):
+        return (_periodic(a) and _periodic(b) and a.period == b.period
+                and _periodic_match(a.samples, b.samples, int(a.period), scale))
     return _cloud_match(a.samples, b.samples, scale)
 
 

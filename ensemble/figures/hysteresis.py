@@ -76,7 +76,7 @@ def hysteresis_figure(variants: pd.DataFrame, jumps: pd.DataFrame, axis: str = "
         for c, v in key.items():
             j = j[j[c] == v] if c == "case" else j[np.isclose(j[c], v)]
         if "hysteresis" in j:
-            j = j[j.hysteresis]
+            j = j[j.hysteresis.astype(bool)]
         for r in j[j.kind.str.contains("amplitude")].itertuples():
             x = 0.5 * (getattr(r, f"from_{axis}") + getattr(r, f"to_{axis}")) * k
             y0, y1 = getattr(r, f"from_{pp}") * 1e6, getattr(r, f"to_{pp}") * 1e6

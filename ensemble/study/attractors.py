@@ -1,7 +1,9 @@
 """The attractors of a multi-start run (a sweep with ``starts = N``), cell by cell.
 
     OUT/attractors.parquet   one row per attractor of each cell: cell, case, <axes>,
-                             attractor (0, 1, ...), motion, period, n_starts, basin_share,
+                             attractor (0, 1, ...), motion (most of its starts' label),
+                             period, motions (every label its starts got, "chaotic 4,
+                             quasi-periodic 3"), n_starts, basin_share,
                              representative_start, starts (their numbers, "0 3 5"),
                              pp_<rub y>_um, pp_<bearing y>_um, contact_fraction (of the
                              representative start),
@@ -54,12 +56,16 @@ def attractor_table(tables: Tables) -> pd.DataFrame:
                            float(cell.gamma.iloc[0]) * omega_n1)
         ids = group(starts, scale)
         first = cell.iloc[0]
-        settled = [cell[ids == a].iloc[0].motion not in UNSETTLED for a in range(ids.max() + 1)]
+        label = [_majority(cell[ids == a]) for a in range(ids.max() + 1)]
+        settled = [m not in UNSETTLED for m in label]
         for a in range(ids.max() + 1):
             members = cell[ids == a]
             rep = members.iloc[0]
+            counts = members.motion.value_counts()
             rows.append({**{k: first[k] for k in keep}, "attractor": a,
-                         "motion": rep.motion, "period": rep.period,
+                         "motion": label[a], "period": rep.period if rep.motion == label[a]
+                         else members[members.motion == label[a]].period.iloc[0],
+                         "motions": ", ".join(f"{m} {n}" for m, n in counts.items()),
                          "n_starts": len(members), "basin_share": len(members) / len(cell),
                          "representative_start": int(rep.start),
                          "starts": " ".join(str(int(s)) for s in members.start),
@@ -73,6 +79,13 @@ def attractor_table(tables: Tables) -> pd.DataFrame:
     out = pd.DataFrame(rows)
     out["period"] = pd.array(out["period"], dtype="Int64")
     return out
+
+
+def _majority(members: pd.DataFrame) -> str:
+    """The label most of an attractor's starts got (the first start's on a tie)."""
+    counts = members.motion.value_counts()
+    top = counts[counts == counts.max()].index
+    return members.motion.iloc[0] if members.motion.iloc[0] in top else str(top[0])
 
 
 def write_attractors(out, tables: Tables) -> pd.DataFrame:

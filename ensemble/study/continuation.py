@@ -91,8 +91,9 @@ def find_jumps(table: pd.DataFrame, axis: str, keys: list[str], amplitude: str,
     band = hysteresis(table, axis, keys, amplitude, label)
     inside = {(*(r[k] for k in keys), round(float(r[axis]), 12))
               for _, r in band[band.differs].iterrows()}
-    jumps["hysteresis"] = [any((*(r[k] for k in keys), round(float(r[f"{end}_{axis}"]), 12))
-                               in inside for end in ("from", "to")) for _, r in jumps.iterrows()]
+    jumps["hysteresis"] = np.array(
+        [any((*(r[k] for k in keys), round(float(r[f"{end}_{axis}"]), 12)) in inside
+             for end in ("from", "to")) for _, r in jumps.iterrows()], dtype=bool)
     return jumps
 
 
@@ -104,8 +105,8 @@ def hysteresis(table: pd.DataFrame, axis: str, keys: list[str], amplitude: str,
     idx = [*keys, axis]
     up = table[table.direction == "up"].set_index(idx)
     down = table[table.direction == "down"].set_index(idx)
-    both = up[[label, amplitude]].join(down[[label, amplitude]], lsuffix="_up",
-                                        rsuffix="_down", how="inner")
+    both = up[[label, amplitude]].add_suffix("_up").join(
+        down[[label, amplitude]].add_suffix("_down"), how="inner")
     a, b = both[f"{amplitude}_up"], both[f"{amplitude}_down"]
     rel = (a - b).abs() / np.maximum(np.maximum(a, b), 1e-300)
     both["differs"] = (both[f"{label}_up"] != both[f"{label}_down"]) | (rel > HYSTERESIS_REL)
@@ -205,7 +206,7 @@ def print_jumps(jumps: pd.DataFrame, path) -> None:
     """The jumps by kind, and those of the amplitude that bound a hysteresis stretch."""
     kinds = ", ".join(f"{n} {k}" for k, n in jumps.kind.value_counts().items())
     print(f"  jumps: {len(jumps)} ({kinds or 'none'}): {path}")
-    hyst = jumps[jumps.hysteresis & jumps.kind.str.contains("amplitude")]
+    hyst = jumps[jumps.hysteresis.astype(bool) & jumps.kind.str.contains("amplitude")]
     print(f"  amplitude jumps where run-up and run-down differ: {len(hyst)}")
     if len(hyst):
         print("    " + hyst.drop(columns="hysteresis").to_string(index=False)

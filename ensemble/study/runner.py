@@ -113,12 +113,18 @@ def run_sweep(sweep: Sweep, out, dask: str | None = None, progress: bool = True,
             bar.update(base + len(rows) - bar.n)
     bar.close()
     tables = run.assemble([(i, h) for i, h, _ in keys], meta=_sweep_meta(sweep))
+    att = None
     if sweep.starts > 1:
         from .attractors import write_attractors
 
-        write_attractors(out, tables)
+        att = write_attractors(out, tables)
     ran = set(np.concatenate([rows.variant_id.to_numpy() for *_, rows in pending] or [[]]))
-    return tables, summary(tables, time.perf_counter() - t0, len(pending), len(keys), ran)
+    out_summary = summary(tables, time.perf_counter() - t0, len(pending), len(keys), ran)
+    if att is not None:
+        from .attractors import cells
+
+        out_summary["attractors"] = cells(att)
+    return tables, out_summary
 
 
 def _ticker(bar, base: float, n: int) -> Callable[[int, int], None]:
@@ -186,6 +192,13 @@ def print_summary(s: dict, out: Path) -> None:
         if n:
             print("    not robust: " + s["not_robust"].to_string(index=False).replace(
                 "\n", "\n    "))
+    if "attractors" in s:
+        c = s["attractors"]
+        print(f"  cells with more than one attractor: {int(c.multistable.sum())} of {len(c)} "
+              f"(attractors.parquet)")
+        if c.multistable.any():
+            print("    " + c[c.multistable].drop(columns=["multistable"]).to_string(
+                index=False).replace("\n", "\n    "))
     print("  motion types by case:")
     print("    " + s["motion_counts"].to_string().replace("\n", "\n    "))
     print(f"  tables: {Path(out) / 'variants.parquet'} (+ poincare, peaks, histories)")
