@@ -40,7 +40,7 @@ def multistability_map(variants: pd.DataFrame, attractors: pd.DataFrame, x: str,
                      label=f"more than one\nattractor ({len(cells)} cells)")]
     ax.add_artist(ax.get_legend())
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 0.35),
-              borderaxespad=0, frameon=False)
+              borderaxespad=0, frameon=False, fontsize=8.5)
     ax.set_title(f"Motion from rest and multistable cells, {case_name(case)}")
     return fig
 

@@ -147,12 +147,13 @@ def _regimes(v, reg: dict | None, cases: list[str], add) -> None:
 
 def _multistart(out: Path, tables: Tables, cfg: dict, cases: list[str], add) -> None:
     """Multistable cells on the regime map, and the basins of the most evenly split cells."""
-    from ..study.attractors import FILE, attractor_table
-    from ..study.export import read_parquet
+    from ..study.attractors import attractor_table, write_attractors
     from . import basins, waveforms
 
-    path = out / FILE
-    att = read_parquet(path)[0] if path.exists() else attractor_table(tables)
+    # Grouped anew from the tables (and attractors.parquet rewritten): cheap, and the
+    # figures never show an older grouping than the table beside them.
+    att = (write_attractors(out, tables) if (out / "variants.parquet").exists()
+           else attractor_table(tables))
     v = tables.variants
     reg = cfg.get("regime")
     if reg and {reg["x"], reg["y"]} <= set(v.columns):
@@ -172,15 +173,16 @@ def _multistart(out: Path, tables: Tables, cfg: dict, cases: list[str], add) -> 
 
 def _continuation(out: Path, tables: Tables, cfg: dict, add) -> None:
     """Hysteresis (amplitude up and down with the jumps) and up/down bifurcation diagrams."""
-    from ..study.continuation import JUMPS_FILE
-    from ..study.export import read_parquet
+    from ..study.continuation import find_jumps
     from . import hysteresis
 
     meta = tables.meta
     axis = meta["continue_axis"]
     axes = list(meta.get("axes") or {})
-    jumps = read_parquet(out / JUMPS_FILE)[0]
     keys = meta.get("chain_keys")
+    pp = f"pp_{Channels.of_meta(meta).rub_y}_m"
+    jumps = find_jumps(tables.variants, axis, keys or hysteresis.chain_keys(
+        tables.variants, axis, axes), pp)
     add(hysteresis.hysteresis_figure(tables.variants, jumps, axis, axes, keys=keys),
         f"hysteresis_{axis}.png", f"Run-up and run-down against {axis}",
         "Peak-to-peak amplitude at the rub node; arrows: the jumps (jumps.parquet).")
