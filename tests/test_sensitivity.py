@@ -158,6 +158,7 @@ def test_a_sampled_sweep_repeats_its_design_at_every_axis_value(tmp_path):
     (("gap = {", "gapp = {"), "[design.ranges].gapp: not a numeric variant parameter"),
     (("[axes]\ngamma", "[axes]\ngap = [5e-5]\ngamma"),
      "[design.ranges].gap: also given in [axes]"),
+    (("chunk_size", "starts = 2\nchunk_size"), "starts: a sampled design takes one start"),
 ])
 def test_bad_designs_are_refused_with_the_key_named(tmp_path, edit, message):
     p = _sampled(tmp_path, "sobol", 4)

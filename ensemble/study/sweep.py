@@ -242,6 +242,9 @@ def _starts(data: dict, axes: dict) -> dict:
     if isinstance(box, bool) or not isinstance(box, (int, float)) or not box > 0:
         raise SweepError(f"start_box: {box!r}; allowed numbers > 0 (x the linear unbalance "
                          f"response)")
+    if out["starts"] > 1 and "design" in data:
+        raise SweepError("starts: a sampled design takes one start per row (its indices "
+                         "need one output per design row); allowed 1 with a [design]")
     cont = out["continue"]
     if cont is not None:
         if cont not in axes or len(axes[cont]) < 2:
