@@ -10,6 +10,7 @@ from .commands import export, modal, report, run, sensitivity
 from .engine.variants import VariantError
 from .model.rotor_file import RotorFileError
 from .study.design import DesignError
+from .study.plan import PlanError
 from .study.sweep import SweepError
 
 COMMANDS = {"run": run, "report": report, "export": export, "modal": modal,
@@ -32,7 +33,8 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return COMMANDS[args.command].run(args)
-    except (RotorFileError, SweepError, DesignError, VariantError, FileNotFoundError) as exc:
+    except (RotorFileError, SweepError, DesignError, PlanError, VariantError,
+            FileNotFoundError) as exc:
         print(f"rotor-ensemble: error: {exc}", file=sys.stderr)
         return 2
 

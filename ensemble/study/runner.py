@@ -22,9 +22,10 @@ import pandas as pd
 
 from ..engine.driver import Ensemble
 from ..engine.integration import IntegrationSettings
-from ..engine.verify import not_robust
+from ..engine.verify import COPIES, not_robust
 from ..model.modal import modes
 from ..model.rotor_file import load_rotor, parse_rotor
+from .plan import plan
 from .store import RunDir, chunk_hash
 from .sweep import Sweep
 from .tables import Tables, analyse
@@ -81,13 +82,16 @@ def run_sweep(sweep: Sweep, out, dask: str | None = None, progress: bool = True,
     rotor_text = ens.model.spec.text
     _WORKER_ENGINES[_key(rotor_text, settings, threads)] = ens
     run = RunDir(out)
-    run.prepare(sweep.text)
     starts = range(0, len(table), sweep.chunk_size)
     keys = []
     for i, s in enumerate(starts):
         rows = table.iloc[s : s + sweep.chunk_size]
         keys.append((i, chunk_hash(rows, settings, rotor_text), rows))
     pending = [(i, h, rows) for i, h, rows in keys if not run.done(i, h)]
+    cost = plan(ens, table, sweep.chunk_size, len(pending), out)  # refuses what cannot fit
+    if progress:
+        print(f"  {cost.describe()}", flush=True)
+    run.prepare(sweep.text)
     bar = _bar(len(table), len(table) - sum(len(r) for *_, r in pending), progress, sweep.name)
     if dask:
         client, cluster, worker_threads = _client(dask)
@@ -162,6 +166,11 @@ def summary(tables: Tables, wall_s: float, ran: int, chunks: int, ran_ids=()) ->
     v = tables.variants
     now = v[v.variant_id.isin(list(ran_ids))]
     steps = float((now.steps_per_rev * (now.transient_revs + now.record_revs)).sum())
+    st = tables.meta.get("settings") or {}
+    # Every integrated copy counts: the twin doubles, verification adds the half-step copy
+    # (twice the steps) and the nudged one (their own settling is not in the table).
+    steps *= (2 if st.get("twin") else 1) * (1 + sum(COPIES.values()) if st.get("verify")
+                                             else 1)
     counts = v.groupby(["case", "motion"]).size().unstack(fill_value=0)
     out = {"variants": len(v), "chunks_run": ran, "chunks": chunks, "wall_s": wall_s,
            "variant_steps": steps, "variant_steps_per_s": steps / wall_s if ran else np.nan,
@@ -180,8 +189,9 @@ def print_summary(s: dict, out: Path) -> None:
     print(f"\n{s['variants']} variants in {s['chunks']} chunks ({s['chunks_run']} run now, "
           f"{s['chunks'] - s['chunks_run']} already done) in {s['wall_s']:.1f} s")
     if s["chunks_run"]:
-        print(f"  {s['variant_steps']:.3g} variant-steps, {s['variant_steps_per_s']:.3g} per "
-              f"second (integration, labelling and writing)")
+        print(f"  {s['variant_steps']:.3g} variant-steps (twins and verification copies "
+              f"counted), {s['variant_steps_per_s']:.3g} per second (integration, labelling "
+              f"and writing)")
     print(f"  diverged: {s['diverged']}, steps with Newton not converged: {s['newton_failures']}")
     if s.get("settled_late"):
         print(f"  needed a longer transient or record to settle: {s['settled_late']}")
