@@ -153,8 +153,14 @@ def fault_forces(x, xo, vo, k, par: ti.template(), ipar: ti.template(), hist: ti
 def predict(  # noqa: PLR0913
         k, s, steps, fp, par: ti.template(), ipar: ti.template(), P1: ti.template(),
         P2: ti.template(), H: ti.template(), wc: ti.template(), ws: ti.template(),
-        wg: ti.template(), u: ti.template(), v: ti.template(), ustar: ti.template()):
-    """u_b of the module doc into ``ustar``; returns its fault DOFs and u_n, v_n there."""
+        wg: ti.template(), u: ti.template(), v: ti.template(), ustar: ti.template(),
+        n: ti.template()):
+    """u_b of the module doc into ``ustar``; returns its fault DOFs and u_n, v_n there.
+
+    The products run by columns into n independent accumulators (one per row, a local
+    each: ``n`` is the reduced size, fixed at compile time), so the n sums advance side by
+    side instead of one after another; each row still adds its terms in the order j = 0 ..
+    n - 1, so the result is the same, bit for bit, as row by row."""
     th0 = TWO_PI * s / steps
     th1 = TWO_PI * (s + 1) / steps
     cs = ti.cos(th0) + ti.cos(th1)
@@ -163,17 +169,24 @@ def predict(  # noqa: PLR0913
     xs = ti.Vector([0.0, 0.0, 0.0], dt=F64)
     uo = ti.Vector([0.0, 0.0, 0.0], dt=F64)
     vo = ti.Vector([0.0, 0.0, 0.0], dt=F64)
-    for i in range(P1.shape[1]):
-        acc_i = cs * wc[k, i] - sn * ws[k, i] + wg[k, i]
-        for j in range(P1.shape[1]):
-            acc_i += P1[k, i, j] * u[k, j] + P2[k, i, j] * v[k, j]
+    acc = ti.Vector.zero(F64, n)
+    for i in ti.static(range(n)):
+        acc[i] = cs * wc[k, i] - sn * ws[k, i] + wg[k, i]
+    for j in range(n):
+        uj = u[k, j]
+        vj = v[k, j]
+        for i in ti.static(range(n)):
+            acc[i] += P1[k, i, j] * uj + P2[k, i, j] * vj
+    for i in ti.static(range(n)):
         for m in ti.static(range(L.N_NL)):
-            acc_i -= carried * H[k, i, m] * fp[m]
-        ustar[k, i] = acc_i
-        if i < L.N_NL:
-            xs[i] = acc_i
-            uo[i] = u[k, i]
-            vo[i] = v[k, i]
+            acc[i] -= carried * H[k, i, m] * fp[m]
+        if ti.static(i < L.N_NL):
+            xs[i] = acc[i]
+    for i in range(n):  # stored at run-time indices (the module doc's caveat)
+        ustar[k, i] = acc[i]
+    for i in range(L.N_NL):
+        uo[i] = u[k, i]
+        vo[i] = v[k, i]
     return xs, uo, vo
 
 
@@ -308,8 +321,10 @@ def record(k, j, uout, extra, rec: ti.template(), slot):
 # Many arguments on purpose: Taichi functions and kernels take their arrays one by one.
 def revolution(  # noqa: PLR0913
         par: ND2, ipar: IND2, P1: ND3, P2: ND3, H: ND3, wc: ND2, ws: ND2, wg: ND2,
-        u: ND2, v: ND2, ustar: ND2, fnl: ND2, hist: ND2, stats: ND2, rec: ND3):
-    """Advance every active variant by one revolution of its own I_STEPS steps."""
+        u: ND2, v: ND2, ustar: ND2, fnl: ND2, hist: ND2, stats: ND2, rec: ND3,
+        n: ti.template()):
+    """Advance every active variant by one revolution of its own I_STEPS steps (``n``: the
+    reduced model's size, one compiled kernel per size)."""
     ti.loop_config(block_dim=1)  # one variant a task, to the next free thread (runtime.py)
     for k in range(u.shape[0]):
         if ipar[k, L.I_ACTIVE] == 1:
@@ -326,7 +341,7 @@ def revolution(  # noqa: PLR0913
             s = 0
             while s < steps:
                 xs, uo, vo = predict(k, s, steps, fp, par, ipar, P1, P2, H, wc, ws, wg, u, v,
-                                     ustar)
+                                     ustar, n)
                 x, g, extra, lam, converged, iters = solve_fault_dofs(k, xs, uo, vo, fp, HNN,
                                                                       par, ipar, hist)
                 uout = correct(k, g, dvdx, H, u, v, ustar)

@@ -100,7 +100,8 @@ class Ensemble:
 
                 def step(b):
                     revolution(b.par, b.ipar, b.ops.P1, b.ops.P2, b.ops.H, b.ops.wc, b.ops.ws,
-                               b.ops.wg, b.u, b.v, b.ustar, b.fnl, b.hist, b.stats, b.rec)
+                               b.ops.wg, b.u, b.v, b.ustar, b.fnl, b.hist, b.stats, b.rec,
+                               int(b.ops.P1.shape[1]))
             else:
                 from .numpy_step import revolution as step
             self._step = step
