@@ -9,9 +9,11 @@ HELP = "run one or more sweep files (or built-in sweeps by name) into --out"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    from ..study.sweep import builtin_sweeps
+
     p.add_argument("sweeps", nargs="+", metavar="SWEEP",
-                   help="sweep file(s), or built-in names: paper_speed, paper_bolt_small_lift, "
-                        "paper_bolt_large_lift, atlas_gamma_kappa, atlas_gamma_delta")
+                   help="sweep file(s), or built-in names: "
+                        + ", ".join(sorted(builtin_sweeps())))
     p.add_argument("--out", required=True, metavar="DIR",
                    help="run folder (with several sweeps: one sub-folder per sweep)")
     p.add_argument("--dask", metavar="ADDRESS",
