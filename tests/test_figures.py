@@ -322,3 +322,20 @@ def test_regime_shares_against_the_third_axis(tmp_path):
     assert "(mm)" in ax.get_xlabel() and "Share" in ax.get_ylabel()
     save(fig, tmp_path / "shares.png")
     _check_png(tmp_path / "shares.png")
+
+
+def test_the_report_draws_small_multiples_when_the_regime_has_a_facet(tmp_path):
+    import matplotlib.pyplot as plt
+
+    from ensemble.figures import report
+
+    names = []
+
+    def add(fig, name, title, caption):
+        names.append(name)
+        plt.close(fig)
+
+    report._regimes(_three_axis_table(), {"x": "gamma", "y": "kappa", "facet": "delta_1"},
+                    ["coupled"], add)
+    assert names == ["regime_coupled_gamma_kappa_by_delta_1.png",
+                     "regime_shares_coupled_delta_1.png"]
