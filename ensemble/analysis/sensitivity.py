@@ -120,7 +120,8 @@ def indices(design: Design, x: np.ndarray, y: np.ndarray) -> pd.DataFrame:
 
 def group_columns(variants: pd.DataFrame, design: Design, axes=()) -> list[str]:
     """The columns that tell one copy of the design from another: case and the fixed axes."""
-    return [c for c in ("case", *axes) if c in variants and c not in design.names]
+    return [c for c in dict.fromkeys(("case", *axes)) if c in variants
+            and c not in design.names]
 
 
 def sensitivity_table(variants: pd.DataFrame, design: Design, axes=()) -> pd.DataFrame:
