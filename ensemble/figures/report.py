@@ -74,11 +74,12 @@ def write_report(out, tables: Tables) -> Path:
         figs.append((title, f"{FIG_DIR}/{name}", caption))
 
     cases = [c for c in ("rub", "looseness", "coupled", "healthy") if c in set(v.case)]
-    # One variant per value of the swept axis; a sampled design, a multi-start run and a
-    # continuation have several (their own figures).
+    # One variant per case and value of the swept axis; a grid of several axes, a sampled
+    # design, a multi-start run and a continuation have several (their own figures).
     meta = tables.meta
     one_axis = (sweep in v and v[sweep].nunique() > 1 and not meta.get("design")
-                and (meta.get("starts") or 1) == 1 and not meta.get("continue_axis"))
+                and (meta.get("starts") or 1) == 1 and not meta.get("continue_axis")
+                and not v.duplicated(["case", sweep]).any())
     if len(h) and one_axis:
         for case in cases:
             for dof in cfg["cascade_dofs"]:
