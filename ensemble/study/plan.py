@@ -28,11 +28,12 @@ import pandas as pd
 from ..engine.batch import planned_transient, steps_and_dt
 from ..engine.verify import COPIES
 
-# Variant-steps per second end to end (integration, labelling, writing) of the default
-# settings on the 2 cores this project is measured on: atlas-type sweeps ran at 1.1e6 to
-# 1.9e6 (sensitivity_coupled 1.11e6, basins_gamma_kappa 1.94e6, 2026-12-15). The estimate
-# says which rate it used; the progress bar's own rate takes over once chunks finish.
-REFERENCE_RATE = 1.5e6
+# Variant-steps per second end to end (integration, labelling, writing; every copy
+# counted) of the default settings on the 2 cores this project is measured on: the main job's
+# three studies ran at 3.6e6, 4.7e6 and 4.6e6 (README quick start, 2026-12-15), sweeps of
+# many short variants lower (about 2e6 before the predictor change that gained 1.7x). The
+# estimate says which rate it used; the progress bar's own rate takes over once chunks end.
+REFERENCE_RATE = 3.5e6
 VARIANT_ROW_BYTES = 1200  # ~150 columns, compressed parquet is smaller: an upper estimate
 POINCARE_VALUES = 12  # variant_id, rev, 10 channels
 HISTORY_VALUES = 10  # variant_id, t_s, 5 displacements, F_N, F_T, state
