@@ -12,8 +12,8 @@ N_PAR = 18
 
 # ipar: int32 (V, N_IPAR)
 I_RUB, I_LAW, I_N_IDX, I_T_IDX, I_N_SIGN, I_STEPS, I_REC, I_DECIM = range(8)
-I_ACTIVE, I_MAX_IT, I_AUG, I_ACC, I_SWITCH = range(8, 13)
-N_IPAR = 13
+I_ACTIVE, I_MAX_IT, I_AUG, I_ACC, I_SWITCH, I_OP = range(8, 14)
+N_IPAR = 14  # I_OP: the row of the shared step operators P1, P2, H (one per speed and step)
 
 # I_SWITCH: how a step treats the switches of the fault laws (IntegrationSettings.switching)
 SWITCH_ENDPOINT, SWITCH_LOCATED = 0, 1

@@ -169,6 +169,7 @@ def predict(  # noqa: PLR0913
     xs = ti.Vector([0.0, 0.0, 0.0], dt=F64)
     uo = ti.Vector([0.0, 0.0, 0.0], dt=F64)
     vo = ti.Vector([0.0, 0.0, 0.0], dt=F64)
+    op = ipar[k, L.I_OP]  # the shared operators of this variant's speed and step
     acc = ti.Vector.zero(F64, n)
     for i in ti.static(range(n)):
         acc[i] = cs * wc[k, i] - sn * ws[k, i] + wg[k, i]
@@ -176,10 +177,10 @@ def predict(  # noqa: PLR0913
         uj = u[k, j]
         vj = v[k, j]
         for i in ti.static(range(n)):
-            acc[i] += P1[k, i, j] * uj + P2[k, i, j] * vj
+            acc[i] += P1[op, i, j] * uj + P2[op, i, j] * vj
     for i in ti.static(range(n)):
         for m in ti.static(range(L.N_NL)):
-            acc[i] -= carried * H[k, i, m] * fp[m]
+            acc[i] -= carried * H[op, i, m] * fp[m]
         if ti.static(i < L.N_NL):
             xs[i] = acc[i]
     for i in range(n):  # stored at run-time indices (the module doc's caveat)
@@ -262,14 +263,14 @@ def solve_fault_dofs(  # noqa: PLR0913
 
 
 @ti.func
-def correct(k, g, dvdx: F64, H: ti.template(), u: ti.template(), v: ti.template(),
+def correct(k, op, g, dvdx: F64, H: ti.template(), u: ti.template(), v: ti.template(),
             ustar: ti.template()):
     """u_n+1 = u_b - H g, v_n+1 = 2 / dt (u_n+1 - u_n) - v_n; returns q[0:5] at n+1."""
     uout = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0], dt=F64)
     for i in range(H.shape[1]):
         acc_i = ustar[k, i]
         for m in ti.static(range(L.N_NL)):
-            acc_i -= H[k, i, m] * g[m]
+            acc_i -= H[op, i, m] * g[m]
         v[k, i] = dvdx * (acc_i - u[k, i]) - v[k, i]
         u[k, i] = acc_i
         if i < 5:
@@ -333,10 +334,11 @@ def revolution(  # noqa: PLR0913
             acc = ipar[k, L.I_ACC]
             slot = ipar[k, L.I_REC]
             decim = ipar[k, L.I_DECIM]
+            op = ipar[k, L.I_OP]
             HNN = ti.Matrix.zero(F64, 3, 3)
             for a in ti.static(range(3)):
                 for b in ti.static(range(3)):
-                    HNN[a, b] = H[k, a, b]
+                    HNN[a, b] = H[op, a, b]
             fp = ti.Vector([fnl[k, 0], fnl[k, 1], fnl[k, 2]], dt=F64)
             s = 0
             while s < steps:
@@ -344,7 +346,7 @@ def revolution(  # noqa: PLR0913
                                      ustar, n)
                 x, g, extra, lam, converged, iters = solve_fault_dofs(k, xs, uo, vo, fp, HNN,
                                                                       par, ipar, hist)
-                uout = correct(k, g, dvdx, H, u, v, ustar)
+                uout = correct(k, op, g, dvdx, H, u, v, ustar)
                 fp = g
                 accumulate(k, extra, iters, converged, uout, stats, hist, acc)
                 hist[k, L.H_F_T] = extra[1]

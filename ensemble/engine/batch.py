@@ -184,6 +184,7 @@ def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction
     par, ipar = _parameters(table, lin, omega, dt, steps, direction, settings)
     ops = step_operators(lin.M, lin.K, lin.C, lin.G, lin.f_u, lin.F_g, omega, dt,
                          table["unbalance_scale"].to_numpy(float))
+    ipar[:, L.I_OP] = ops.index
     record = table["record"].to_numpy(bool)
     rec_slots = np.where(record, np.cumsum(record) - 1, -1)
     n = lin.M.shape[0]
@@ -203,8 +204,9 @@ def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction
         par, ipar, steps, transient = (np.concatenate([a, a]) for a in (par, ipar, steps,
                                                                          transient))
         ipar[V:, L.I_REC] = -1
-        ops = StepOperators(*(np.concatenate([a, a]) for a in (ops.P1, ops.P2, ops.H, ops.wc,
-                                                                ops.ws, ops.wg)))
+        ops = StepOperators(ops.P1, ops.P2, ops.H,  # the twins share their variants' rows
+                            *(np.concatenate([a, a]) for a in (ops.wc, ops.ws, ops.wg,
+                                                               ops.index)))
         u = np.concatenate([u, u])
         u[V:, L.Q_RUB_Y] += settings.twin_perturbation
         vel = np.concatenate([vel, vel])

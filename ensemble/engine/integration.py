@@ -125,20 +125,23 @@ def transient_revolutions(f_run_hz, decay_rate, settings: IntegrationSettings) -
 
 @dataclass(frozen=True)
 class StepOperators:
-    """Per-variant operators (leading axis: variant) of the step in the module docstring."""
+    """Operators of the step in the module docstring. P1, P2 and H depend on the speed and
+    the step only, so the variants that share both share one copy (row ``index[k]`` for
+    variant k); the load vectors are per variant."""
 
-    P1: np.ndarray  # (V, n, n)
-    P2: np.ndarray  # (V, n, n)
-    H: np.ndarray  # (V, n, 3)
+    P1: np.ndarray  # (G, n, n), G distinct (Omega, dt)
+    P2: np.ndarray  # (G, n, n)
+    H: np.ndarray  # (G, n, 3)
     wc: np.ndarray  # (V, n): K_eff^-1 Re(f_u) s Omega^2
     ws: np.ndarray  # (V, n): K_eff^-1 Im(f_u) s Omega^2
     wg: np.ndarray  # (V, n): K_eff^-1 2 F_g
+    index: np.ndarray  # (V,) int32: the row of P1, P2, H of each variant
 
 
 # Many arguments on purpose: the step's matrices and its per-variant arrays.
 def step_operators(  # noqa: PLR0913
         M, K, C, G, f_u, F_g, omega, dt, scale, n_nl: int = 3) -> StepOperators:
-    """Build the operators for every variant (omega, dt, scale: arrays of length V).
+    """Build the operators of every variant (omega, dt, scale: arrays of length V).
 
     P1 is formed as I - 2 K_eff^-1 K, the same matrix as K_eff^-1 (4 M / dt^2 + 2 C_W / dt -
     K) but with its small departure from the identity, which carries the slow modes,
@@ -148,6 +151,12 @@ def step_operators(  # noqa: PLR0913
     and far more than that of a weak bolt's creep mode, which then grew instead of decaying.
     """
     omega, dt, scale = (np.asarray(a, dtype=float) for a in (omega, dt, scale))
+    # One solve per distinct (Omega, dt): the same numbers as one per variant (each matrix
+    # is solved on its own), computed and stored once.
+    pairs, index = np.unique(np.column_stack([omega, dt]), axis=0, return_inverse=True)
+    index = np.asarray(index, dtype=np.int32).reshape(-1)
+    amp = (scale * omega**2)[:, None]
+    omega, dt = pairs[:, 0], pairs[:, 1]
     n = M.shape[0]
     a0 = (4.0 / dt**2)[:, None, None]
     a1 = (2.0 / dt)[:, None, None]
@@ -163,12 +172,11 @@ def step_operators(  # noqa: PLR0913
     P1 = np.eye(n)[None] - 2.0 * X[:, :, :n]
     P2 = X[:, :, n:2 * n]
     H = X[:, :, 2 * n:2 * n + n_nl]
-    amp = (scale * omega**2)[:, None]
-    loads = X[:, :, 2 * n + n_nl:]
+    loads = X[index, :, 2 * n + n_nl:]
     return StepOperators(np.ascontiguousarray(P1), np.ascontiguousarray(P2),
                          np.ascontiguousarray(H), np.ascontiguousarray(loads[:, :, 0] * amp),
                          np.ascontiguousarray(loads[:, :, 1] * amp),
-                         np.ascontiguousarray(loads[:, :, 2]))
+                         np.ascontiguousarray(loads[:, :, 2]), index)
 
 
 def slowest_decay_rate(M, K, C, G=None, omega: float = 0.0) -> float:

@@ -144,7 +144,8 @@ def _newton(forces, p, ip, f_t_prev, lam, xs, uo, vo, HNN, x, f, live):  # noqa:
 
 
 def _advance(b, idx, steps, located):
-    P1, P2, H = b.ops.P1[idx], b.ops.P2[idx], b.ops.H[idx]
+    op = b.ops.index[idx]
+    P1, P2, H = b.ops.P1[op], b.ops.P2[op], b.ops.H[op]
     wc, ws, wg = b.ops.wc[idx], b.ops.ws[idx], b.ops.wg[idx]
     p, ip = b.par[idx], b.ipar[idx]
     dvdx = (2.0 / p[:, L.P_DT])[:, None]
