@@ -10,8 +10,11 @@ NumPy reference (``ensemble.engine.reference``, one variant, 105 DOFs). All on t
 run, after a warm-up launch that pays for the kernel compilation. Also prints the peak
 memory of the process and the wall time of one variant of the source's speed study.
 
-The last line reads ``RESULT variant_steps_per_s=<x> numpy_ratio=<y>`` for the
-1000-variant coupled batch.
+The last line reads ``RESULT variant_steps_per_s=<x> numpy_ratio=<y>
+study_variant_steps_per_s=<z>``: x and y for 1000 coupled variants with gamma spread over
+0.5 ... 6 (Taichi, and Taichi against NumPy on the same batch), z for the source's speed
+study run end to end (``paper_speed``: twins and verification copies counted, labelling and
+writing included).
 """
 
 from __future__ import annotations
@@ -39,9 +42,11 @@ def peak_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def coupled_batch(ens: Ensemble, n: int, gamma: float):
+def coupled_batch(ens: Ensemble, n: int, gamma):
+    """n coupled variants at ``gamma`` (a number, or (low, high): spread evenly)."""
     rng = np.random.default_rng(0)
-    df = pd.DataFrame({"gamma": gamma, "case": "coupled", "kappa": 4.0,
+    gam = np.linspace(*gamma, n) if isinstance(gamma, tuple) else gamma
+    df = pd.DataFrame({"gamma": gam, "case": "coupled", "kappa": 4.0,
                        "gap": rng.uniform(50e-6, 80e-6, n)})
     table = ens.prepare(df)
     b = build_batch(table, ens.linear, ens.model.omega_n1, ens.model.spec.rub.direction,
@@ -111,9 +116,53 @@ def main(argv=None) -> int:
     print(f"speed study, coupled, gamma = 1 ({total_steps} steps): engine {el_engine:.2f} s; "
           f"full-order reference {total_steps / rate_ref:.0f} s (from its step rate above)")
 
-    k = sizes.index(1000) if 1000 in sizes else len(sizes) - 1
-    print(f"RESULT variant_steps_per_s={rows[k][2]:.4g} numpy_ratio={rows[k][2] / rows[k][3]:.3g}")
+    spread, ratio = spread_batch(ens, taichi_step, a.quick)
+    study = study_rate(a.threads)
+    print(f"RESULT variant_steps_per_s={spread:.4g} numpy_ratio={ratio:.3g} "
+          f"study_variant_steps_per_s={study:.4g}")
     return 0
+
+
+def spread_batch(ens: Ensemble, step, quick: bool) -> tuple[float, float]:
+    """1000 coupled variants with gamma spread over 0.5 ... 6 (each its own steps per
+    revolution, so one launch waits for the slowest): Taichi and NumPy, one revolution."""
+    _, b = coupled_batch(ens, 1000, (0.5, 6.0))
+    step(b)  # past the start-up
+    el = time_revolutions(step, b, 1)
+    rate_ti = float(b.steps[:1000].sum()) / el
+    # NumPy, vectorised over the variants that share a step count (its loop steps a batch
+    # in lock-step, so a spread batch would pay the slowest variant's steps for all).
+    table, _ = coupled_batch(ens, 1000, (0.5, 6.0))
+    work = el_np = 0.0
+    for n_steps in np.unique(b.steps[:1000]):
+        rows = table[b.steps[:1000] == n_steps]
+        bn = build_batch(rows, ens.linear, ens.model.omega_n1, ens.model.spec.rub.direction,
+                         ens.decay_rate, ens.settings)
+        bn.ipar[:, L.I_ACC] = 1
+        if quick:
+            bn.ipar[:, L.I_STEPS] = 128
+        el_np += time_revolutions(numpy_revolution, bn, 1)
+        work += float(bn.ipar[:, L.I_STEPS].sum())
+    rate_np = work / el_np
+    print(f"batch  1000, gamma 0.5 ... 6: taichi {rate_ti:10.3e} variant-steps/s   numpy "
+          f"{rate_np:10.3e}   ratio {rate_ti / rate_np:6.1f}", flush=True)
+    return rate_ti, rate_ti / rate_np
+
+
+def study_rate(threads) -> float:
+    """The source's speed study (paper_speed: 36 variants, each with its twin and two
+    verification copies) run end to end in this process, labelling and writing included:
+    variant-steps of every integrated copy per second of wall time."""
+    import tempfile
+
+    from ensemble.study.runner import run_sweep
+    from ensemble.study.sweep import load_sweep
+
+    with tempfile.TemporaryDirectory() as out:
+        _, s = run_sweep(load_sweep("paper_speed"), out, progress=False, threads=threads)
+    print(f"speed study end to end: {s['variant_steps']:.3g} variant-steps in {s['wall_s']:.1f} s:"
+          f" {s['variant_steps_per_s']:.3e} variant-steps/s", flush=True)
+    return float(s["variant_steps_per_s"])
 
 
 if __name__ == "__main__":
