@@ -35,7 +35,7 @@ def _continuation() -> pd.DataFrame:
             rows.append({"case": f"F={FORCES[c]}", "direction": direction,
                          "omega": OMEGAS[k], "pp": r["pp"][c],
                          "motion": _p1(r["samples"][c])})
-        return None, (r["x"], r["v"])
+        return r["x"], r["v"]
 
     march(len(OMEGAS), integrate)
     return pd.DataFrame(rows)

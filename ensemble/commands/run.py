@@ -51,10 +51,10 @@ def run(args: argparse.Namespace) -> int:
                                         threads=args.threads)
             print_summary(summary, target)
         if sw.design is not None:
-            from ..study.sensitivity import FILE, sensitivity
+            from ..study.sensitivity import FILE, write_sensitivity
             from .sensitivity import print_ranking
 
-            table = sensitivity(target)
+            table = write_sensitivity(target, tables)
             print(f"  sensitivity indices ({sw.design.method}): {target / FILE}")
             print_ranking(table)
         if not args.no_report:

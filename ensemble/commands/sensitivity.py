@@ -13,11 +13,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..study.sensitivity import FILE, sensitivity
+    from ..study.sensitivity import FILE, write_sensitivity
     from ..study.store import load_run
 
     tables = load_run(args.run_dir)
-    table = sensitivity(args.run_dir)
+    table = write_sensitivity(args.run_dir, tables)
     print(f"{args.run_dir}/{FILE}: {len(table)} rows")
     print_ranking(table)
     if not args.no_report:

@@ -17,6 +17,7 @@ from kernels import layout as L
 from ..faults.pedestal import EXACT, HEALTHY, SIMPLIFIED
 from ..faults.rub import SLIP_NODAL, SLIP_SURFACE, axes
 from ..model.craig_bampton import ReducedModel
+from ..model.matrices import Matrices
 from ..model.rotor_file import rub_radius
 from .integration import (
     DECAY_E_FOLDS,
@@ -54,6 +55,15 @@ class LinearPart:
     q_static: np.ndarray  # static equilibrium under gravity (zeros without)
     cutoff_hz: float
     rub_radius: float
+
+
+def healthy_matrices(lin: LinearPart) -> Matrices:
+    """The healthy reduced rotor of ``lin``: the base spring and damping that
+    ``linear_part`` takes out at the pedestal DOF put back."""
+    K, C = lin.K.copy(), lin.C.copy()
+    K[L.Q_PED, L.Q_PED] += lin.k_base
+    C[L.Q_PED, L.Q_PED] += lin.c_base + lin.beta_s * lin.k_base
+    return Matrices(lin.M, K, C, lin.G)
 
 
 def linear_part(model, red: ReducedModel, gravity: bool) -> LinearPart:

@@ -169,7 +169,7 @@ class Ensemble:
                 if progress is not None:
                     progress(r, int(np.max(np.where(win.done, r, win.start + win.length))))
         res = Results.from_batch(rows, batch, win, histories, self)
-        if starts is not None or "start" in rows or "direction" in rows:
+        if starts is not None or "cell" in rows:  # one of several runs of a grid cell
             self._start_columns(res.table, batch)
         n, V = self.linear.M.shape[0], len(table)
         final = States(batch.u[:V, :n].copy(), batch.v[:V, :n].copy(),

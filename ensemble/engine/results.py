@@ -34,6 +34,7 @@ from kernels import layout as L
 
 from .. import __version__
 from ..model.channels import Channels
+from .starts import States
 
 N_POINCARE = 10  # Poincare channels: five displacements and their velocities
 
@@ -48,7 +49,7 @@ class Results:
     copies: dict[str, Results] = field(default_factory=dict)  # verification copies
     long_poincare: dict[int, np.ndarray] = field(default_factory=dict)  # row -> whole window
     long_twin: dict[int, np.ndarray] = field(default_factory=dict)  # row -> its twin logs
-    final: object = None  # ensemble.engine.starts.States where each variant ended
+    final: States | None = None  # where each variant ended
 
     @classmethod
     def from_batch(cls, table, batch, win, histories, engine) -> Results:

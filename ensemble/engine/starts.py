@@ -26,8 +26,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from kernels import layout as L
-
 DEFAULT_BOX = 1.0
 
 
@@ -43,21 +41,10 @@ class States:
     def __len__(self) -> int:
         return len(self.u)
 
-    def take(self, idx) -> States:
-        idx = np.asarray(idx)
-        return States(self.u[idx].copy(), self.v[idx].copy(), self.fnl[idx].copy(),
-                      self.hist[idx].copy())
-
     @classmethod
     def concat(cls, parts: list[States]) -> States:
         return cls(*(np.concatenate([getattr(p, f) for p in parts])
                      for f in ("u", "v", "fnl", "hist")))
-
-    @classmethod
-    def zeros(cls, V: int, n: int) -> States:
-        hist = np.zeros((V, L.N_HIST))
-        hist[:, L.H_STATE] = 1.0
-        return cls(np.zeros((V, n)), np.zeros((V, n)), np.zeros((V, L.N_NL)), hist)
 
     def save(self, path) -> None:
         """To ``path`` (.npz), through a temporary file and a rename (never half a file)."""
@@ -73,16 +60,13 @@ class States:
 
 
 def linear_amplitudes(lin, omega: np.ndarray, unbalance_scale: np.ndarray) -> np.ndarray:
-    """|U| (V, n) of the healthy reduced rotor (base spring and damping restored at the
-    pedestal DOF) at each variant's speed; m for the physical DOFs."""
-    K, C = lin.K.copy(), lin.C.copy()
-    K[L.Q_PED, L.Q_PED] += lin.k_base
-    C[L.Q_PED, L.Q_PED] += lin.c_base + lin.beta_s * lin.k_base
-    out = np.empty((len(omega), len(K)))
-    for i, (w, s) in enumerate(zip(omega, unbalance_scale, strict=True)):
-        Z = K - w**2 * lin.M + 1j * w * (C + w * lin.G)
-        out[i] = np.abs(np.linalg.solve(Z, w**2 * lin.f_u * s))
-    return out
+    """|U| (V, n) of the healthy reduced rotor at each variant's speed, its unbalance scaled
+    (``ensemble.model.harmonic.unbalance_response``); m for the physical DOFs."""
+    from ..model.harmonic import unbalance_response
+    from .batch import healthy_matrices
+
+    U = unbalance_response(healthy_matrices(lin), lin.f_u, omega)
+    return np.abs(U) * np.asarray(unbalance_scale, float)[:, None]
 
 
 def random_states(table: pd.DataFrame, lin, omega: np.ndarray) -> np.ndarray | None:

@@ -12,20 +12,13 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from ..study.continuation import HYSTERESIS_REL
+from ..study.continuation import chain_keys, hysteresis
 from .bifurcation import _dof_axis
 from .style import new_figure
 from .waveforms import SWEEP_SHORT, case_name, dof_label, sweep_factor, sweep_label
 
 STYLES = {"up": dict(color="#1f5fa8", ls="-", marker="^", label="run-up"),
           "down": dict(color="#c0392b", ls="--", marker="v", label="run-down")}
-
-
-def chain_keys(variants: pd.DataFrame, axis: str, axes, keys=None) -> list[str]:
-    """The run's chain keys (metadata ``chain_keys``), else the case and the other axes."""
-    if keys:
-        return list(keys)
-    return ["case", *[a for a in axes if a != axis and a in variants]]
 
 
 def chain_title(key: dict) -> str:
@@ -40,7 +33,7 @@ def chain_title(key: dict) -> str:
 
 def _chain_panels(variants: pd.DataFrame, axis: str, axes, keys):
     """A figure with one panel per chain: (fig, [(ax, chain key as a dict, its rows)])."""
-    keys = chain_keys(variants, axis, axes, keys)
+    keys = list(keys) if keys else chain_keys(variants, axis, list(axes))
     groups = list(variants.groupby(keys, sort=True))
     fig, grid = new_figure(len(groups), 1, size=(6.2, 2.6 * len(groups) + 0.9),
                            squeeze=False, sharex=True)
@@ -64,10 +57,9 @@ def hysteresis_figure(variants: pd.DataFrame, jumps: pd.DataFrame, axis: str = "
             st = STYLES[direction]
             ax.plot(d[axis] * k, d[pp] * 1e6, ms=4, lw=1.2, mfc="white" if direction == "down"
                     else st["color"], **st)
-        up = g[g.direction == "up"].set_index(axis)[pp]
-        down = g[g.direction == "down"].set_index(axis)[pp].reindex(up.index)
-        apart = ((up - down).abs() / np.maximum(up, down) > HYSTERESIS_REL).to_numpy()
-        xs = up.index.to_numpy(float) * k
+        band = hysteresis(g, axis, list(key), pp).sort_values(axis)
+        apart = band.amplitude_differs.to_numpy()
+        xs = band[axis].to_numpy(float) * k
         for i in np.flatnonzero(apart):  # the stretches where two motions coexist
             lo = xs[i] - 0.5 * (xs[i] - xs[i - 1] if i else 0.0)
             hi = xs[i] + 0.5 * (xs[i + 1] - xs[i] if i + 1 < len(xs) else 0.0)

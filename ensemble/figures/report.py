@@ -174,16 +174,15 @@ def _multistart(out: Path, tables: Tables, cfg: dict, cases: list[str], add) -> 
 
 def _continuation(out: Path, tables: Tables, cfg: dict, add) -> None:
     """Hysteresis (amplitude up and down with the jumps) and up/down bifurcation diagrams."""
-    from ..study.continuation import find_jumps
+    from ..study.continuation import chain_keys, find_jumps
     from . import hysteresis
 
     meta = tables.meta
     axis = meta["continue_axis"]
     axes = list(meta.get("axes") or {})
-    keys = meta.get("chain_keys")
+    keys = meta.get("chain_keys") or chain_keys(tables.variants, axis, axes)
     pp = f"pp_{Channels.of_meta(meta).rub_y}_m"
-    jumps = find_jumps(tables.variants, axis, keys or hysteresis.chain_keys(
-        tables.variants, axis, axes), pp)
+    jumps = find_jumps(tables.variants, axis, keys, pp)
     add(hysteresis.hysteresis_figure(tables.variants, jumps, axis, axes, keys=keys),
         f"hysteresis_{axis}.png", f"Run-up and run-down against {axis}",
         "Peak-to-peak amplitude at the rub node; arrows: the jumps (jumps.parquet).")
@@ -216,7 +215,7 @@ def _sensitivity(out: Path, tables: Tables, add) -> None:
     set per copy of the design (case x fixed axis values)."""
     from ..analysis.sensitivity import group_columns
     from ..study.design import design_of_meta
-    from ..study.sensitivity import load_sensitivity, sensitivity
+    from ..study.sensitivity import load_sensitivity, sensitivity, write_sensitivity
     from . import sensitivity as fig
 
     design = design_of_meta(tables.meta)
@@ -224,21 +223,18 @@ def _sensitivity(out: Path, tables: Tables, add) -> None:
         return
     table = load_sensitivity(out)
     if table is None:
-        table = sensitivity(out if (out / "variants.parquet").exists() else tables)
+        table = (write_sensitivity(out, tables) if (out / "variants.parquet").exists()
+                 else sensitivity(tables))
     groups = group_columns(tables.variants, design, tables.meta.get("axes") or ())
     for key, _ in table.groupby(groups, sort=True) if groups else [((), table)]:
         key = key if isinstance(key, tuple) else (key,)
         group = dict(zip(groups, key, strict=True))
         tag = "_".join(f"{k}{v:g}" if not isinstance(v, str) else v for k, v in group.items())
         title = fig.group_title(group)
-        what = {"sobol": "Sobol first-order (S1) and total (ST) indices",
-                "morris": "Morris mu* (normalised by the largest)",
-                "lhs": "first-order indices (RBD-FAST)",
-                "random": "first-order indices (RBD-FAST)"}[design.method]
         add(fig.index_bars(table, group, design), f"sensitivity_bars_{tag}.png",
             f"Sensitivity indices: {title}",
-            f"{what} of each output, per sampled parameter; error bars are 95 % bootstrap "
-            "intervals. Table: sensitivity.parquet.")
+            f"{fig.METHOD_INDICES[design.method]} of each output, per sampled parameter; "
+            "error bars are 95 % bootstrap intervals. Table: sensitivity.parquet.")
         if design.method == "morris":
             add(fig.morris_plane(table, group, design), f"sensitivity_morris_{tag}.png",
                 f"Morris mu*-sigma plane: {title}",

@@ -19,7 +19,11 @@ from .style import new_figure
 from .waveforms import SWEEP_SHORT, case_name, sweep_factor
 
 BAR_COLOURS = {"S1": "#1f77b4", "ST": "#ff7f0e", "mu_star": "#2ca02c"}
-MOTION_OUTPUTS = ("periodic", "chaotic")  # binary outputs that repeat the regime colours
+# What each design's bars show (figure titles and report captions).
+METHOD_INDICES = {"sobol": "Sobol first-order (S1) and total (ST) indices",
+                  "morris": "Morris mu* (normalised by the largest)",
+                  "lhs": "first-order indices (RBD-FAST)",
+                  "random": "first-order indices (RBD-FAST)"}
 
 
 def group_title(group: dict) -> str:
@@ -86,10 +90,8 @@ def index_bars(table: pd.DataFrame, group: dict, design: Design):
         ax.grid(axis="x", visible=False)
     axes[0].set_ylabel("index (-)")
     axes[0].legend(loc="upper left", fontsize=7.5)
-    what = {"sobol": "Sobol indices", "morris": r"Morris $\mu^*$",
-            "lhs": "first-order indices (RBD-FAST)", "random": "first-order indices (RBD-FAST)"}
-    fig.suptitle(f"{what[design.method]}, {group_title(group)}; error bars: 95 % bootstrap "
-                 f"interval, {int(t.n_used.max())} runs", y=1.0)
+    fig.suptitle(f"{METHOD_INDICES[design.method]}, {group_title(group)}; error bars: 95 % "
+                 f"bootstrap interval, {int(t.n_used.max())} runs", y=1.0)
     fig.tight_layout()
     if empty:  # outputs without indices, and why
         why = "; ".join(f"{output_label(n, t[t.output == n].unit.iloc[0])}: {note}"

@@ -63,8 +63,8 @@ def attractor_table(tables: Tables) -> pd.DataFrame:
             rep = members.iloc[0]
             counts = members.motion.value_counts()
             rows.append({**{k: first[k] for k in keep}, "attractor": a,
-                         "motion": label[a], "period": rep.period if rep.motion == label[a]
-                         else members[members.motion == label[a]].period.iloc[0],
+                         "motion": label[a],
+                         "period": members[members.motion == label[a]].period.iloc[0],
                          "motions": ", ".join(f"{m} {n}" for m, n in counts.items()),
                          "n_starts": len(members), "basin_share": len(members) / len(cell),
                          "representative_start": int(rep.start),

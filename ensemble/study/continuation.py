@@ -46,15 +46,13 @@ def sweep_order(n_points: int) -> list[tuple[str, int]]:
                                                    for k in range(n_points - 1, -1, -1)]
 
 
-def march(n_points: int, integrate: Callable, start=None) -> list:
+def march(n_points: int, integrate: Callable, start=None) -> None:
     """Walk a chain up and down: ``integrate(direction, k, state)`` runs point k from
-    ``state`` (None: at rest) and returns (result, final state); the down pass starts from
-    the final state of the top point of the up pass. Returns the results in run order."""
-    results, state = [], start
+    ``state`` (None: at rest) and returns its final state; the down pass starts from the
+    final state of the top point of the up pass."""
+    state = start
     for direction, k in sweep_order(n_points):
-        res, state = integrate(direction, k, state)
-        results.append(res)
-    return results
+        state = integrate(direction, k, state)
 
 
 def find_jumps(table: pd.DataFrame, axis: str, keys: list[str], amplitude: str,
@@ -101,7 +99,8 @@ def hysteresis(table: pd.DataFrame, axis: str, keys: list[str], amplitude: str,
                label: str = "motion") -> pd.DataFrame:
     """Run-up against run-down at every point of every chain: ``differs`` where the two
     directions ended on different motions (another label, or amplitudes more than
-    HYSTERESIS_REL apart): the points where two attractors coexist."""
+    HYSTERESIS_REL apart: ``amplitude_differs``): the points where two attractors
+    coexist."""
     idx = [*keys, axis]
     up = table[table.direction == "up"].set_index(idx)
     down = table[table.direction == "down"].set_index(idx)
@@ -109,7 +108,8 @@ def hysteresis(table: pd.DataFrame, axis: str, keys: list[str], amplitude: str,
         down[[label, amplitude]].add_suffix("_down"), how="inner")
     a, b = both[f"{amplitude}_up"], both[f"{amplitude}_down"]
     rel = (a - b).abs() / np.maximum(np.maximum(a, b), 1e-300)
-    both["differs"] = (both[f"{label}_up"] != both[f"{label}_down"]) | (rel > HYSTERESIS_REL)
+    both["amplitude_differs"] = rel > HYSTERESIS_REL
+    both["differs"] = (both[f"{label}_up"] != both[f"{label}_down"]) | both.amplitude_differs
     return both.reset_index()
 
 
@@ -162,23 +162,21 @@ def run_continuation(sweep: Sweep, out, progress: bool = True, threads: int | No
     run.prepare(sweep.text)
     order = sweep_order(len(points))
     bar = _bar(len(order) * len(points[0]), 0, progress, sweep.name)
-    done_keys, ran = [], []
+    done_keys, ran = [], []  # (index, hash) of every point; the variant ids run now
     natural = natural_frequencies(ens)
-    prev_hash = {"h": ""}
-    ran_chunks = {"n": 0}
 
     def integrate(direction: str, k: int, state):
         index = len(done_keys)
         rows = points[k].assign(cell=points[k].variant_id, direction=direction, step=index,
                                 variant_id=points[k].variant_id + (0 if direction == "up"
                                                                    else len(table)))
-        h = chunk_hash(rows.assign(after=prev_hash["h"]), settings, rotor_text)
-        prev_hash["h"] = h
+        before = done_keys[-1][1] if done_keys else ""  # a point depends on the one before
+        h = chunk_hash(rows.assign(after=before), settings, rotor_text)
         done_keys.append((index, h))
         state_path = run.chunks / f"c{index:05d}-{h}.state.npz"
         if run.done(index, h) and state_path.exists():
             bar.update(len(rows))
-            return None, States.load(state_path)
+            return States.load(state_path)
         res = ens.run(rows, starts=state)
         tab = analyse(res, natural_hz=natural)
         tab.meta.update(_sweep_meta(sweep))
@@ -187,9 +185,8 @@ def run_continuation(sweep: Sweep, out, progress: bool = True, threads: int | No
         res.final.save(state_path)
         run.write_chunk(index, h, tab)
         ran.extend(rows.variant_id)
-        ran_chunks["n"] += 1
         bar.update(len(rows))
-        return None, res.final
+        return res.final
 
     march(len(points), integrate)
     bar.close()
@@ -197,7 +194,8 @@ def run_continuation(sweep: Sweep, out, progress: bool = True, threads: int | No
     pp = f"pp_{Channels.of_table(tables.variants).rub_y}_m"
     jumps = find_jumps(tables.variants, axis, keys, pp)
     write_parquet(jumps, Path(out) / JUMPS_FILE, {**tables.meta, "table": "jumps"})
-    s = summary(tables, time.perf_counter() - t0, ran_chunks["n"], len(done_keys), set(ran))
+    s = summary(tables, time.perf_counter() - t0, len(ran) // len(points[0]), len(done_keys),
+                set(ran))
     s["jumps"] = jumps
     return tables, s
 

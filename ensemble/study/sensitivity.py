@@ -26,15 +26,26 @@ FILE = "sensitivity.parquet"
 def sensitivity(run, write: bool = True) -> pd.DataFrame:
     """The sensitivity table of a run folder (a path) or of its :class:`Tables`; with a
     path and ``write``, also ``sensitivity.parquet`` in the folder."""
-    tables = load_run(run) if not isinstance(run, Tables) else run
+    if isinstance(run, Tables):
+        return _table(run, "the run")
+    tables = load_run(run)
+    return write_sensitivity(run, tables) if write else _table(tables, run)
+
+
+def write_sensitivity(out, tables: Tables) -> pd.DataFrame:
+    """The sensitivity table of the run folder ``out`` from its tables (already loaded),
+    written to ``out/sensitivity.parquet``."""
+    table = _table(tables, out)
+    write_parquet(table, Path(out) / FILE, {**tables.meta, "table": "sensitivity"})
+    return table
+
+
+def _table(tables: Tables, where) -> pd.DataFrame:
     design = design_of_meta(tables.meta)
     if design is None:
-        raise DesignError(f"{run if not isinstance(run, Tables) else 'the run'}: not a sampled "
-                         f"design (its sweep file has no [design] table)")
-    table = sensitivity_table(tables.variants, design, axes=tables.meta.get("axes") or ())
-    if write and not isinstance(run, Tables):
-        write_parquet(table, Path(run) / FILE, {**tables.meta, "table": "sensitivity"})
-    return table
+        raise DesignError(f"{where}: not a sampled design (its sweep file has no [design] "
+                          f"table)")
+    return sensitivity_table(tables.variants, design, axes=tables.meta.get("axes") or ())
 
 
 def load_sensitivity(run) -> pd.DataFrame | None:
