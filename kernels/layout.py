@@ -38,7 +38,7 @@ N_REC = 8
 # Contact states, coded as in the source (ensemble.faults.rub)
 NO_CONTACT, SLIDING, STICKING = 1, 2, 3
 
-# Pedestal laws (ensemble.faults.pedestal, kernels.pedestal)
+# Pedestal laws (ensemble.faults.pedestal)
 HEALTHY, EXACT, SIMPLIFIED = 0, 1, 2
 
 # Located rub: |F_T| within this relative distance of mu F_N counts as on the limit

@@ -13,8 +13,8 @@ This is Newmark's average-acceleration step with the acceleration eliminated; it
 fault forces' impulse over the step, written here as 2 x their mean f_bar. g is that:
 
 - ``SWITCH_LOCATED`` (default): g = 2 f_bar, the mean over the step's straight path from
-  u_n to u_n+1 with the switches of the laws located on it (``kernels.contact.
-  rub_step_force``, ``kernels.pedestal.pedestal_step_force``);
+  u_n to u_n+1 with the switches of the laws located on it (``ensemble.faults.rub.
+  rub_step_force_ti``, ``ensemble.faults.pedestal.pedestal_step_force_ti``);
 - ``SWITCH_ENDPOINT``: the trapezoid f_n + f_n+1 of the forces at the step's ends (f_n
   carried from the last step in ``fnl``, the pedestal damping branch lagged by a step).
 
@@ -33,9 +33,12 @@ write to one line, and its traffic between the cores costs more than the second 
 
 import taichi as ti
 
+from ensemble.faults.pedestal import pedestal_force_ti as pedestal_force
+from ensemble.faults.pedestal import pedestal_step_force_ti as pedestal_step_force
+from ensemble.faults.rub import rub_force_ti as rub_force
+from ensemble.faults.rub import rub_step_force_ti as rub_step_force
+
 from . import layout as L
-from .contact import rub_force, rub_step_force
-from .pedestal import pedestal_force, pedestal_step_force
 
 F64 = ti.f64
 ND2 = ti.types.ndarray(dtype=F64, ndim=2)

@@ -5,11 +5,11 @@ import pytest
 import taichi as ti
 
 from ensemble.faults.pedestal import EXACT, HEALTHY, SIMPLIFIED, pedestal_force
+from ensemble.faults.pedestal import pedestal_force_ti as ped_ti
+from ensemble.faults.pedestal import pedestal_step_force_ti as ped_step_ti
 from ensemble.faults.rub import NO_CONTACT, SLIDING, STICKING, rub_force
-from kernels.contact import rub_force as rub_ti
-from kernels.contact import rub_step_force as rub_step_ti
-from kernels.pedestal import pedestal_force as ped_ti
-from kernels.pedestal import pedestal_step_force as ped_step_ti
+from ensemble.faults.rub import rub_force_ti as rub_ti
+from ensemble.faults.rub import rub_step_force_ti as rub_step_ti
 
 EPS_N, EPS_T, MU, G0 = 8e7, 8e7, 0.3, 80e-6
 K_B, C_B, K_B1, C_B1, D1, BETA = 2e8, 200.0, 2e4, 125.0, 1e-4, 9.4e-5

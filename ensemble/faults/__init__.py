@@ -1,2 +1,2 @@
-"""The fault laws: the rotor-stator rub and the loosened pedestal (NumPy; their Taichi
-twins are in ``kernels``)."""
+"""The fault laws: the rotor-stator rub and the loosened pedestal, one module each (the NumPy
+laws and their Taichi twins)."""
