@@ -51,7 +51,7 @@ def coupled_batch(ens: Ensemble, n: int, gamma):
     table = ens.prepare(df)
     b = build_batch(table, ens.linear, ens.model.omega_n1, ens.model.spec.rub.direction,
                     ens.decay_rate, ens.settings)
-    b.ipar[:, L.I_ACC] = 1
+    b.ipar[:, L.IPAR.acc] = 1
     return table, b
 
 
@@ -91,9 +91,9 @@ def main(argv=None) -> int:
         # NumPy twin on a copy of the same state, fewer steps when the batch is large.
         _, bn = coupled_batch(ens, n, a.gamma)
         numpy_revs = 1
-        bn.ipar[:, L.I_STEPS] = steps if not a.quick else 128
+        bn.ipar[:, L.IPAR.steps] = steps if not a.quick else 128
         el_np = time_revolutions(numpy_revolution, bn, numpy_revs)
-        rate_np = n * int(bn.ipar[0, L.I_STEPS]) * numpy_revs / el_np
+        rate_np = n * int(bn.ipar[0, L.IPAR.steps]) * numpy_revs / el_np
         rows.append((n, steps, rate_ti, rate_np, peak_mb()))
         print(f"batch {n:5d}: taichi {rate_ti:10.3e} variant-steps/s   numpy {rate_np:10.3e}"
               f"   ratio {rate_ti / rate_np:6.1f}   peak memory {peak_mb():7.1f} MB", flush=True)
@@ -138,11 +138,11 @@ def spread_batch(ens: Ensemble, step, quick: bool) -> tuple[float, float]:
         rows = table[b.steps[:1000] == n_steps]
         bn = build_batch(rows, ens.linear, ens.model.omega_n1, ens.model.spec.rub.direction,
                          ens.decay_rate, ens.settings)
-        bn.ipar[:, L.I_ACC] = 1
+        bn.ipar[:, L.IPAR.acc] = 1
         if quick:
-            bn.ipar[:, L.I_STEPS] = 128
+            bn.ipar[:, L.IPAR.steps] = 128
         el_np += time_revolutions(numpy_revolution, bn, 1)
-        work += float(bn.ipar[:, L.I_STEPS].sum())
+        work += float(bn.ipar[:, L.IPAR.steps].sum())
     rate_np = work / el_np
     print(f"batch  1000, gamma 0.5 ... 6: taichi {rate_ti:10.3e} variant-steps/s   numpy "
           f"{rate_np:10.3e}   ratio {rate_ti / rate_np:6.1f}", flush=True)

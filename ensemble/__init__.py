@@ -21,8 +21,14 @@ light):
 from __future__ import annotations
 
 import importlib
+import os
 
 __version__ = "0.1.0"
+
+# The fault modules define Taichi functions, so importing the engine imports Taichi, whose
+# import banner would land in the standard output of commands such as ``modal --json``;
+# the version in use is in every run's metadata (``taichi_version``) instead.
+os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
 
 _API = {
     "RotorSpec": "model.rotor_file", "load_rotor": "model.rotor_file",

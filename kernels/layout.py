@@ -1,54 +1,78 @@
 """Column layout of the flat per-variant arrays the kernels read and write.
 
-The Python side (``ensemble.engine.driver``) packs and unpacks by these names; the kernels read
-them as compile-time constants.
+Every layout is numbered from tuples of names: the engine's own columns first, then each
+fault's (``ensemble.faults.FAULTS``, in registry order), so a fault brings its columns with
+it and nobody counts them by hand. ``PAR.dt`` is the column of the step in ``par``; inside
+a Taichi function it is a compile-time constant like any Python integer.
+
+- ``par``: float64 (V, PAR.n), the scalars of each variant;
+- ``ipar``: int32 (V, IPAR.n), its switches and counts;
+- ``hist``: float64 (V, HIST.n), fault state carried from step to step;
+- ``stats``: float64 (V, STATS.n): the engine's Newton and divergence counts (always), the
+  running minimum and maximum of the output DOFs and the faults' counts (over the recorded
+  window, ``acc`` = 1; they restart with each window);
+- ``extra``: the faults' values at the end of a step (a local vector of the kernel; EXTRA_START
+  before any fault acts);
+- ``rec``: float64 (R, samples_per_rev, REC.n), one revolution of history per recorded
+  variant: the output DOFs, then the faults' recorded values (``RECORD``).
 """
 
-# par: float64 (V, N_PAR)
-P_OMEGA, P_DT, P_STOP, P_EPS_N, P_EPS_T, P_C_RUB, P_MU = range(7)
-P_K_B, P_C_B, P_K_B1, P_C_B1, P_K_B2, P_DELTA_1, P_BETA_S = range(7, 14)
-P_SURF, P_NEWTON_TOL, P_DIV_LIMIT, P_AUG_TOL = range(14, 18)
-N_PAR = 18
+from ensemble.faults import FAULTS
 
-# ipar: int32 (V, N_IPAR)
-I_RUB, I_LAW, I_N_IDX, I_T_IDX, I_N_SIGN, I_STEPS, I_REC, I_DECIM = range(8)
-I_ACTIVE, I_MAX_IT, I_AUG, I_ACC, I_SWITCH, I_OP = range(8, 14)
-N_IPAR = 14  # I_OP: the row of the shared step operators P1, P2, H (one per speed and step)
 
-# I_SWITCH: how a step treats the switches of the fault laws (IntegrationSettings.switching)
-SWITCH_ENDPOINT, SWITCH_LOCATED = 0, 1
+class Columns:
+    """Named columns of one flat array, numbered in the order given. A name may come with a
+    count, ``("min", 5)``: a block of 5 columns starting at ``.min``."""
 
-# hist: float64 (V, N_HIST), carried from step to step
-H_F_T, H_LAM, H_STATE, H_LIFTED, H_F_N = range(5)
-N_HIST = 5
+    def __init__(self, *groups: tuple):
+        self.names: list[str] = []
+        i = 0
+        for group in groups:
+            for item in group:
+                name, count = item if isinstance(item, tuple) else (item, 1)
+                if hasattr(self, name):
+                    raise ValueError(f"layout: column {name!r} declared twice")
+                setattr(self, name, i)
+                self.names.append(name)
+                i += count
+        self.n = i
 
-# stats: float64 (V, N_STATS); counted over the recorded window (ACC = 1) except the
-# Newton and divergence flags, which count always
-S_STEPS, S_CONTACT, S_STICK, S_IMPACTS, S_F_N_MAX, S_LIFT, S_BASE_CONTACTS = range(7)
-S_NEWTON_FAIL, S_NEWTON_MAX_IT, S_DIVERGED, S_NEWTON_ITERS, S_ALL_STEPS = range(7, 12)
-# running minimum and maximum of the output DOFs (Q_OUT order) over the recorded window
-S_MIN = 12  # S_MIN + c, c in 0..4 (order of Q_OUT)
-S_MAX = 17
-N_STATS = 22
+    def __repr__(self) -> str:
+        return f"Columns({', '.join(f'{k}={getattr(self, k)}' for k in self.names)})"
 
-# rec: float64 (R, samples_per_rev, N_REC), one revolution of history for recorded variants
-R_RUB_Y, R_RUB_Z, R_BRG_Y, R_BRG_Z, R_YP, R_F_N, R_F_T, R_STATE = range(8)
-N_REC = 8
-
-# Contact states, coded as in the source (ensemble.faults.rub)
-NO_CONTACT, SLIDING, STICKING = 1, 2, 3
-
-# Pedestal laws (ensemble.faults.pedestal)
-HEALTHY, EXACT, SIMPLIFIED = 0, 1, 2
-
-# Located rub: |F_T| within this relative distance of mu F_N counts as on the limit
-AT_LIMIT = 1e-9
-
-# Newton: smallest fraction of a step tried by the backtracking before a new full step
-BACKTRACK_MIN = 1e-3
 
 # Reduced coordinates: q[0:2] the rub node (y, z), q[2] the pedestal y_p, q[3:5] the node
 # whose bearing sits on the pedestal (y, z); names per rotor: ensemble.model.channels.
 Q_RUB_Y, Q_RUB_Z, Q_PED, Q_BRG_Y, Q_BRG_Z = range(5)
-N_NL = 3  # nonlinear DOFs are q[0:3]
+N_NL = 3  # the faults act on q[0:3]: the nonlinear DOFs
 Q_OUT = (Q_RUB_Y, Q_RUB_Z, Q_BRG_Y, Q_BRG_Z, Q_PED)  # output DOFs: rub, bearing, pedestal
+N_OUT = len(Q_OUT)
+
+# The engine's own columns.
+ENGINE_PAR = ("omega", "dt", "newton_tol", "div_limit")
+ENGINE_IPAR = ("steps", "rec", "decim", "active", "max_it", "acc", "switch",
+               "op")  # op: the row of the shared step operators P1, P2, H (speed and step)
+ENGINE_STATS = ("steps", "newton_fail", "newton_max_it", "diverged", "newton_iters",
+                "all_steps", ("min", N_OUT), ("max", N_OUT))  # min/max: in Q_OUT order
+ENGINE_REC = ("rub_y", "rub_z", "brg_y", "brg_z", "yp")  # Q_OUT order
+
+PAR = Columns(ENGINE_PAR, *(f.PAR for f in FAULTS))
+IPAR = Columns(ENGINE_IPAR, *(f.IPAR for f in FAULTS))
+HIST = Columns(*(f.HIST for f in FAULTS))
+STATS = Columns(ENGINE_STATS, *(f.STATS for f in FAULTS))
+EXTRA = Columns(*(f.EXTRA for f in FAULTS))
+EXTRA_START = tuple(float(v) for f in FAULTS for v in f.EXTRA_START)
+RECORD = tuple(r for f in FAULTS for r in f.RECORD)  # (extra name, history channel name)
+REC = Columns(ENGINE_REC, tuple(name for name, _ in RECORD))
+RECORD_EXTRA = tuple(getattr(EXTRA, name) for name, _ in RECORD)  # their columns in extra
+# The window's counts (reset with each new window): the engine's recorded steps, the
+# faults' counts; the min/max block is reset separately (to +-inf).
+WINDOW_STATS = tuple(getattr(STATS, s) for s in ("steps", *(n for f in FAULTS for n in f.STATS)))
+# History values pulled back with a twin's separation (ensemble.engine.driver).
+TWIN_SCALED = tuple(getattr(HIST, h) for f in FAULTS for h in f.TWIN_SCALED)
+
+# I_SWITCH: how a step treats the switches of the fault laws (IntegrationSettings.switching)
+SWITCH_ENDPOINT, SWITCH_LOCATED = 0, 1
+
+# Newton: smallest fraction of a step tried by the backtracking before a new full step
+BACKTRACK_MIN = 1e-3

@@ -26,9 +26,9 @@ def _impact(steps_per_contact, switching):
     xe, ve = IMPACT.state(t)
     energy = 0.5 * IMPACT.m * v**2 + 0.5 * IMPACT.k * x**2
     v_out = np.sqrt(2 * (energy - 0.5 * IMPACT.k * IMPACT.gap**2) / IMPACT.m)
-    assert st[L.S_IMPACTS] == 1 and x < IMPACT.gap and st[L.S_NEWTON_FAIL] == 0
+    assert st[L.STATS.impacts] == 1 and x < IMPACT.gap and st[L.STATS.newton_fail] == 0
     err = np.hypot((x - xe) / IMPACT.gap, (v - ve) / IMPACT.v1)
-    return st[L.S_CONTACT] * dt, v_out, err, dt
+    return st[L.STATS.contact] * dt, v_out, err, dt
 
 
 @pytest.mark.parametrize("switching", ["located", "endpoint"])
@@ -73,7 +73,7 @@ def _landing(ppp, switching):
     t, y, v, st = step_oscillator(LANDING, dt, LANDING.t_lift + 0.3 * LANDING.t_pressed,
                                   switching)
     ye, ve = LANDING.state(t)
-    assert st[L.S_NEWTON_FAIL] == 0
+    assert st[L.STATS.newton_fail] == 0
     return abs(v - ve) / abs(LANDING.v_lift), y, ye
 
 

@@ -14,8 +14,7 @@ import pandas as pd
 
 from kernels import layout as L
 
-from ..faults.pedestal import EXACT, HEALTHY, SIMPLIFIED
-from ..faults.rub import SLIP_NODAL, SLIP_SURFACE, axes
+from ..faults import FAULTS
 from ..model.craig_bampton import ReducedModel
 from ..model.matrices import Matrices
 from ..model.rotor_file import rub_radius
@@ -194,7 +193,7 @@ def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction
     par, ipar = _parameters(table, lin, omega, dt, steps, direction, settings)
     ops = step_operators(lin.M, lin.K, lin.C, lin.G, lin.f_u, lin.F_g, omega, dt,
                          table["unbalance_scale"].to_numpy(float))
-    ipar[:, L.I_OP] = ops.index
+    ipar[:, L.IPAR.op] = ops.index
     record = table["record"].to_numpy(bool)
     rec_slots = np.where(record, np.cumsum(record) - 1, -1)
     n = lin.M.shape[0]
@@ -213,7 +212,7 @@ def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction
     if settings.twin:
         par, ipar, steps, transient = (np.concatenate([a, a]) for a in (par, ipar, steps,
                                                                          transient))
-        ipar[V:, L.I_REC] = -1
+        ipar[V:, L.IPAR.rec] = -1
         ops = StepOperators(ops.P1, ops.P2, ops.H,  # the twins share their variants' rows
                             *(np.concatenate([a, a]) for a in (ops.wc, ops.ws, ops.wg,
                                                                ops.index)))
@@ -223,65 +222,58 @@ def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction
         fnl = np.concatenate([fnl, fnl])
         h0 = None if h0 is None else np.concatenate([h0, h0])
     Vt = len(u)
-    stats = padded(Vt, L.N_STATS)
-    stats[:, L.S_MIN : L.S_MIN + 5] = np.inf
-    stats[:, L.S_MAX : L.S_MAX + 5] = -np.inf
-    hist = padded(Vt, L.N_HIST)
+    S = L.STATS
+    stats = padded(Vt, S.n)
+    stats[:, S.min : S.min + L.N_OUT] = np.inf
+    stats[:, S.max : S.max + L.N_OUT] = -np.inf
+    hist = padded(Vt, L.HIST.n)
     if h0 is not None:
-        hist[:, :L.N_HIST] = h0
+        hist[:, :L.HIST.n] = h0
     else:
-        hist[:, L.H_STATE] = 1.0
-        hist[:, L.H_LIFTED] = (u[:, L.Q_PED] > 0).astype(float)
+        for f in FAULTS:
+            f.start_history(hist, u, L)
     u_pad, v_pad, fnl_pad = padded(Vt, n), padded(Vt, n), padded(Vt, L.N_NL)
     u_pad[:, :n], v_pad[:, :n], fnl_pad[:, :L.N_NL] = u, vel, fnl
     n_rec = max(int(record.sum()), 1)
     return Batch(par=np.ascontiguousarray(par), ipar=np.ascontiguousarray(ipar), ops=ops,
                  u=u_pad, v=v_pad, ustar=padded(Vt, n), fnl=fnl_pad, hist=hist,
                  stats=stats,
-                 rec=np.zeros((n_rec, settings.samples_per_rev, L.N_REC)), steps=steps,
+                 rec=np.zeros((n_rec, settings.samples_per_rev, L.REC.n)), steps=steps,
                  transient=transient, rec_slots=rec_slots, n_variants=V,
                  extra={"f_res_hz": f_res, "dt": dt, "u0": u[:V].copy(), "v0": vel[:V].copy()})
 
 
+@dataclass(frozen=True)
+class PackContext:
+    """What a fault's ``pack`` may need besides the variant table: the linear part, each
+    row's speed Omega (rad/s) and step dt (s), the rub's direction, the settings."""
+
+    lin: LinearPart
+    omega: np.ndarray
+    dt: np.ndarray
+    direction: str
+    settings: IntegrationSettings
+
+
 def _parameters(table, lin, omega, dt, steps, direction, settings):
-    """The per-row scalars ``par`` and switches ``ipar`` (``kernels.layout``)."""
+    """The per-row scalars ``par`` and switches ``ipar`` (``kernels.layout``): the engine's,
+    then each fault's own (``pack`` of ``ensemble.faults.FAULTS``)."""
     V = len(table)
-    loose = table["looseness"].to_numpy(bool)
-    n_idx, t_idx, n_sign, s_sign = axes(direction)
-    surf = table["slip"].map({"nodal": SLIP_NODAL, "surface": SLIP_SURFACE}).to_numpy()
-    law = np.where(~loose, HEALTHY, table["pedestal_law"].map(
-        {"exact": EXACT, "simplified": SIMPLIFIED}).to_numpy())
-    par = np.zeros((V, L.N_PAR))
-    par[:, L.P_OMEGA] = omega
-    par[:, L.P_DT] = dt
-    par[:, L.P_STOP] = table["gap"].to_numpy(float) + n_sign * lin.q_static[n_idx]
-    par[:, L.P_EPS_N] = table["eps_N"].to_numpy(float)
-    par[:, L.P_EPS_T] = table["eps_T"].to_numpy(float)
-    par[:, L.P_C_RUB] = table["c_rub"].to_numpy(float)
-    par[:, L.P_MU] = table["mu"].to_numpy(float)
-    par[:, L.P_K_B] = lin.k_base
-    par[:, L.P_C_B] = lin.c_base
-    par[:, L.P_K_B1] = table["k_b1"].to_numpy(float)
-    par[:, L.P_C_B1] = table["c_b1"].to_numpy(float)
-    par[:, L.P_K_B2] = table["k_b2"].to_numpy(float)
-    par[:, L.P_DELTA_1] = table["delta_1"].to_numpy(float)
-    par[:, L.P_BETA_S] = lin.beta_s
-    par[:, L.P_SURF] = np.where(surf == SLIP_SURFACE, s_sign * lin.rub_radius * omega * dt, 0.0)
-    par[:, L.P_NEWTON_TOL] = settings.newton_tol
-    par[:, L.P_DIV_LIMIT] = settings.divergence_limit
-    par[:, L.P_AUG_TOL] = settings.augmented_tol
-    ipar = np.zeros((V, L.N_IPAR), dtype=np.int32)
-    ipar[:, L.I_RUB] = table["rub"].to_numpy(bool)
-    ipar[:, L.I_LAW] = law
-    ipar[:, L.I_N_IDX] = n_idx
-    ipar[:, L.I_T_IDX] = t_idx
-    ipar[:, L.I_N_SIGN] = int(n_sign)
-    ipar[:, L.I_STEPS] = steps
-    ipar[:, L.I_DECIM] = steps // settings.samples_per_rev
-    ipar[:, L.I_ACTIVE] = 1
-    ipar[:, L.I_MAX_IT] = settings.newton_max_iter
-    ipar[:, L.I_AUG] = settings.augmented
-    ipar[:, L.I_SWITCH] = (L.SWITCH_LOCATED if settings.switching == "located"
-                           else L.SWITCH_ENDPOINT)
-    ipar[:, L.I_REC] = -1
+    P, IP = L.PAR, L.IPAR
+    par = np.zeros((V, P.n))
+    par[:, P.omega] = omega
+    par[:, P.dt] = dt
+    par[:, P.newton_tol] = settings.newton_tol
+    par[:, P.div_limit] = settings.divergence_limit
+    ipar = np.zeros((V, IP.n), dtype=np.int32)
+    ipar[:, IP.steps] = steps
+    ipar[:, IP.decim] = steps // settings.samples_per_rev
+    ipar[:, IP.active] = 1
+    ipar[:, IP.max_it] = settings.newton_max_iter
+    ipar[:, IP.switch] = (L.SWITCH_LOCATED if settings.switching == "located"
+                          else L.SWITCH_ENDPOINT)
+    ipar[:, IP.rec] = -1
+    ctx = PackContext(lin, omega, dt, direction, settings)
+    for f in FAULTS:
+        f.pack(table, ctx, par, ipar, L)
     return par, ipar

@@ -36,6 +36,7 @@ from .starts import States
 from .variants import prepare
 
 OUT_Q = list(L.Q_OUT)  # rub y, z; pedestal bearing y, z; y_p (ensemble.model.channels)
+IP, S = L.IPAR, L.STATS
 
 
 def _threadpool_limit():
@@ -134,21 +135,21 @@ class Ensemble:
         V = batch.n_variants
         win = settle.Windows(batch.transient[:V], s, N_POINCARE)
         n_rec = int((batch.rec_slots >= 0).sum())
-        histories = np.full((n_rec, s.record_revs, s.samples_per_rev, L.N_REC), np.nan)
-        omega = batch.par[:V, L.P_OMEGA]
+        histories = np.full((n_rec, s.record_revs, s.samples_per_rev, L.REC.n), np.nan)
+        omega = batch.par[:V, L.PAR.omega]
         both = (lambda a: np.concatenate([a, a])) if s.twin else (lambda a: a)
         r = 0
         with _threadpool_limit():
             while not win.done.all():
-                live = both(~win.done) & (batch.stats[:, L.S_DIVERGED] == 0)
+                live = both(~win.done) & (batch.stats[:, S.diverged] == 0)
                 if s.twin:
                     live[V:] &= live[:V]  # a twin stops with its variant
-                batch.ipar[:, L.I_ACTIVE] = live
+                batch.ipar[:, IP.active] = live
                 w_all = win.position(r)
-                batch.ipar[:, L.I_ACC] = both(w_all) >= 0
+                batch.ipar[:, IP.acc] = both(w_all) >= 0
                 hw_all = win.history_index(w_all)
                 slots = np.where(hw_all >= 0, batch.rec_slots, -1)
-                batch.ipar[:V, L.I_REC] = slots
+                batch.ipar[:V, IP.rec] = slots
                 step(batch)
                 idx = np.flatnonzero(live[:V] & (w_all >= 0) & (w_all < win.length))
                 w, hw = w_all[idx], hw_all[idx]
@@ -157,13 +158,13 @@ class Ensemble:
                         if s.twin else None)
                 win.store(idx, w, state, logs)
                 # A variant that diverged writes no more history: keep its NaN prefill.
-                rec_now = (slots[idx] >= 0) & (batch.stats[idx, L.S_DIVERGED] == 0)
+                rec_now = (slots[idx] >= 0) & (batch.stats[idx, S.diverged] == 0)
                 histories[slots[idx][rec_now], hw[rec_now]] = batch.rec[slots[idx][rec_now]]
-                win.done |= batch.stats[:V, L.S_DIVERGED] > 0
+                win.done |= batch.stats[:V, S.diverged] > 0
                 ended = idx[(w == win.length[idx] - 1) & ~win.done[idx]]
                 st = batch.stats[ended]
-                again = win.settle(r, ended, st[:, L.S_MAX:L.S_MAX + 5]
-                                   - st[:, L.S_MIN:L.S_MIN + 5], omega)
+                again = win.settle(r, ended, st[:, S.max:S.max + L.N_OUT]
+                                   - st[:, S.min:S.min + L.N_OUT], omega)
                 self._new_window(batch, again, V if s.twin else None)
                 r += 1
                 if progress is not None:
@@ -173,7 +174,7 @@ class Ensemble:
             self._start_columns(res.table, batch)
         n, V = self.linear.M.shape[0], len(table)
         final = States(batch.u[:V, :n].copy(), batch.v[:V, :n].copy(),
-                       batch.fnl[:V, :L.N_NL].copy(), batch.hist[:V, :L.N_HIST].copy())
+                       batch.fnl[:V, :L.N_NL].copy(), batch.hist[:V, :L.HIST.n].copy())
         res = verify.split(res) if s.verify else res
         res.final = final
         return res
@@ -193,30 +194,31 @@ class Ensemble:
             return
         rows = np.concatenate([rows, rows + n_main]) if n_main is not None else rows
         st = batch.stats
-        for c in (L.S_STEPS, L.S_CONTACT, L.S_STICK, L.S_IMPACTS, L.S_F_N_MAX, L.S_LIFT,
-                  L.S_BASE_CONTACTS):
+        for c in L.WINDOW_STATS:
             st[rows, c] = 0.0
-        st[rows, L.S_MIN:L.S_MIN + 5] = np.inf
-        st[rows, L.S_MAX:L.S_MAX + 5] = -np.inf
+        st[rows, S.min:S.min + L.N_OUT] = np.inf
+        st[rows, S.max:S.max + L.N_OUT] = -np.inf
 
     @staticmethod
     def _renormalise_twins(batch, V, d0, idx, live) -> np.ndarray:
         """Separation of each twin (retained DOFs, velocities / Omega) rescaled to d0;
         returns ln(d / d0) of rows idx (NaN where a variant or its twin stopped)."""
-        omega = batch.par[:V, L.P_OMEGA][:, None]
+        omega = batch.par[:V, L.PAR.omega][:, None]
         du = batch.u[V:] - batch.u[:V]
         dv = batch.v[V:] - batch.v[:V]
         d = np.sqrt(np.sum(du[:, OUT_Q] ** 2, axis=1) + np.sum((dv[:, OUT_Q] / omega) ** 2,
                                                                 axis=1))
-        calm = batch.stats[:, L.S_DIVERGED] == 0  # after this revolution's launch
+        calm = batch.stats[:, S.diverged] == 0  # after this revolution's launch
         ok = live[:V] & live[V:] & calm[:V] & calm[V:] & (d > 0) & np.isfinite(d)
         logs = np.where(ok[idx], np.log(np.where(d[idx] > 0, d[idx], 1.0) / d0), np.nan)
         fac = np.where(ok, d0 / np.where(ok, d, 1.0), 1.0)[:, None]
         # The whole twin state is pulled back along its separation, its carried fault force
-        # and friction force too, so that it stays consistent with its displacements.
+        # and the faults' TWIN_SCALED history (the friction force) too, so that it stays
+        # consistent with its displacements.
         batch.u[V:] = batch.u[:V] + du * fac
         batch.v[V:] = batch.v[:V] + dv * fac
         batch.fnl[V:] = batch.fnl[:V] + (batch.fnl[V:] - batch.fnl[:V]) * fac
-        ft = batch.hist[:, L.H_F_T]
-        ft[V:] = ft[:V] + (ft[V:] - ft[:V]) * fac[:, 0]
+        for c in L.TWIN_SCALED:
+            h = batch.hist[:, c]
+            h[V:] = h[:V] + (h[V:] - h[:V]) * fac[:, 0]
         return logs

@@ -33,10 +33,18 @@ import pandas as pd
 from kernels import layout as L
 
 from .. import __version__
+from ..faults import FAULTS
 from ..model.channels import Channels
 from .starts import States
 
 N_POINCARE = 10  # Poincare channels: five displacements and their velocities
+S = L.STATS
+
+
+def _taichi_version() -> str:
+    import taichi as ti
+
+    return ".".join(str(v) for v in ti.__version__)
 
 
 @dataclass
@@ -62,35 +70,26 @@ class Results:
         out["rub_node"] = ch.rub_node
         out["pedestal_bearing_node"] = ch.bearing_node
         planned, transient, length = win.planned, win.start, win.length
-        steps_rec = np.where(st[:, L.S_STEPS] > 0, st[:, L.S_STEPS], np.nan)
         out["steps_per_rev"] = batch.steps[:V]
         out["dt_s"] = batch.extra["dt"]
         out["transient_revs"] = transient
         out["transient_planned_revs"] = planned
         out["settle_windows"] = win.windows
         out["record_revs"] = length
-        out["contact_fraction"] = st[:, L.S_CONTACT] / steps_rec
-        out["stick_fraction"] = np.where(st[:, L.S_CONTACT] > 0, st[:, L.S_STICK]
-                                         / np.maximum(st[:, L.S_CONTACT], 1), np.nan)
-        out["impacts_per_rev"] = st[:, L.S_IMPACTS] / length
-        out["max_normal_force_N"] = st[:, L.S_F_N_MAX]
-        out["rub_contact"] = st[:, L.S_CONTACT] > 0
-        n_idx, sign = int(batch.ipar[0, L.I_N_IDX]), float(batch.ipar[0, L.I_N_SIGN])
-        reach = st[:V, L.S_MAX + n_idx] if sign > 0 else -st[:V, L.S_MIN + n_idx]
-        out["max_penetration_m"] = np.where(out["rub"], np.maximum(
-            reach - batch.par[:V, L.P_STOP], 0.0), np.nan)
-        out["liftoff_fraction"] = st[:, L.S_LIFT] / steps_rec
-        out["base_contacts_per_rev"] = st[:, L.S_BASE_CONTACTS] / length
+        measured = []  # a diverged variant's are blanked
+        for f in FAULTS:
+            for col, val in f.results(st, batch, table, length, L).items():
+                out[col] = val
+                if np.asarray(val).dtype.kind == "f":
+                    measured.append(col)
         for c, col in enumerate(ch.pp_columns):
-            out[col] = st[:, L.S_MAX + c] - st[:, L.S_MIN + c]
-        diverged = st[:, L.S_DIVERGED] > 0
+            out[col] = st[:, S.max + c] - st[:, S.min + c]
+            measured.append(col)
+        diverged = st[:, S.diverged] > 0
         out["diverged"] = diverged
-        out["newton_failures"] = st[:, L.S_NEWTON_FAIL].astype(np.int64)
-        out["newton_iters_mean"] = st[:, L.S_NEWTON_ITERS] / np.maximum(st[:, L.S_ALL_STEPS], 1)
+        out["newton_failures"] = st[:, S.newton_fail].astype(np.int64)
+        out["newton_iters_mean"] = st[:, S.newton_iters] / np.maximum(st[:, S.all_steps], 1)
         # A diverged variant has no meaningful window: blank its measures, keep the flag.
-        measured = [c for c in out.columns if c.startswith(("pp_", "contact_", "stick_",
-                                                            "impacts_", "max_",
-                                                            "liftoff_", "base_contacts"))]
         out.loc[diverged, measured] = np.nan
         poincare = win.poincare
         poincare[diverged] = np.nan
@@ -99,11 +98,11 @@ class Results:
         hist = {}
         ids = table["variant_id"].to_numpy()
         for k in np.flatnonzero((batch.rec_slots[:V] >= 0) & ~diverged):
-            h = histories[batch.rec_slots[k]].reshape(-1, L.N_REC)
+            h = histories[batch.rec_slots[k]].reshape(-1, L.REC.n)
             n = h.shape[0]
-            dt_sample = 2 * np.pi / batch.par[k, L.P_OMEGA] / s.samples_per_rev
+            dt_sample = 2 * np.pi / batch.par[k, L.PAR.omega] / s.samples_per_rev
             t0 = (transient[k] + length[k] - s.record_revs) * 2 * np.pi / batch.par[
-                k, L.P_OMEGA]
+                k, L.PAR.omega]
             frame = pd.DataFrame(h, columns=ch.history)
             frame.insert(0, "t_s", t0 + dt_sample * np.arange(1, n + 1))
             frame["state"] = frame["state"].round().astype("Int8")
@@ -121,6 +120,7 @@ class Results:
             **ch.roles(),
             "backend": engine.backend,
             "arch": engine.arch,
+            "taichi_version": _taichi_version(),
             "reading": ("gravity on: rub gap measured from the static equilibrium, the "
                         "pedestal starts pressed on its base" if s.gravity else
                         "no gravity (the source's reading): the load is the unbalance alone; "

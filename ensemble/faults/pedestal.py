@@ -30,8 +30,8 @@ Two step treatments (``IntegrationSettings.switching``):
   across the damping jump c_b + beta k_b = 19 kN s/m pressed, 127 N s/m lifted at kappa = 4
   can have no root with the end branch). First order at a switch.
 
-Vectorised over variants; their Taichi twins (``*_ti``, the same laws for one variant) are at
-the end of this module.
+The laws are vectorised over variants; their Taichi twins (``*_ti``, the same laws for one
+variant) follow them, then what the engine needs to carry the pedestal (``ensemble.faults``).
 """
 
 from dataclasses import dataclass
@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 import taichi as ti
 
-from kernels.layout import EXACT, HEALTHY, SIMPLIFIED  # noqa: F401 (re-exported)
+HEALTHY, EXACT, SIMPLIFIED = 0, 1, 2  # the laws of the module doc
 
 LAWS = {"exact": EXACT, "simplified": SIMPLIFIED}
 
@@ -236,3 +236,128 @@ def pedestal_step_force_ti(  # noqa: PLR0913
     lifted = 1.0 if (y1 > 0.0 and law != HEALTHY) else 0.0
     event = 1.0 if b0 != b1 else 0.0
     return ti.Vector([fk + dd / dt, dfk + c_end / dt, lifted, event], dt=ti.f64)
+
+
+# -- the pedestal in the engine (ensemble.faults) --------------------------------------------
+PAR = ("k_b", "c_b", "k_b1", "c_b1", "k_b2", "delta_1", "beta_s")  # N/m, N s/m, m, s
+IPAR = ("law",)  # HEALTHY, EXACT or SIMPLIFIED
+HIST = ("lifted",)  # 1 while y_p > 0 (lifted off its base)
+STATS = ("lift", "base_contacts")  # lifted steps, landings on the base
+EXTRA = ("lifted",)
+EXTRA_START = (0.0,)
+RECORD = ()  # y_p is an output DOF already
+TWIN_SCALED = ()
+
+
+def pack(table, ctx, par, ipar, lay) -> None:
+    """The pedestal's columns: the base (from the rotor file), the loosened bolts (per
+    variant) and its law (HEALTHY without looseness)."""
+    P = lay.PAR
+    loose = table["looseness"].to_numpy(bool)
+    par[:, P.k_b] = ctx.lin.k_base
+    par[:, P.c_b] = ctx.lin.c_base
+    par[:, P.k_b1] = table["k_b1"].to_numpy(float)
+    par[:, P.c_b1] = table["c_b1"].to_numpy(float)
+    par[:, P.k_b2] = table["k_b2"].to_numpy(float)
+    par[:, P.delta_1] = table["delta_1"].to_numpy(float)
+    par[:, P.beta_s] = ctx.lin.beta_s
+    ipar[:, lay.IPAR.law] = np.where(~loose, HEALTHY, table["pedestal_law"].map(LAWS).to_numpy())
+
+
+def start_history(hist, u, lay) -> None:
+    """Lifted where the start has y_p > 0."""
+    hist[:, lay.HIST.lifted] = (u[:, lay.Q_PED] > 0).astype(float)
+
+
+@ti.func
+# Many arguments on purpose: Taichi functions take their arrays one by one.
+def located_ti(k, x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa: PLR0913
+               ipar: ti.template(), hist: ti.template(), lay: ti.template()):
+    """Adds 2 x the step's mean base force along y_p(xo) -> y_p(x) (``pedestal_step_force``)
+    to g and its derivative to J."""
+    q = lay.Q_PED
+    p = pedestal_step_force_ti(xo[q], x[q], par[k, lay.PAR.dt], ipar[k, lay.IPAR.law],
+                               par[k, lay.PAR.k_b], par[k, lay.PAR.c_b], par[k, lay.PAR.k_b1],
+                               par[k, lay.PAR.c_b1], par[k, lay.PAR.k_b2],
+                               par[k, lay.PAR.delta_1], par[k, lay.PAR.beta_s])
+    g[q] += 2.0 * p[0]
+    J[q, q] += 2.0 * p[1]
+    extra[lay.EXTRA.lifted] = p[2]
+    return g, J, extra
+
+
+@ti.func
+# Many arguments on purpose: Taichi functions take their arrays one by one.
+def endpoint_ti(k, x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa: PLR0913
+                ipar: ti.template(), hist: ti.template(), lay: ti.template()):
+    """Adds the base force at the step's end (damping branch of the step's start) to g and
+    its derivative, the damping's included, to J."""
+    dvdx = 2.0 / par[k, lay.PAR.dt]
+    xd = dvdx * (x - xo) - vo
+    q = lay.Q_PED
+    p = pedestal_force_ti(x[q], xd[q], xo[q], ipar[k, lay.IPAR.law], par[k, lay.PAR.k_b],
+                          par[k, lay.PAR.c_b], par[k, lay.PAR.k_b1], par[k, lay.PAR.c_b1],
+                          par[k, lay.PAR.k_b2], par[k, lay.PAR.delta_1], par[k, lay.PAR.beta_s])
+    g[q] += p[0]
+    J[q, q] += p[1] + p[2] * dvdx
+    extra[lay.EXTRA.lifted] = p[3]
+    return g, J, extra
+
+
+@ti.func
+def accumulate_ti(k, extra, stats: ti.template(), hist: ti.template(), lay: ti.template()):
+    """Window counts: lifted steps, and landings (lifted before, pressed now)."""
+    if extra[lay.EXTRA.lifted] > 0.5:
+        stats[k, lay.STATS.lift] += 1.0
+    elif hist[k, lay.HIST.lifted] > 0.5:
+        stats[k, lay.STATS.base_contacts] += 1.0
+
+
+@ti.func
+def carry_ti(k, extra, lam: ti.f64, hist: ti.template(), lay: ti.template()):
+    hist[k, lay.HIST.lifted] = extra[lay.EXTRA.lifted]
+
+
+# Many arguments on purpose: the same inputs as located_ti, for a group of variants.
+def located_np(p, ip, h, x, xo, vo, lam, g, J, extra, lay) -> None:  # noqa: PLR0913
+    """``located_ti`` for a group of variants, in place on g, J and extra."""
+    P, q = lay.PAR, lay.Q_PED
+    r = pedestal_step_force(xo[:, q], x[:, q], p[:, P.dt], ip[:, lay.IPAR.law], p[:, P.k_b],
+                            p[:, P.c_b], p[:, P.k_b1], p[:, P.c_b1], p[:, P.k_b2],
+                            p[:, P.delta_1], p[:, P.beta_s])
+    g[:, q] += 2 * r.F
+    J[:, q, q] += 2 * r.dF_dy1
+    extra[:, lay.EXTRA.lifted] = r.lifted
+
+
+# Many arguments on purpose: the same inputs as endpoint_ti, for a group of variants.
+def endpoint_np(p, ip, h, x, xo, vo, lam, g, J, extra, lay) -> None:  # noqa: PLR0913
+    """``endpoint_ti`` for a group of variants, in place on g, J and extra."""
+    P, q = lay.PAR, lay.Q_PED
+    dvdx = 2.0 / p[:, P.dt]
+    xd = dvdx[:, None] * (x - xo) - vo
+    r = pedestal_force(x[:, q], xd[:, q], xo[:, q], ip[:, lay.IPAR.law], p[:, P.k_b],
+                       p[:, P.c_b], p[:, P.k_b1], p[:, P.c_b1], p[:, P.k_b2], p[:, P.delta_1],
+                       p[:, P.beta_s])
+    g[:, q] += r.F
+    J[:, q, q] += r.dF_dy + r.dF_dv * dvdx
+    extra[:, lay.EXTRA.lifted] = r.lifted
+
+
+# Many arguments on purpose: the counts' arrays and the rows they go to.
+def accumulate_np(stats, hist, k, ka, ex, a, lay) -> None:  # noqa: PLR0913
+    """``accumulate_ti`` for rows k (extras ex), counted where a (rows ka = k[a])."""
+    lifted = ex[:, lay.EXTRA.lifted] > 0.5
+    stats[ka, lay.STATS.lift] += lifted[a]
+    stats[ka, lay.STATS.base_contacts] += (~lifted & (hist[k, lay.HIST.lifted] > 0.5))[a]
+
+
+def carry_np(hist, k, ex, lay) -> None:
+    hist[k, lay.HIST.lifted] = ex[:, lay.EXTRA.lifted]
+
+
+def results(stats, batch, table, length, lay) -> dict:
+    """The pedestal's columns of the results table, over the window (``length`` revs)."""
+    steps = np.where(stats[:, lay.STATS.steps] > 0, stats[:, lay.STATS.steps], np.nan)
+    return {"liftoff_fraction": stats[:, lay.STATS.lift] / steps,
+            "base_contacts_per_rev": stats[:, lay.STATS.base_contacts] / length}

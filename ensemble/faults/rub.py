@@ -32,9 +32,9 @@ Two step treatments (``IntegrationSettings.switching``):
   step then uses the trapezoid of the forces at its two ends, which misplaces a switch by
   up to a step.
 
-All functions are vectorised over variants (NumPy arrays of equal shape).
-Vectorised over variants; their Taichi twins (``*_ti``, the same laws for one variant) are at
-the end of this module.
+The laws are vectorised over variants (NumPy arrays of equal shape); their Taichi twins
+(``*_ti``, the same laws for one variant) follow them, then what the engine needs to carry
+the rub (``ensemble.faults``: its columns, packing, step forces, counts and results).
 """
 
 from dataclasses import dataclass
@@ -42,7 +42,11 @@ from dataclasses import dataclass
 import numpy as np
 import taichi as ti
 
-from kernels.layout import AT_LIMIT, NO_CONTACT, SLIDING, STICKING  # noqa: F401 (re-exported)
+NO_CONTACT, SLIDING, STICKING = 1, 2, 3  # contact states, coded as in the source
+IN_CONTACT = NO_CONTACT + 0.5  # a state (stored as a float) above this touches the stop
+STICK = SLIDING + 0.5  # a state above this sticks
+# Located step: |F_T| within this relative distance of mu F_N counts as on the limit
+AT_LIMIT = 1e-9
 
 SLIP_NODAL, SLIP_SURFACE = 0, 1  # delta_g_T = delta x_t  |  delta x_t + s R Omega dt
 
@@ -304,3 +308,275 @@ def rub_step_force_ti(  # noqa: PLR0913
             else:
                 out[8] = -0.5 * eps_t
     return out
+
+
+# -- the rub in the engine (ensemble.faults) -------------------------------------------------
+PAR = ("stop", "eps_n", "eps_t", "c_rub", "mu", "surf", "aug_tol")  # stop: g0 from q = 0 (m)
+IPAR = ("rub", "n_idx", "t_idx", "n_sign", "aug")  # aug: augmented-Lagrangian passes
+HIST = ("f_t", "lam", "state", "f_n")  # friction force, lambda_N, contact state, F_N
+STATS = ("contact", "stick", "impacts", "f_n_max")
+EXTRA = ("f_n", "f_t", "state")
+EXTRA_START = (0.0, 0.0, NO_CONTACT)
+RECORD = (("f_n", "F_N"), ("f_t", "F_T"), ("state", "state"))
+TWIN_SCALED = ("f_t",)  # the carried friction force follows the twin's displacements
+
+
+def pack(table, ctx, par, ipar, lay) -> None:
+    """The rub's columns: the stop g0 (from the static equilibrium with gravity), the
+    penalties and friction, the slip of the surface per step (m), the contact axes."""
+    P, I = lay.PAR, lay.IPAR
+    n_idx, t_idx, n_sign, s_sign = axes(ctx.direction)
+    surf = table["slip"].map({"nodal": SLIP_NODAL, "surface": SLIP_SURFACE}).to_numpy()
+    par[:, P.stop] = table["gap"].to_numpy(float) + n_sign * ctx.lin.q_static[n_idx]
+    par[:, P.eps_n] = table["eps_N"].to_numpy(float)
+    par[:, P.eps_t] = table["eps_T"].to_numpy(float)
+    par[:, P.c_rub] = table["c_rub"].to_numpy(float)
+    par[:, P.mu] = table["mu"].to_numpy(float)
+    par[:, P.surf] = np.where(surf == SLIP_SURFACE,
+                              s_sign * ctx.lin.rub_radius * ctx.omega * ctx.dt, 0.0)
+    par[:, P.aug_tol] = ctx.settings.augmented_tol
+    ipar[:, I.rub] = table["rub"].to_numpy(bool)
+    ipar[:, I.n_idx] = n_idx
+    ipar[:, I.t_idx] = t_idx
+    ipar[:, I.n_sign] = int(n_sign)
+    ipar[:, I.aug] = ctx.settings.augmented
+
+
+def start_history(hist, u, lay) -> None:
+    """Out of contact at the start."""
+    hist[:, lay.HIST.state] = NO_CONTACT
+
+
+@ti.func
+def _step_means_ti(xn0: ti.f64, xn1: ti.f64, slip: ti.f64, k, lam: ti.f64, par: ti.template(),
+                   hist: ti.template(), lay: ti.template()):
+    return rub_step_force_ti(xn0, xn1, slip, hist[k, lay.HIST.f_t], lam,
+                             par[k, lay.PAR.stop], par[k, lay.PAR.eps_n],
+                             par[k, lay.PAR.eps_t], par[k, lay.PAR.c_rub],
+                             par[k, lay.PAR.mu], par[k, lay.PAR.dt])
+
+
+@ti.func
+# Many arguments on purpose: Taichi functions take their arrays one by one.
+def located_ti(k, x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa: PLR0913
+               ipar: ti.template(), hist: ti.template(), lay: ti.template()):
+    """Adds 2 x the step's mean rub force along xo -> x to g (+sg F_N on the normal DOF,
+    -F_T on the tangential one) and its derivative to J: analytic where no switch falls
+    inside the step, else by forward differences (the mean is continuous and piecewise
+    smooth in x); the extras are the forces and state at the step's end."""
+    if ipar[k, lay.IPAR.rub] == 1:
+        ni = ipar[k, lay.IPAR.n_idx]
+        t = ipar[k, lay.IPAR.t_idx]
+        sg = ti.cast(ipar[k, lay.IPAR.n_sign], ti.f64)
+        xn0 = sg * xo[ni]
+        xn1 = sg * x[ni]
+        slip = x[t] - xo[t] + par[k, lay.PAR.surf]
+        r = _step_means_ti(xn0, xn1, slip, k, lam, par, hist, lay)
+        dfn = r[6]
+        dft_n = r[7]
+        dft_t = r[8]
+        if r[5] > 0.5:  # a switch inside the step: forward differences
+            h = 1e-8 * (ti.abs(xn1 - xn0) + ti.abs(slip)) + 1e-15
+            rn = _step_means_ti(xn0, xn1 + h, slip, k, lam, par, hist, lay)
+            rt = _step_means_ti(xn0, xn1, slip + h, k, lam, par, hist, lay)
+            dfn = (rn[0] - r[0]) / h
+            dft_n = (rn[1] - r[1]) / h
+            dft_t = (rt[1] - r[1]) / h
+        g[ni] += 2.0 * sg * r[0]
+        g[t] -= 2.0 * r[1]
+        J[ni, ni] += 2.0 * dfn
+        J[t, ni] -= 2.0 * sg * dft_n
+        J[t, t] -= 2.0 * dft_t
+        extra[lay.EXTRA.f_n] = r[2]
+        extra[lay.EXTRA.f_t] = r[3]
+        extra[lay.EXTRA.state] = r[4]
+    return g, J, extra
+
+
+@ti.func
+# Many arguments on purpose: Taichi functions take their arrays one by one.
+def endpoint_ti(k, x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa: PLR0913
+                ipar: ti.template(), hist: ti.template(), lay: ti.template()):
+    """Adds the rub force at the step's end (x, velocity 2 / dt (x - xo) - vo) to g and its
+    derivative, the damping's included, to J."""
+    if ipar[k, lay.IPAR.rub] == 1:
+        dvdx = 2.0 / par[k, lay.PAR.dt]
+        xd = dvdx * (x - xo) - vo
+        ni = ipar[k, lay.IPAR.n_idx]
+        t = ipar[k, lay.IPAR.t_idx]
+        sg = ti.cast(ipar[k, lay.IPAR.n_sign], ti.f64)
+        slip = x[t] - xo[t] + par[k, lay.PAR.surf]
+        r = rub_force_ti(sg * x[ni], sg * xd[ni], slip, hist[k, lay.HIST.f_t], lam,
+                         par[k, lay.PAR.stop], par[k, lay.PAR.eps_n],
+                         par[k, lay.PAR.eps_t], par[k, lay.PAR.c_rub], par[k, lay.PAR.mu],
+                         dvdx)
+        g[ni] += sg * r[0]
+        g[t] -= r[1]
+        J[ni, ni] += r[3]
+        J[t, ni] -= sg * r[4]
+        J[t, t] -= r[5]
+        extra[lay.EXTRA.f_n] = r[0]
+        extra[lay.EXTRA.f_t] = r[1]
+        extra[lay.EXTRA.state] = r[2]
+    return g, J, extra
+
+
+@ti.func
+def passes_ti(k, ipar: ti.template(), lay: ti.template()):
+    """Augmented-Lagrangian passes of variant k (0: the pure penalty law)."""
+    return ipar[k, lay.IPAR.aug]
+
+
+@ti.func
+# Many arguments on purpose: Taichi functions take their arrays one by one.
+def augment_ti(k, x, extra, lam: ti.f64, aug, HNN, par: ti.template(),  # noqa: PLR0913
+               ipar: ti.template(), lay: ti.template()):
+    """After pass ``aug`` of the Newton solve: the next lambda_N and 1 if another pass is
+    needed, else (lam, 0).
+
+    Uzawa's update lambda += eps_N g converges by eps_N H_nn / (1 + eps_N H_nn) per pass
+    (3 % here: the step's inertia 4 M / dt^2 dwarfs eps_N); with the step's own contact
+    stiffness 1 / H_nn + eps_N it is exact for the normal DOF alone and takes a pass or two
+    with the coupling. The located step's mean force holds lambda_N over the whole step, so
+    there the correction is halved. Both ways: a multiplier carried from the last step that
+    pushes the rotor off the stop (pen < 0 with F_N > 0) is lowered again."""
+    ni = ipar[k, lay.IPAR.n_idx]
+    pen = ti.cast(ipar[k, lay.IPAR.n_sign], ti.f64) * x[ni] - par[k, lay.PAR.stop]
+    f_n = extra[lay.EXTRA.f_n]
+    new = lam
+    again = 0
+    if f_n > 0.0 and ti.abs(pen) > par[k, lay.PAR.aug_tol] and aug < ipar[k, lay.IPAR.aug]:
+        if ipar[k, lay.IPAR.switch] == lay.SWITCH_LOCATED:
+            new = ti.max(0.0, 0.5 * (lam + f_n) + 0.5 * pen / HNN[ni, ni])
+        else:
+            new = ti.max(0.0, f_n + pen / HNN[ni, ni])
+        again = 1
+    return new, again
+
+
+@ti.func
+def release_ti(extra, lam: ti.f64, lay: ti.template()) -> ti.f64:
+    """lambda_N after the step: none out of contact."""
+    out = lam
+    if extra[lay.EXTRA.f_n] <= 0.0:
+        out = 0.0
+    return out
+
+
+@ti.func
+def accumulate_ti(k, extra, stats: ti.template(), hist: ti.template(), lay: ti.template()):
+    """Window counts: steps in contact, contact onsets (impacts), sticking steps, max F_N."""
+    if extra[lay.EXTRA.state] > IN_CONTACT:
+        stats[k, lay.STATS.contact] += 1.0
+        if hist[k, lay.HIST.state] < IN_CONTACT:
+            stats[k, lay.STATS.impacts] += 1.0
+    if extra[lay.EXTRA.state] > STICK:
+        stats[k, lay.STATS.stick] += 1.0
+    stats[k, lay.STATS.f_n_max] = ti.max(stats[k, lay.STATS.f_n_max], extra[lay.EXTRA.f_n])
+
+
+@ti.func
+def carry_ti(k, extra, lam: ti.f64, hist: ti.template(), lay: ti.template()):
+    hist[k, lay.HIST.f_t] = extra[lay.EXTRA.f_t]
+    hist[k, lay.HIST.f_n] = extra[lay.EXTRA.f_n]
+    hist[k, lay.HIST.state] = extra[lay.EXTRA.state]
+    hist[k, lay.HIST.lam] = lam
+
+
+def _means_np(p, xn0, xn1, slip, f_t_prev, lam, P):
+    return rub_step_force(xn0, xn1, slip, f_t_prev, lam, p[:, P.stop], p[:, P.eps_n],
+                          p[:, P.eps_t], p[:, P.c_rub], p[:, P.mu], p[:, P.dt])
+
+
+# Many arguments on purpose: the same inputs as located_ti, for a group of variants.
+def located_np(p, ip, h, x, xo, vo, lam, g, J, extra, lay) -> None:  # noqa: PLR0913
+    """``located_ti`` for a group of G variants (rows p, ip, h of par, ipar, hist), in place
+    on g (G, 3), J (G, 3, 3) and extra (G, EXTRA.n)."""
+    P, I, E = lay.PAR, lay.IPAR, lay.EXTRA
+    rows = np.arange(len(p))
+    ni, ti_, sg = ip[:, I.n_idx], ip[:, I.t_idx], ip[:, I.n_sign].astype(float)
+    on = ip[:, I.rub] == 1
+    xn0, xn1 = sg * xo[rows, ni], sg * x[rows, ni]
+    slip = x[rows, ti_] - xo[rows, ti_] + p[:, P.surf]
+    f_t_prev = h[:, lay.HIST.f_t]
+    r = _means_np(p, xn0, xn1, slip, f_t_prev, lam, P)
+    dfn, dft_n, dft_t = r.dFN_dxn, r.dFT_dxn, r.dFT_dxt
+    ev = r.event
+    if ev.any():
+        d = 1e-8 * (np.abs(xn1 - xn0) + np.abs(slip)) + 1e-15
+        rn = _means_np(p, xn0, xn1 + d, slip, f_t_prev, lam, P)
+        rt = _means_np(p, xn0, xn1, slip + d, f_t_prev, lam, P)
+        dfn = np.where(ev, (rn.F_N - r.F_N) / d, dfn)
+        dft_n = np.where(ev, (rn.F_T - r.F_T) / d, dft_n)
+        dft_t = np.where(ev, (rt.F_T - r.F_T) / d, dft_t)
+    g[rows, ni] += np.where(on, 2 * sg * r.F_N, 0.0)
+    g[rows, ti_] -= np.where(on, 2 * r.F_T, 0.0)
+    J[rows, ni, ni] += np.where(on, 2 * dfn, 0.0)
+    J[rows, ti_, ni] -= np.where(on, 2 * sg * dft_n, 0.0)
+    J[rows, ti_, ti_] -= np.where(on, 2 * dft_t, 0.0)
+    extra[:, E.f_n] = np.where(on, r.F_N_end, 0.0)
+    extra[:, E.f_t] = np.where(on, r.F_T_end, 0.0)
+    extra[:, E.state] = np.where(on, r.state, NO_CONTACT)
+
+
+# Many arguments on purpose: the same inputs as endpoint_ti, for a group of variants.
+def endpoint_np(p, ip, h, x, xo, vo, lam, g, J, extra, lay) -> None:  # noqa: PLR0913
+    """``endpoint_ti`` for a group of variants, in place (as ``located_np``)."""
+    P, I, E = lay.PAR, lay.IPAR, lay.EXTRA
+    dvdx = 2.0 / p[:, P.dt]
+    xd = dvdx[:, None] * (x - xo) - vo
+    rows = np.arange(len(p))
+    ni, ti_, sg = ip[:, I.n_idx], ip[:, I.t_idx], ip[:, I.n_sign].astype(float)
+    on = ip[:, I.rub] == 1
+    slip = x[rows, ti_] - xo[rows, ti_] + p[:, P.surf]
+    r = rub_force(sg * x[rows, ni], sg * xd[rows, ni], slip, h[:, lay.HIST.f_t], lam,
+                  p[:, P.stop], p[:, P.eps_n], p[:, P.eps_t], p[:, P.c_rub], p[:, P.mu], dvdx)
+    F_N, F_T = np.where(on, r.F_N, 0.0), np.where(on, r.F_T, 0.0)
+    g[rows, ni] += sg * F_N
+    g[rows, ti_] -= F_T
+    J[rows, ni, ni] += np.where(on, r.dFN_dxn, 0.0)
+    J[rows, ti_, ni] -= np.where(on, sg * r.dFT_dxn, 0.0)
+    J[rows, ti_, ti_] -= np.where(on, r.dFT_dxt, 0.0)
+    extra[:, E.f_n], extra[:, E.f_t] = F_N, F_T
+    extra[:, E.state] = np.where(on, r.state, NO_CONTACT)
+
+
+# Many arguments on purpose: the counts' arrays and the rows they go to.
+def accumulate_np(stats, hist, k, ka, ex, a, lay) -> None:  # noqa: PLR0913
+    """``accumulate_ti`` for rows k (extras ex), counted where a (rows ka = k[a])."""
+    S, E = lay.STATS, lay.EXTRA
+    contact, stick = ex[:, E.state] > IN_CONTACT, ex[:, E.state] > STICK
+    stats[ka, S.contact] += contact[a]
+    stats[ka, S.impacts] += (contact & (hist[k, lay.HIST.state] < IN_CONTACT))[a]
+    stats[ka, S.stick] += stick[a]
+    stats[ka, S.f_n_max] = np.maximum(stats[ka, S.f_n_max], ex[a, E.f_n])
+
+
+def carry_np(hist, k, ex, lay) -> None:
+    """``carry_ti`` for rows k; the NumPy step has no multiplier (pure penalty)."""
+    H, E = lay.HIST, lay.EXTRA
+    hist[k, H.f_t] = ex[:, E.f_t]
+    hist[k, H.f_n] = ex[:, E.f_n]
+    hist[k, H.state] = ex[:, E.state]
+    hist[k, H.lam] = 0.0
+
+
+def results(stats, batch, table, length, lay) -> dict:
+    """The rub's columns of the results table (``ensemble.engine.results``): over the
+    window of ``length`` revolutions (stats: the variants' rows)."""
+    S = lay.STATS
+    V = len(stats)
+    steps = np.where(stats[:, S.steps] > 0, stats[:, S.steps], np.nan)
+    contact = stats[:, S.contact]
+    n_idx, sign = int(batch.ipar[0, lay.IPAR.n_idx]), float(batch.ipar[0, lay.IPAR.n_sign])
+    reach = stats[:, S.max + n_idx] if sign > 0 else -stats[:, S.min + n_idx]
+    return {
+        "contact_fraction": contact / steps,
+        "stick_fraction": np.where(contact > 0, stats[:, S.stick] / np.maximum(contact, 1),
+                                   np.nan),
+        "impacts_per_rev": stats[:, S.impacts] / length,
+        "max_normal_force_N": stats[:, S.f_n_max],
+        "rub_contact": contact > 0,
+        "max_penetration_m": np.where(table["rub"], np.maximum(
+            reach - batch.par[:V, lay.PAR.stop], 0.0), np.nan),
+    }

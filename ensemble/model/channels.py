@@ -65,8 +65,11 @@ class Channels:
 
     @property
     def history(self) -> tuple[str, ...]:
-        """History channels (``kernels.layout`` R_*): displacements, F_N, F_T, state."""
-        return self.dofs + ("F_N", "F_T", "state")
+        """History channels (``kernels.layout.REC``): the output DOFs, then what the faults
+        record (``RECORD``: F_N, F_T, state of the rub)."""
+        from kernels.layout import RECORD
+
+        return self.dofs + tuple(channel for _, channel in RECORD)
 
     @property
     def pp_columns(self) -> list[str]:
