@@ -233,10 +233,12 @@ def diverged(x, lim: F64) -> ti.i32:
 def revolution(  # noqa: PLR0913
         par: ND2, ipar: IND2, P1: ND3, P2: ND3, H: ND3, wc: ND2, ws: ND2, wg: ND2,
         u: ND2, v: ND2, ustar: ND2, fnl: ND2, hist: ND2, stats: ND2, rec: ND3,
-        n: ti.template()):
-    """Advance every active variant by one revolution of its own IPAR.steps steps (``n``:
-    the reduced model's size, one compiled kernel per size): predict, solve the fault
-    DOFs, correct, count, carry the faults' history, record."""
+        revs: ti.i32, n: ti.template()):
+    """Advance every active variant by ``revs`` revolutions of its own IPAR.steps steps
+    (``n``: the reduced model's size, one compiled kernel per size): predict, solve the
+    fault DOFs, correct, count, carry the faults' history, record. The driver asks for
+    more than one revolution only when nothing is recorded or sampled in between (a
+    transient), so one launch need not wait on Python for each revolution."""
     ti.loop_config(block_dim=1)  # one variant a task, to the next free thread (runtime.py)
     for k in range(u.shape[0]):
         if ipar[k, IP.active] == 1:
@@ -251,22 +253,26 @@ def revolution(  # noqa: PLR0913
                 for b in ti.static(range(3)):
                     HNN[a, b] = H[op, a, b]
             fp = ti.Vector([fnl[k, 0], fnl[k, 1], fnl[k, 2]], dt=F64)
-            s = 0
-            while s < steps:
-                xs, uo, vo = predict(k, s, steps, fp, ipar, P1, P2, H, wc, ws, wg, u, v,
-                                     ustar, n)
-                x, g, extra, lam, converged, iters = solve_fault_dofs(k, xs, uo, vo, fp, HNN,
-                                                                      par, ipar, hist)
-                uout = correct(k, op, g, dvdx, H, u, v, ustar)
-                fp = g
-                accumulate(k, extra, iters, converged, uout, stats, hist, acc)
-                carry(k, extra, lam, hist)
-                if slot >= 0 and (s + 1) % decim == 0:
-                    record((s + 1) // decim - 1, uout, extra, rec, slot)
-                if diverged(x, par[k, P.div_limit]) == 1:
-                    stats[k, S.diverged] = 1.0
-                    ipar[k, IP.active] = 0
-                    s = steps
-                s += 1
+            rev = 0
+            while rev < revs:
+                s = 0
+                while s < steps:
+                    xs, uo, vo = predict(k, s, steps, fp, ipar, P1, P2, H, wc, ws, wg, u, v,
+                                         ustar, n)
+                    x, g, extra, lam, converged, iters = solve_fault_dofs(
+                        k, xs, uo, vo, fp, HNN, par, ipar, hist)
+                    uout = correct(k, op, g, dvdx, H, u, v, ustar)
+                    fp = g
+                    accumulate(k, extra, iters, converged, uout, stats, hist, acc)
+                    carry(k, extra, lam, hist)
+                    if slot >= 0 and (s + 1) % decim == 0:
+                        record((s + 1) // decim - 1, uout, extra, rec, slot)
+                    if diverged(x, par[k, P.div_limit]) == 1:
+                        stats[k, S.diverged] = 1.0
+                        ipar[k, IP.active] = 0
+                        s = steps
+                        rev = revs
+                    s += 1
+                rev += 1
             for m in ti.static(range(L.N_NL)):
                 fnl[k, m] = fp[m]

@@ -99,12 +99,16 @@ class Ensemble:
                 self.arch = ensure_init(self.arch, self.threads)
                 from kernels.newmark import revolution
 
-                def step(b):
+                def step(b, revs: int = 1):
                     revolution(b.par, b.ipar, b.ops.P1, b.ops.P2, b.ops.H, b.ops.wc, b.ops.ws,
                                b.ops.wg, b.u, b.v, b.ustar, b.fnl, b.hist, b.stats, b.rec,
-                               int(b.ops.P1.shape[1]))
+                               revs, int(b.ops.P1.shape[1]))
             else:
-                from .numpy_step import revolution as step
+                from .numpy_step import revolution
+
+                def step(b, revs: int = 1):
+                    for _ in range(revs):
+                        revolution(b)
             self._step = step
         return self._step
 
@@ -150,7 +154,8 @@ class Ensemble:
                 hw_all = win.history_index(w_all)
                 slots = np.where(hw_all >= 0, batch.rec_slots, -1)
                 batch.ipar[:V, IP.rec] = slots
-                step(batch)
+                revs = self._revolutions_ahead(w_all, live[:V], s.twin)
+                step(batch, revs)
                 idx = np.flatnonzero(live[:V] & (w_all >= 0) & (w_all < win.length))
                 w, hw = w_all[idx], hw_all[idx]
                 state = np.concatenate([batch.u[idx][:, OUT_Q], batch.v[idx][:, OUT_Q]], axis=1)
@@ -166,7 +171,7 @@ class Ensemble:
                 again = win.settle(r, ended, st[:, S.max:S.max + L.N_OUT]
                                    - st[:, S.min:S.min + L.N_OUT], omega)
                 self._new_window(batch, again, V if s.twin else None)
-                r += 1
+                r += revs
                 if progress is not None:
                     progress(r, int(np.max(np.where(win.done, r, win.start + win.length))))
         res = Results.from_batch(rows, batch, win, histories, self)
@@ -178,6 +183,17 @@ class Ensemble:
         res = verify.split(res) if s.verify else res
         res.final = final
         return res
+
+    @staticmethod
+    def _revolutions_ahead(w: np.ndarray, live: np.ndarray, twin: bool) -> int:
+        """Revolutions the next launch may run in one go: while every live variant is in its
+        transient (window position w < 0) nothing is sampled or counted, so up to the first
+        window start; otherwise one (with twins always one: they are renormalised after
+        every revolution)."""
+        ahead = -w[live]
+        if twin or not len(ahead) or (ahead <= 0).any():
+            return 1
+        return int(ahead.min())
 
     def _start_columns(self, table: pd.DataFrame, batch) -> None:
         """Where each row started: ``start_<dof>_m`` and ``start_v<dof>_m_s`` of the five
