@@ -19,7 +19,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dask", metavar="ADDRESS",
                    help="send chunks to a Dask scheduler at ADDRESS, or 'local:N' for a local "
                         "cluster of N worker processes (default: this process)")
-    p.add_argument("--threads", type=int, default=None, help="Taichi CPU threads in-process")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="worker processes on this machine (default: one per core; 1: this "
+                        "process alone)")
+    p.add_argument("--threads", type=int, default=None,
+                   help="Taichi CPU threads per process (default: cores / workers)")
     p.add_argument("--chunk-size", type=int, default=None, metavar="N",
                    help="variants per chunk (default: the sweep file's)")
     p.add_argument("--no-report", action="store_true", help="tables only, no figures")
@@ -48,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
             print_jumps(summary["jumps"], target / JUMPS_FILE)
         else:
             tables, summary = run_sweep(sw, target, dask=args.dask, progress=not args.quiet,
-                                        threads=args.threads)
+                                        threads=args.threads, workers=args.workers)
             print_summary(summary, target)
         if sw.design is not None:
             from ..study.sensitivity import FILE, write_sensitivity

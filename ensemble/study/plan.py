@@ -88,21 +88,33 @@ def available_memory() -> float:
     return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
 
 
-def plan(ens, table: pd.DataFrame, chunk_size: int, pending: int, out) -> Plan:
-    """The plan of running ``table`` (prepared) with ``ens``'s settings (module docstring);
-    raises PlanError if it cannot fit."""
+def variant_work(ens, table: pd.DataFrame) -> np.ndarray:
+    """Planned variant-steps of each row (prepared): steps per revolution x (planned
+    transient + record), times its integrated copies (twin, verification copies)."""
     s = ens.settings
     omega = table["gamma"].to_numpy(float) * ens.model.omega_n1
     steps, _, _ = steps_and_dt(table, ens.linear, omega, s)
     transient = planned_transient(table, ens.linear, omega / (2 * np.pi), ens.decay_rate, s)
-    copies = (1 + sum(COPIES.values()) if s.verify else 1) * (2 if s.twin else 1)
-    work = float(np.sum(steps * (transient + s.record_revs))) * copies
+    return (steps * (transient + s.record_revs)).astype(float) * integrated_copies(s)
+
+
+def integrated_copies(s) -> int:
+    """Copies integrated per variant: itself, its twin, its verification copies."""
+    return (1 + sum(COPIES.values()) if s.verify else 1) * (2 if s.twin else 1)
+
+
+def plan(ens, table: pd.DataFrame, chunk_size: int, pending: int, out) -> Plan:
+    """The plan of running ``table`` (prepared) with ``ens``'s settings (module docstring);
+    raises PlanError if it cannot fit."""
+    s = ens.settings
+    work = float(np.sum(variant_work(ens, table)))
     n, rec = len(table), int(table["record"].sum()) if "record" in table else 0
     poincare = n * s.record_revs * POINCARE_VALUES * 8
     histories = rec * s.record_revs * s.samples_per_rev * HISTORY_VALUES * 8
     disk = 2 * (n * VARIANT_ROW_BYTES + poincare + histories)
     chunk = min(chunk_size, n)
-    chunk_mem = (chunk * copies * (s.settle_record_factor * s.record_revs * 10 * 8 + 4000)
+    per_copy = s.settle_record_factor * s.record_revs * 10 * 8 + 4000
+    chunk_mem = (chunk * integrated_copies(s) * per_copy
                  + min(rec, chunk) * s.record_revs * s.samples_per_rev * 8 * 8 * 2)
     memory = chunk_mem + n * VARIANT_ROW_BYTES + poincare + histories
     p = Plan(n, -(-n // chunk_size), pending, work, work / REFERENCE_RATE, disk, memory)

@@ -11,10 +11,15 @@ way the files are the same and a finished chunk is never run twice.
 from __future__ import annotations
 
 import dataclasses
+import multiprocessing
 import os
 import time
 import tomllib
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import as_completed as as_completed_futures
+from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -25,12 +30,14 @@ from ..engine.integration import IntegrationSettings
 from ..engine.verify import COPIES, not_robust
 from ..model.modal import modes
 from ..model.rotor_file import load_rotor, parse_rotor
-from .plan import plan
+from .plan import plan, variant_work
 from .store import RunDir, chunk_hash
 from .sweep import Sweep
 from .tables import Tables, analyse
 
 _WORKER_ENGINES: dict = {}  # one engine per (rotor, settings) in each worker process
+MIN_TASK = 8  # variants: a smaller task costs more in overhead than it gains in balance
+TASKS_PER_WORKER = 4  # tasks per worker process, so the last ones are small
 
 
 def natural_frequencies(ens: Ensemble, n: int = 3) -> tuple[float, ...]:
@@ -72,9 +79,70 @@ def _client(dask: str):
     return Client(dask), None, None
 
 
-def run_sweep(sweep: Sweep, out, dask: str | None = None, progress: bool = True,
-              threads: int | None = None) -> tuple[Tables, dict]:
-    """Run every pending chunk of ``sweep`` into ``out``; returns the tables and a summary."""
+@dataclass
+class Task:
+    """A part of a pending chunk, the unit of scheduling (the chunk stays the unit of
+    writing and resuming): ``chunk`` its position in the pending list, ``part`` of
+    ``parts``, its rows and their planned variant-steps."""
+
+    chunk: int
+    part: int
+    parts: int
+    rows: pd.DataFrame
+    cost: float
+
+
+def split_tasks(pending: list, work: pd.Series, workers: int) -> list[Task]:
+    """The pending chunks cut into tasks of about n / (TASKS_PER_WORKER x workers) variants
+    (at least MIN_TASK), costliest first: a worker that finishes early takes the next, so
+    the last tasks are small and no core waits long for the slowest."""
+    total = sum(len(rows) for *_, rows in pending)
+    size = max(MIN_TASK, -(-total // (TASKS_PER_WORKER * workers)))
+    tasks = []
+    for c, (_, _, rows) in enumerate(pending):
+        n = max(1, -(-len(rows) // size))
+        cuts = np.linspace(0, len(rows), n + 1).round().astype(int)
+        for p in range(n):
+            part = rows.iloc[cuts[p]: cuts[p + 1]]
+            tasks.append(Task(c, p, n, part, float(work.loc[part.index].sum())))
+    tasks.sort(key=lambda t: -t.cost)
+    return tasks
+
+
+@contextmanager
+def _one_blas_thread():
+    """Worker processes started inside inherit BLAS on one thread: the cores are theirs."""
+    keys = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+    old = {k: os.environ.get(k) for k in keys}
+    os.environ.update({k: "1" for k in keys})
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _run_tasks(tasks, submit, wait, on_part) -> None:
+    """Submit every task; hand each finished one to on_part (in completion order)."""
+    futures = {submit(t): t for t in tasks}
+    for fut in wait(futures):
+        on_part(futures[fut], fut.result())
+
+
+# Many arguments on purpose: the sweep, where it goes and how it runs.
+def run_sweep(sweep: Sweep, out, dask: str | None = None, progress: bool = True,  # noqa: PLR0913
+              threads: int | None = None, workers: int | None = None) -> tuple[Tables, dict]:
+    """Run every pending chunk of ``sweep`` into ``out``; returns the tables and a summary.
+
+    ``workers``: processes on this machine (default: one per core; 1: this process alone,
+    with ``threads`` Taichi threads). With several, the chunks are cut into tasks
+    (:func:`split_tasks`) that the worker processes take one by one, each with ``threads``
+    Taichi threads (default: cores / workers), labelling included; a chunk is written as
+    soon as its last task is back. With ``dask`` the tasks go to the cluster's workers
+    instead. A single small chunk runs in this process."""
     t0 = time.perf_counter()
     ens = Ensemble(load_rotor(sweep.rotor), sweep.settings, threads=threads)
     table = ens.prepare(sweep.variants)  # every row checked before anything runs
@@ -89,32 +157,40 @@ def run_sweep(sweep: Sweep, out, dask: str | None = None, progress: bool = True,
         keys.append((i, chunk_hash(rows, settings, rotor_text), rows))
     pending = [(i, h, rows) for i, h, rows in keys if not run.done(i, h)]
     cost = plan(ens, table, sweep.chunk_size, len(pending), out)  # refuses what cannot fit
-    if progress:
-        print(f"  {cost.describe()}", flush=True)
     run.prepare(sweep.text)
-    bar = _bar(len(table), len(table) - sum(len(r) for *_, r in pending), progress, sweep.name)
+    cores = os.cpu_count() or 1
+    n_workers = max(1, min(workers or cores, cores))
+    client = cluster = worker_threads = None
     if dask:
         client, cluster, worker_threads = _client(dask)
-        try:
-            from dask.distributed import as_completed
-
-            futures = {client.submit(run_chunk, rotor_text, settings, rows, worker_threads,
-                                     pure=False): (i, h, len(rows)) for i, h, rows in pending}
-            for fut in as_completed(futures):
-                i, h, n = futures[fut]
-                run.write_chunk(i, h, _with_sweep(fut.result(), sweep))
-                bar.update(n)
-        finally:
+        n_workers = max(1, sum(client.nthreads().values()))  # the cluster's task slots
+    tasks = []
+    if dask or n_workers > 1:
+        work = pd.Series(variant_work(ens, table), index=table.index)
+        tasks = split_tasks(pending, work, n_workers)
+    parallel = bool(dask) or len(tasks) > 1
+    if progress:
+        how = (f"on the Dask cluster ({n_workers} slots)" if dask else
+               f"{n_workers} worker processes" if parallel else "this process")
+        print(f"  {cost.describe()}; {len(tasks) or len(pending)} tasks, {how}", flush=True)
+    bar = _bar(len(table), len(table) - sum(len(r) for *_, r in pending), progress, sweep.name)
+    job = (rotor_text, settings)
+    try:
+        if parallel:
+            _run_parallel(job, run, sweep, pending, tasks, bar, client, worker_threads if dask
+                          else (threads or max(1, cores // n_workers)), n_workers, bool(dask))
+        else:
+            for i, h, rows in pending:
+                base = bar.n
+                tab = run_chunk(rotor_text, settings, rows, threads,
+                                progress=_ticker(bar, base, len(rows)))
+                run.write_chunk(i, h, _with_sweep(tab, sweep))
+                bar.update(base + len(rows) - bar.n)
+    finally:
+        if client is not None:
             client.close()
-            if cluster is not None:
-                cluster.close()
-    else:
-        for i, h, rows in pending:
-            base = bar.n
-            tab = run_chunk(rotor_text, settings, rows, threads,
-                            progress=_ticker(bar, base, len(rows)))
-            run.write_chunk(i, h, _with_sweep(tab, sweep))
-            bar.update(base + len(rows) - bar.n)
+        if cluster is not None:
+            cluster.close()
     bar.close()
     tables = run.assemble([(i, h) for i, h, _ in keys], meta=_sweep_meta(sweep))
     att = None
@@ -129,6 +205,35 @@ def run_sweep(sweep: Sweep, out, dask: str | None = None, progress: bool = True,
 
         out_summary["attractors"] = cells(att)
     return tables, out_summary
+
+
+# Many arguments on purpose: what the run is, where it goes, and who runs it.
+def _run_parallel(job, run, sweep, pending, tasks, bar, client, threads,  # noqa: PLR0913
+                  n_workers: int, dask: bool) -> None:
+    """Run the tasks on worker processes (or the Dask client) and write each chunk when its
+    last task is back."""
+    rotor_text, settings = job
+    parts: dict[int, list] = {}
+
+    def on_part(task: Task, tab: Tables) -> None:
+        done = parts.setdefault(task.chunk, [None] * task.parts)
+        done[task.part] = tab
+        if all(p is not None for p in done):
+            i, h, _ = pending[task.chunk]
+            run.write_chunk(i, h, _with_sweep(Tables.concat(done), sweep))
+            del parts[task.chunk]
+        bar.update(len(task.rows))
+
+    if dask:
+        from dask.distributed import as_completed
+
+        _run_tasks(tasks, lambda t: client.submit(run_chunk, rotor_text, settings, t.rows,
+                                                  threads, pure=False), as_completed, on_part)
+        return
+    with _one_blas_thread(), ProcessPoolExecutor(
+            max_workers=n_workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        _run_tasks(tasks, lambda t: pool.submit(run_chunk, rotor_text, settings, t.rows,
+                                                threads), as_completed_futures, on_part)
 
 
 def _ticker(bar, base: float, n: int) -> Callable[[int, int], None]:

@@ -69,15 +69,9 @@ class RunDir:
     def assemble(self, keys: list[tuple[int, str]], meta: dict | None = None) -> Tables:
         """Concatenate the chunks ``keys`` into the run's tables and write them, with the
         chunks' provenance updated by ``meta`` (the sweep as run now: title, report...)."""
-        chunks = [self.read_chunk(i, h) for i, h in keys]
-        parts = {}
+        tables = Tables.concat([self.read_chunk(i, h) for i, h in keys], meta)
         for name in TABLES:
-            frames = [getattr(c, name) for c in chunks if len(getattr(c, name))]
-            parts[name] = (pd.concat(frames, ignore_index=True) if frames
-                           else getattr(chunks[0], name))
-        tables = Tables(**parts, meta={**chunks[0].meta, **(meta or {})})
-        for name in TABLES:
-            write_parquet(parts[name], self.out / f"{name}.parquet", tables.meta)
+            write_parquet(getattr(tables, name), self.out / f"{name}.parquet", tables.meta)
         return tables
 
 

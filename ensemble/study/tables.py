@@ -45,6 +45,9 @@ INDICATORS = {"steady": "steady", "period": "period_residual", "zero_one": "zero
               "lyapunov": "lyapunov_per_rev", "spectrum": "broadband"}
 
 
+TABLE_NAMES = ("variants", "poincare", "peaks", "histories")
+
+
 @dataclass
 class Tables:
     variants: pd.DataFrame
@@ -52,6 +55,17 @@ class Tables:
     peaks: pd.DataFrame
     histories: pd.DataFrame
     meta: dict = field(default_factory=dict)
+
+    @classmethod
+    def concat(cls, parts: list[Tables], meta: dict | None = None) -> Tables:
+        """The tables of ``parts`` one after another (rows in their order), with the first
+        part's metadata updated by ``meta``."""
+        out = {}
+        for name in TABLE_NAMES:
+            frames = [getattr(p, name) for p in parts if len(getattr(p, name))]
+            out[name] = (pd.concat(frames, ignore_index=True) if frames
+                         else getattr(parts[0], name))
+        return cls(**out, meta={**parts[0].meta, **(meta or {})})
 
 
 def _columns(prefix: str, c: Classification | None, reason: str = "") -> dict:

@@ -1,0 +1,74 @@
+"""How work is scheduled changes no result: launches of many revolutions in a transient,
+chunks cut into tasks for worker processes, and the costliest tasks first."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from ensemble.engine.driver import Ensemble
+from ensemble.engine.integration import IntegrationSettings
+from ensemble.study.runner import MIN_TASK, split_tasks
+
+SWEEP = """
+name = "spread"
+cases = ["rub", "coupled"]
+record = { gamma = [5.5, 6.0] }
+chunk_size = 40
+[fixed]
+gap = 60e-6
+[axes]
+gamma = { start = 5.0, stop = 6.0, step = 0.05 }
+[settings]
+transient_revs = 6
+record_revs = 8
+"""
+
+
+def test_many_revolutions_per_launch_give_the_same_bits(monkeypatch):
+    """The transient runs in launches of many revolutions (up to the first window start);
+    forcing one revolution per launch must give the same numbers, bit for bit."""
+    rows = pd.DataFrame({"case": ["coupled", "rub", "looseness", "coupled"],
+                         "gamma": [1.5, 3.0, 4.5, 6.0], "kappa": [2.0, 4.0, 4.0, 1.0]})
+    s = IntegrationSettings(transient_revs=30, record_revs=8, settle_factor=1.0)
+    ens = Ensemble(None, s)
+    assert ens._revolutions_ahead(np.array([-30, -12]), np.array([True, True]), False) == 12
+    assert ens._revolutions_ahead(np.array([-30, 0]), np.array([True, True]), False) == 1
+    assert ens._revolutions_ahead(np.array([-30, 0]), np.array([True, False]), False) == 30
+    assert ens._revolutions_ahead(np.array([-30]), np.array([True]), True) == 1  # twins
+    fast = ens.run(rows)
+    monkeypatch.setattr(Ensemble, "_revolutions_ahead", staticmethod(lambda *a: 1))
+    slow = ens.run(rows)
+    np.testing.assert_array_equal(fast.poincare, slow.poincare)
+    for k in ("u", "v", "fnl", "hist"):
+        np.testing.assert_array_equal(getattr(fast.final, k), getattr(slow.final, k))
+    pd.testing.assert_frame_equal(fast.table, slow.table)
+
+
+def test_tasks_cover_every_row_once_costliest_first():
+    table = pd.DataFrame({"variant_id": range(100)}, index=range(100))
+    pending = [(i, f"h{i}", table.iloc[s: s + 30]) for i, s in enumerate(range(0, 100, 30))]
+    work = pd.Series(np.arange(100, dtype=float) ** 2, index=table.index)
+    tasks = split_tasks(pending, work, workers=2)
+    assert sorted(np.concatenate([t.rows.index for t in tasks]).tolist()) == list(range(100))
+    assert all(len(t.rows) >= min(MIN_TASK, len(pending[t.chunk][2])) for t in tasks)
+    costs = [t.cost for t in tasks]
+    assert costs == sorted(costs, reverse=True)
+    for c, (_, _, rows) in enumerate(pending):  # parts in order rebuild their chunk
+        parts = sorted((t for t in tasks if t.chunk == c), key=lambda t: t.part)
+        assert pd.concat([t.rows for t in parts]).index.tolist() == rows.index.tolist()
+        assert {t.parts for t in parts} == {len(parts)}
+
+
+@pytest.mark.filterwarnings("ignore::DeprecationWarning", "ignore::ResourceWarning")
+def test_worker_processes_write_the_same_tables_as_one_process(tmp_path):
+    from ensemble.study.runner import run_sweep
+    from ensemble.study.sweep import load_sweep
+
+    p = tmp_path / "spread.toml"
+    p.write_text(SWEEP)
+    sweep = load_sweep(str(p))
+    one, _ = run_sweep(sweep, tmp_path / "one", progress=False, workers=1)
+    two, summary = run_sweep(sweep, tmp_path / "two", progress=False, workers=2)
+    assert summary["chunks_run"] == 2 and len(one.variants) == 42 and len(one.histories)
+    for name in ("variants", "poincare", "peaks", "histories"):
+        pd.testing.assert_frame_equal(getattr(one, name), getattr(two, name))
