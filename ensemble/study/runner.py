@@ -37,7 +37,7 @@ from .tables import Tables, analyse
 
 _WORKER_ENGINES: dict = {}  # one engine per (rotor, settings) in each worker process
 MIN_TASK = 8  # variants: a smaller task costs more in overhead than it gains in balance
-TASKS_PER_WORKER = 4  # tasks per worker process, so the last ones are small
+TASKS_PER_WORKER = 8  # tasks per worker process, so the last ones are small
 
 
 def natural_frequencies(ens: Ensemble, n: int = 3) -> tuple[float, ...]:
