@@ -100,7 +100,7 @@ def split_tasks(pending: list, work: pd.Series, workers: int) -> list[Task]:
     size = max(MIN_TASK, -(-total // (TASKS_PER_WORKER * workers)))
     tasks = []
     for c, (_, _, rows) in enumerate(pending):
-        n = max(1, -(-len(rows) // size))
+        n = max(1, len(rows) // size)  # parts of size ... 2 size - 1 variants
         cuts = np.linspace(0, len(rows), n + 1).round().astype(int)
         for p in range(n):
             part = rows.iloc[cuts[p]: cuts[p + 1]]
