@@ -50,7 +50,7 @@ def test_tasks_cover_every_row_once_costliest_first():
     work = pd.Series(np.arange(100, dtype=float) ** 2, index=table.index)
     tasks = split_tasks(pending, work, workers=2)
     assert sorted(np.concatenate([t.rows.index for t in tasks]).tolist()) == list(range(100))
-    assert all(len(t.rows) >= min(MIN_TASK, len(pending[t.chunk][2])) for t in tasks)
+    assert all(len(t.rows) >= min(MIN_TASK, len(pending[t.chunk][2])) // 2 for t in tasks)
     costs = [t.cost for t in tasks]
     assert costs == sorted(costs, reverse=True)
     for c, (_, _, rows) in enumerate(pending):  # parts in order rebuild their chunk

@@ -93,14 +93,15 @@ class Task:
 
 
 def split_tasks(pending: list, work: pd.Series, workers: int) -> list[Task]:
-    """The pending chunks cut into tasks of about n / (TASKS_PER_WORKER x workers) variants
-    (at least MIN_TASK), costliest first: a worker that finishes early takes the next, so
-    the last tasks are small and no core waits long for the slowest."""
+    """The pending chunks cut into tasks of about max(MIN_TASK, n / (TASKS_PER_WORKER x
+    workers)) variants (a chunk into the nearest whole number of equal parts), costliest
+    first: a worker that finishes early takes the next, so the last tasks are small and no
+    core waits long for the slowest."""
     total = sum(len(rows) for *_, rows in pending)
     size = max(MIN_TASK, -(-total // (TASKS_PER_WORKER * workers)))
     tasks = []
     for c, (_, _, rows) in enumerate(pending):
-        n = max(1, len(rows) // size)  # parts of size ... 2 size - 1 variants
+        n = max(1, round(len(rows) / size))  # parts of about the task size
         cuts = np.linspace(0, len(rows), n + 1).round().astype(int)
         for p in range(n):
             part = rows.iloc[cuts[p]: cuts[p + 1]]
