@@ -36,7 +36,7 @@ from .sweep import Sweep
 from .tables import Tables, analyse
 
 _WORKER_ENGINES: dict = {}  # one engine per (rotor, settings) in each worker process
-MIN_TASK = 8  # variants: a smaller task costs more in overhead than it gains in balance
+MIN_TASK = 2  # variants: a task costs ~0.3 s beside its integration (batch, labels, transfer)
 TASKS_PER_WORKER = 8  # tasks per worker process, so the last ones are small
 
 
