@@ -56,3 +56,15 @@ def ensure_init(arch: str = "cpu", threads: int | None = None) -> str:
 
 def current_arch() -> str | None:
     return _STATE.get("arch")
+
+
+def device_array(a):
+    """A Taichi ndarray (in the device's memory on CUDA) holding a copy of the NumPy array a
+    (float64 or int32)."""
+    import numpy as np
+
+    a = np.ascontiguousarray(a)
+    dtype = {np.dtype(np.float64): ti.f64, np.dtype(np.int32): ti.i32}[a.dtype]
+    out = ti.ndarray(dtype, a.shape)
+    out.from_numpy(a)
+    return out

@@ -72,3 +72,15 @@ def test_worker_processes_write_the_same_tables_as_one_process(tmp_path):
     assert summary["chunks_run"] == 2 and len(one.variants) == 42 and len(one.histories)
     for name in ("variants", "poincare", "peaks", "histories"):
         pd.testing.assert_frame_equal(getattr(one, name), getattr(two, name))
+
+
+def test_device_arrays_give_the_same_bits():
+    """The CUDA path (par, operators and scratch in Taichi ndarrays, copied once per batch)
+    run on the CPU: the same numbers as from NumPy arrays."""
+    rows = pd.DataFrame({"case": ["coupled", "rub"], "gamma": [3.0, 5.5]})
+    s = IntegrationSettings(transient_revs=10, record_revs=8, settle_factor=1.0, twin=True)
+    plain = Ensemble(None, s).run(rows)
+    dev = Ensemble(None, s, device_arrays=True).run(rows)
+    np.testing.assert_array_equal(plain.poincare, dev.poincare)
+    np.testing.assert_array_equal(plain.final.u, dev.final.u)
+    pd.testing.assert_frame_equal(plain.table, dev.table)

@@ -133,6 +133,10 @@ class Batch:
     rec_slots: np.ndarray  # history slot per variant, -1 none
     n_variants: int  # without twins
     extra: dict = field(default_factory=dict)
+    # Device copies of what the kernel only reads (par, the step operators) and of its
+    # scratch ustar, made on the batch's first launch when the engine keeps them on the
+    # device (``Ensemble(device_arrays=...)``, on by default with CUDA).
+    device: dict = field(default_factory=dict)
 
 
 def steps_and_dt(table: pd.DataFrame, lin: LinearPart, omega: np.ndarray,

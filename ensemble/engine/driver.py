@@ -61,10 +61,17 @@ class Ensemble:
     arch : 'cpu', 'cuda' or 'auto' (Taichi); ignored by the NumPy backend
     threads : CPU threads of Taichi (default: all cores)
     backend : 'taichi' or 'numpy' (the vectorised NumPy implementation of the same step)
+    device_arrays : keep what the kernel only reads (par, P1, P2, H, the load vectors) and
+        its scratch in Taichi ndarrays, copied to the device once per batch instead of at
+        every launch (default: on with CUDA; on the CPU it gives the same bits, which the
+        tests check). The state the driver reads after each launch (u, v, statistics)
+        stays in NumPy arrays.
     """
 
-    def __init__(self, rotor=None, settings: IntegrationSettings | None = None,
-                 arch: str = "cpu", threads: int | None = None, backend: str = "taichi"):
+    # Many arguments on purpose: the engine's options, all keywords with defaults.
+    def __init__(self, rotor=None, settings: IntegrationSettings | None = None,  # noqa: PLR0913
+                 arch: str = "cpu", threads: int | None = None, backend: str = "taichi",
+                 device_arrays: bool | None = None):
         if isinstance(rotor, RotorModel):
             self.model = rotor
         elif isinstance(rotor, RotorSpec) or rotor is None:
@@ -89,6 +96,7 @@ class Ensemble:
         self.backend = backend
         self.arch = arch
         self.threads = threads
+        self.device_arrays = device_arrays
         self._step = None
 
     def _stepper(self) -> Callable:
@@ -98,10 +106,22 @@ class Ensemble:
 
                 self.arch = ensure_init(self.arch, self.threads)
                 from kernels.newmark import revolution
+                from kernels.runtime import device_array
+
+                on_device = (self.arch == "cuda" if self.device_arrays is None
+                             else self.device_arrays)
+                resident = ("par", "P1", "P2", "H", "wc", "ws", "wg", "ustar")
 
                 def step(b, revs: int = 1):
-                    revolution(b.par, b.ipar, b.ops.P1, b.ops.P2, b.ops.H, b.ops.wc, b.ops.ws,
-                               b.ops.wg, b.u, b.v, b.ustar, b.fnl, b.hist, b.stats, b.rec,
+                    arrays = dict(par=b.par, P1=b.ops.P1, P2=b.ops.P2, H=b.ops.H, wc=b.ops.wc,
+                                  ws=b.ops.ws, wg=b.ops.wg, ustar=b.ustar)
+                    if on_device:
+                        if not b.device:
+                            b.device.update({k: device_array(arrays[k]) for k in resident})
+                        arrays.update(b.device)
+                    a = arrays
+                    revolution(a["par"], b.ipar, a["P1"], a["P2"], a["H"], a["wc"], a["ws"],
+                               a["wg"], b.u, b.v, a["ustar"], b.fnl, b.hist, b.stats, b.rec,
                                revs, int(b.ops.P1.shape[1]))
             else:
                 from .numpy_step import revolution
