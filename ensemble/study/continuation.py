@@ -29,7 +29,7 @@ from ..engine.starts import States
 from ..model.channels import Channels
 from ..model.rotor_file import load_rotor
 from .export import write_parquet
-from .runner import _bar, _sweep_meta, natural_frequencies, summary
+from .runner import Progress, _sweep_meta, natural_frequencies, summary
 from .store import RunDir, chunk_hash
 from .sweep import Sweep
 from .tables import analyse
@@ -161,7 +161,8 @@ def run_continuation(sweep: Sweep, out, progress: bool = True, threads: int | No
     run = RunDir(out)
     run.prepare(sweep.text)
     order = sweep_order(len(points))
-    bar = _bar(len(order) * len(points[0]), 0, progress, sweep.name)
+    n_runs = len(order) * len(points[0])
+    bar = Progress(n_runs, 0, n_runs, 0, progress, sweep.name)  # points weigh alike
     done_keys, ran = [], []  # (index, hash) of every point; the variant ids run now
     natural = natural_frequencies(ens)
 
@@ -175,7 +176,7 @@ def run_continuation(sweep: Sweep, out, progress: bool = True, threads: int | No
         done_keys.append((index, h))
         state_path = run.chunks / f"c{index:05d}-{h}.state.npz"
         if run.done(index, h) and state_path.exists():
-            bar.update(len(rows))
+            bar.advance(len(rows), len(rows))
             return States.load(state_path)
         res = ens.run(rows, starts=state)
         tab = analyse(res, natural_hz=natural)
@@ -185,7 +186,7 @@ def run_continuation(sweep: Sweep, out, progress: bool = True, threads: int | No
         res.final.save(state_path)
         run.write_chunk(index, h, tab)
         ran.extend(rows.variant_id)
-        bar.update(len(rows))
+        bar.advance(len(rows), len(rows))
         return res.final
 
     march(len(points), integrate)

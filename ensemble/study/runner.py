@@ -166,15 +166,17 @@ def run_sweep(sweep: Sweep, out, dask: str | None = None, progress: bool = True,
         client, cluster, worker_threads = _client(dask)
         n_workers = max(1, sum(client.nthreads().values()))  # the cluster's task slots
     tasks = []
+    work = pd.Series(variant_work(ens, table), index=table.index)
     if dask or n_workers > 1:
-        work = pd.Series(variant_work(ens, table), index=table.index)
         tasks = split_tasks(pending, work, n_workers)
     parallel = bool(dask) or len(tasks) > 1
     if progress:
         how = (f"on the Dask cluster ({n_workers} slots)" if dask else
                f"{n_workers} worker processes" if parallel else "this process")
         print(f"  {cost.describe()}; {len(tasks) or len(pending)} tasks, {how}", flush=True)
-    bar = _bar(len(table), len(table) - sum(len(r) for *_, r in pending), progress, sweep.name)
+    left = float(sum(work.loc[rows.index].sum() for *_, rows in pending))
+    bar = Progress(float(work.sum()), float(work.sum()) - left, len(table),
+                   len(table) - sum(len(r) for *_, r in pending), progress, sweep.name)
     job = (rotor_text, settings)
     try:
         if parallel:
@@ -182,11 +184,10 @@ def run_sweep(sweep: Sweep, out, dask: str | None = None, progress: bool = True,
                           else (threads or max(1, cores // n_workers)), n_workers, bool(dask))
         else:
             for i, h, rows in pending:
-                base = bar.n
-                tab = run_chunk(rotor_text, settings, rows, threads,
-                                progress=_ticker(bar, base, len(rows)))
+                tick = _ticker(bar, float(work.loc[rows.index].sum()), len(rows))
+                tab = run_chunk(rotor_text, settings, rows, threads, progress=tick)
                 run.write_chunk(i, h, _with_sweep(tab, sweep))
-                bar.update(base + len(rows) - bar.n)
+                tick(1, 1)
     finally:
         if client is not None:
             client.close()
@@ -223,7 +224,7 @@ def _run_parallel(job, run, sweep, pending, tasks, bar, client, threads,  # noqa
             i, h, _ = pending[task.chunk]
             run.write_chunk(i, h, _with_sweep(Tables.concat(done), sweep))
             del parts[task.chunk]
-        bar.update(len(task.rows))
+        bar.advance(task.cost, len(task.rows))
 
     if dask:
         from dask.distributed import as_completed
@@ -237,11 +238,15 @@ def _run_parallel(job, run, sweep, pending, tasks, bar, client, threads,  # noqa
                                                 threads), as_completed_futures, on_part)
 
 
-def _ticker(bar, base: float, n: int) -> Callable[[int, int], None]:
-    """Progress within a chunk: revolutions done / revolutions in all, as variants."""
+def _ticker(bar, work: float, n: int) -> Callable[[int, int], None]:
+    """Progress within a chunk of n variants and ``work`` planned variant-steps:
+    revolutions done / revolutions in all, of both."""
+    done = [0.0]
 
     def tick(revs: int, total: int) -> None:
-        bar.update(base + n * revs / total - bar.n)
+        f = revs / total
+        bar.advance(work * (f - done[0]), n * (f - done[0]))
+        done[0] = f
 
     return tick
 
@@ -258,13 +263,31 @@ def _with_sweep(tab: Tables, sweep: Sweep) -> Tables:
     return tab
 
 
-def _bar(total: int, initial: int, show: bool, name: str):
-    from tqdm import tqdm
+class Progress:
+    """The progress bar of a run: its length is the planned variant-steps, so that its rate
+    and time left hold when tasks differ in cost (they run costliest first); it shows the
+    variants done beside."""
 
-    fmt = ("{desc}: {percentage:3.0f}%|{bar}| {n:.0f}/{total} variants "
-           "[{elapsed}<{remaining}, {rate_fmt}]")
-    return tqdm(total=total, initial=initial, unit="variant", desc=name, disable=not show,
-                smoothing=0.1, mininterval=1.0, bar_format=fmt)
+    # Many arguments on purpose: totals and what is done already, of work and of variants.
+    def __init__(self, work: float, work_done: float, variants: int,  # noqa: PLR0913
+                 variants_done: float, show: bool, name: str):
+        from tqdm import tqdm
+
+        fmt = "{desc} variants: {percentage:3.0f}% of the work|{bar}| [{elapsed}<{remaining}]"
+        self.name, self.variants, self.done = name, variants, float(variants_done)
+        self.bar = tqdm(total=max(work, 1.0), initial=work_done, disable=not show,
+                        desc=f"{name}: {self.done:.0f}/{variants}",
+                        smoothing=0.1, mininterval=1.0, bar_format=fmt)
+        self.advance(0.0, 0.0)
+
+    def advance(self, work: float, variants: float) -> None:
+        self.done += variants
+        self.bar.set_description_str(f"{self.name}: {self.done:.0f}/{self.variants}",
+                                     refresh=False)
+        self.bar.update(work)
+
+    def close(self) -> None:
+        self.bar.close()
 
 
 def summary(tables: Tables, wall_s: float, ran: int, chunks: int, ran_ids=()) -> dict:
