@@ -1,0 +1,114 @@
+"""Throughput of the linear part of the step alone, in three memory layouts (Taichi, CPU).
+
+    python benchmarks/linear_step_layouts.py [--threads 2] [--variants 1024] [--steps 512]
+
+u_b = P1 u + P2 v for V variants of n = 19 reduced DOFs sharing one operator pair, then
+the velocity update (no fault forces, no Newton): what the predictor of
+``kernels.newmark`` costs at best. Layouts:
+
+- ``rows``: state (V, n), n independent accumulators per variant (today's kernel);
+- ``transposed``: the same with the operators stored transposed;
+- ``lanes L``: state (V / L, n, L), L variants side by side in SIMD lanes (L = 4, 8).
+
+Prints variant-steps per second for each, measured in this run on this machine.
+"""
+
+import argparse
+import time
+
+import numpy as np
+import taichi as ti
+
+F64 = ti.f64
+ND2 = ti.types.ndarray(dtype=F64, ndim=2)
+ND3 = ti.types.ndarray(dtype=F64, ndim=3)
+
+
+@ti.kernel
+def rows(P1: ND3, P2: ND3, u: ND2, v: ND2, steps: ti.i32, n: ti.template()):
+    ti.loop_config(block_dim=1)
+    for k in range(u.shape[0]):
+        for _ in range(steps):
+            acc = ti.Vector.zero(F64, n)
+            for j in range(n):
+                uj = u[k, j]
+                vj = v[k, j]
+                for i in ti.static(range(n)):
+                    acc[i] += P1[0, i, j] * uj + P2[0, i, j] * vj
+            for i in range(n):
+                v[k, i] = 1e-3 * (acc[i] - u[k, i]) - v[k, i]
+                u[k, i] = acc[i]
+
+
+@ti.kernel
+def transposed(P1: ND3, P2: ND3, u: ND2, v: ND2, steps: ti.i32, n: ti.template()):
+    ti.loop_config(block_dim=1)
+    for k in range(u.shape[0]):
+        for _ in range(steps):
+            acc = ti.Vector.zero(F64, n)
+            for j in range(n):
+                uj = u[k, j]
+                vj = v[k, j]
+                for i in ti.static(range(n)):
+                    acc[i] += P1[0, j, i] * uj + P2[0, j, i] * vj
+            for i in range(n):
+                v[k, i] = 1e-3 * (acc[i] - u[k, i]) - v[k, i]
+                u[k, i] = acc[i]
+
+
+@ti.kernel
+def lanes(P1: ND3, P2: ND3, u: ND3, v: ND3, steps: ti.i32, n: ti.template(),
+          ln: ti.template()):
+    ti.loop_config(block_dim=1)
+    for b in range(u.shape[0]):
+        for _ in range(steps):
+            acc = ti.Matrix.zero(F64, n, ln)
+            for j in range(n):
+                uj = ti.Vector.zero(F64, ln)
+                vj = ti.Vector.zero(F64, ln)
+                for m in ti.static(range(ln)):
+                    uj[m] = u[b, j, m]
+                    vj[m] = v[b, j, m]
+                for i in ti.static(range(n)):
+                    p1 = P1[0, i, j]
+                    p2 = P2[0, i, j]
+                    for m in ti.static(range(ln)):
+                        acc[i, m] += p1 * uj[m] + p2 * vj[m]
+            for i in range(n):
+                for m in ti.static(range(ln)):
+                    v[b, i, m] = 1e-3 * (acc[i, m] - u[b, i, m]) - v[b, i, m]
+                    u[b, i, m] = acc[i, m]
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--threads", type=int, default=None)
+    p.add_argument("--variants", type=int, default=1024)
+    p.add_argument("--steps", type=int, default=512)
+    a = p.parse_args(argv)
+    kw = dict(default_fp=ti.f64, fast_math=False, log_level=ti.WARN,
+              make_cpu_multithreading_loop=False, default_cpu_block_dim=1)
+    if a.threads:
+        kw["cpu_max_num_threads"] = a.threads
+    ti.init(arch=ti.cpu, **kw)
+    n, V, S = 19, a.variants, a.steps
+    rng = np.random.default_rng(0)
+    P1 = rng.normal(size=(1, n, n)) * 0.05
+    P2 = rng.normal(size=(1, n, n)) * 0.05
+    for name, kernel in (("rows", rows), ("transposed", transposed)):
+        u, v = np.ones((V, 24)), np.zeros((V, 24))
+        kernel(P1, P2, u, v, 4, n)  # compile
+        t = time.perf_counter()
+        kernel(P1, P2, u, v, S, n)
+        print(f"{name:12s} {V * S / (time.perf_counter() - t):10.3e} variant-steps/s")
+    for ln in (4, 8):
+        u, v = np.ones((V // ln, n, ln)), np.zeros((V // ln, n, ln))
+        lanes(P1, P2, u, v, 4, n, ln)
+        t = time.perf_counter()
+        lanes(P1, P2, u, v, S, n, ln)
+        print(f"lanes {ln:<6d} {V * S / (time.perf_counter() - t):10.3e} variant-steps/s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
