@@ -25,7 +25,10 @@ ND3 = ti.types.ndarray(dtype=F64, ndim=3)
 
 
 @ti.kernel
-def rows(P1: ND3, P2: ND3, u: ND2, v: ND2, steps: ti.i32, n: ti.template()):
+def rows(P1: ND3, P2: ND3, u: ND2, v: ND2, steps: ti.i32, n: ti.template(),
+         transposed: ti.template()):
+    """State (V, n), n accumulators per variant; operators read as P[i, j], or stored
+    transposed and read as P[j, i]."""
     ti.loop_config(block_dim=1)
     for k in range(u.shape[0]):
         for _ in range(steps):
@@ -34,23 +37,10 @@ def rows(P1: ND3, P2: ND3, u: ND2, v: ND2, steps: ti.i32, n: ti.template()):
                 uj = u[k, j]
                 vj = v[k, j]
                 for i in ti.static(range(n)):
-                    acc[i] += P1[0, i, j] * uj + P2[0, i, j] * vj
-            for i in range(n):
-                v[k, i] = 1e-3 * (acc[i] - u[k, i]) - v[k, i]
-                u[k, i] = acc[i]
-
-
-@ti.kernel
-def transposed(P1: ND3, P2: ND3, u: ND2, v: ND2, steps: ti.i32, n: ti.template()):
-    ti.loop_config(block_dim=1)
-    for k in range(u.shape[0]):
-        for _ in range(steps):
-            acc = ti.Vector.zero(F64, n)
-            for j in range(n):
-                uj = u[k, j]
-                vj = v[k, j]
-                for i in ti.static(range(n)):
-                    acc[i] += P1[0, j, i] * uj + P2[0, j, i] * vj
+                    if ti.static(transposed):
+                        acc[i] += P1[0, j, i] * uj + P2[0, j, i] * vj
+                    else:
+                        acc[i] += P1[0, i, j] * uj + P2[0, i, j] * vj
             for i in range(n):
                 v[k, i] = 1e-3 * (acc[i] - u[k, i]) - v[k, i]
                 u[k, i] = acc[i]
@@ -95,11 +85,11 @@ def main(argv=None) -> int:
     rng = np.random.default_rng(0)
     P1 = rng.normal(size=(1, n, n)) * 0.05
     P2 = rng.normal(size=(1, n, n)) * 0.05
-    for name, kernel in (("rows", rows), ("transposed", transposed)):
+    for name, transposed in (("rows", False), ("transposed", True)):
         u, v = np.ones((V, 24)), np.zeros((V, 24))
-        kernel(P1, P2, u, v, 4, n)  # compile
+        rows(P1, P2, u, v, 4, n, transposed)  # compile
         t = time.perf_counter()
-        kernel(P1, P2, u, v, S, n)
+        rows(P1, P2, u, v, S, n, transposed)
         print(f"{name:12s} {V * S / (time.perf_counter() - t):10.3e} variant-steps/s")
     for ln in (4, 8):
         u, v = np.ones((V // ln, n, ln)), np.zeros((V // ln, n, ln))

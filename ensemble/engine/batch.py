@@ -136,7 +136,7 @@ class Batch:
     # Device copies of what the kernel only reads (par, the step operators) and of its
     # scratch ustar, made on the batch's first launch when the engine keeps them on the
     # device (``Ensemble(device_arrays=...)``, on by default with CUDA).
-    device: dict = field(default_factory=dict)
+    device: tuple = ()
 
 
 def steps_and_dt(table: pd.DataFrame, lin: LinearPart, omega: np.ndarray,

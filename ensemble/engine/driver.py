@@ -110,19 +110,19 @@ class Ensemble:
 
                 on_device = (self.arch == "cuda" if self.device_arrays is None
                              else self.device_arrays)
-                resident = ("par", "P1", "P2", "H", "wc", "ws", "wg", "ustar")
 
                 def step(b, revs: int = 1):
-                    arrays = dict(par=b.par, P1=b.ops.P1, P2=b.ops.P2, H=b.ops.H, wc=b.ops.wc,
-                                  ws=b.ops.ws, wg=b.ops.wg, ustar=b.ustar)
+                    # What the kernel only reads, and its scratch: on the device, copied on
+                    # the batch's first launch, or the batch's own arrays.
+                    kept = (b.par, b.ops.P1, b.ops.P2, b.ops.H, b.ops.wc, b.ops.ws, b.ops.wg,
+                            b.ustar)
                     if on_device:
                         if not b.device:
-                            b.device.update({k: device_array(arrays[k]) for k in resident})
-                        arrays.update(b.device)
-                    a = arrays
-                    revolution(a["par"], b.ipar, a["P1"], a["P2"], a["H"], a["wc"], a["ws"],
-                               a["wg"], b.u, b.v, a["ustar"], b.fnl, b.hist, b.stats, b.rec,
-                               revs, int(b.ops.P1.shape[1]))
+                            b.device = tuple(device_array(a) for a in kept)
+                        kept = b.device
+                    par, P1, P2, H, wc, ws, wg, ustar = kept
+                    revolution(par, b.ipar, P1, P2, H, wc, ws, wg, b.u, b.v, ustar, b.fnl,
+                               b.hist, b.stats, b.rec, revs, int(b.ops.P1.shape[1]))
             else:
                 from .numpy_step import revolution
 

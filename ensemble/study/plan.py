@@ -103,11 +103,14 @@ def integrated_copies(s) -> int:
     return (1 + sum(COPIES.values()) if s.verify else 1) * (2 if s.twin else 1)
 
 
-def plan(ens, table: pd.DataFrame, chunk_size: int, pending: int, out) -> Plan:
+# Many arguments on purpose: what runs, how it is cut, and where it goes.
+def plan(ens, table: pd.DataFrame, chunk_size: int, pending: int, out,  # noqa: PLR0913
+         work: np.ndarray | None = None) -> Plan:
     """The plan of running ``table`` (prepared) with ``ens``'s settings (module docstring);
-    raises PlanError if it cannot fit."""
+    ``work``: its :func:`variant_work`, if the caller has it already. Raises PlanError if
+    it cannot fit."""
     s = ens.settings
-    work = float(np.sum(variant_work(ens, table)))
+    work = float(np.sum(variant_work(ens, table) if work is None else work))
     n, rec = len(table), int(table["record"].sum()) if "record" in table else 0
     poincare = n * s.record_revs * POINCARE_VALUES * 8
     histories = rec * s.record_revs * s.samples_per_rev * HISTORY_VALUES * 8

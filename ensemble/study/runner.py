@@ -157,7 +157,9 @@ def run_sweep(sweep: Sweep, out, dask: str | None = None, progress: bool = True,
         rows = table.iloc[s : s + sweep.chunk_size]
         keys.append((i, chunk_hash(rows, settings, rotor_text), rows))
     pending = [(i, h, rows) for i, h, rows in keys if not run.done(i, h)]
-    cost = plan(ens, table, sweep.chunk_size, len(pending), out)  # refuses what cannot fit
+    work = pd.Series(variant_work(ens, table), index=table.index)  # planned variant-steps
+    cost = plan(ens, table, sweep.chunk_size, len(pending), out,  # refuses what cannot fit
+                work.to_numpy())
     run.prepare(sweep.text)
     cores = os.cpu_count() or 1
     n_workers = max(1, min(workers or cores, cores))
@@ -166,7 +168,6 @@ def run_sweep(sweep: Sweep, out, dask: str | None = None, progress: bool = True,
         client, cluster, worker_threads = _client(dask)
         n_workers = max(1, sum(client.nthreads().values()))  # the cluster's task slots
     tasks = []
-    work = pd.Series(variant_work(ens, table), index=table.index)
     if dask or n_workers > 1:
         tasks = split_tasks(pending, work, n_workers)
     parallel = bool(dask) or len(tasks) > 1

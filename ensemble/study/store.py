@@ -21,9 +21,10 @@ import pandas as pd
 
 from .. import __version__
 from .export import _jsonable, read_parquet, write_parquet
-from .tables import Tables
+from .tables import TABLE_NAMES, Tables
 
-TABLES = ("poincare", "peaks", "histories", "variants")  # variants last: the done-marker
+# Written in this order: the variants table last, as the chunk's done-marker.
+TABLES = (*(t for t in TABLE_NAMES if t != "variants"), "variants")
 
 
 def chunk_hash(rows: pd.DataFrame, settings: dict, rotor_text: str) -> str:
