@@ -96,5 +96,5 @@ def test_bad_sweep_fails_before_running(tmp_path):
     bad.write_text("[axes]\ngamma = [1.0, -2.0]\n")
     p = _cli("run", str(bad), "--out", str(tmp_path / "x"), "--quiet")
     log = p.communicate(timeout=120)[0]
-    assert p.returncode == 2 and "row 1 (variant_id 1), column 'gamma'" in log, log
+    assert p.returncode == 2 and "(variant_id 1), column 'gamma'" in log, log
     assert not (tmp_path / "x").exists()

@@ -47,16 +47,18 @@ def test_many_revolutions_per_launch_give_the_same_bits(monkeypatch):
 def test_tasks_cover_every_row_once_costliest_first():
     table = pd.DataFrame({"variant_id": range(100)}, index=range(100))
     pending = [(i, f"h{i}", table.iloc[s: s + 30]) for i, s in enumerate(range(0, 100, 30))]
-    work = pd.Series(np.arange(100, dtype=float) ** 2, index=table.index)
-    tasks = split_tasks(pending, work, workers=2)
+    work = np.arange(100, dtype=float) ** 2
+    works = [work[s: s + 30] for s in range(0, 100, 30)]
+    tasks = split_tasks(pending, works, workers=2)
     assert sorted(np.concatenate([t.rows.index for t in tasks]).tolist()) == list(range(100))
     assert all(len(t.rows) >= min(MIN_TASK, len(pending[t.chunk][2])) // 2 for t in tasks)
+    assert all(t.cost == work[t.rows.index].sum() for t in tasks)
     costs = [t.cost for t in tasks]
     assert costs == sorted(costs, reverse=True)
-    for c, (_, _, rows) in enumerate(pending):  # parts in order rebuild their chunk
+    for c, (_, h, rows) in enumerate(pending):  # parts in order rebuild their chunk
         parts = sorted((t for t in tasks if t.chunk == c), key=lambda t: t.part)
         assert pd.concat([t.rows for t in parts]).index.tolist() == rows.index.tolist()
-        assert {t.parts for t in parts} == {len(parts)}
+        assert {t.parts for t in parts} == {len(parts)} and {t.key for t in parts} == {h}
 
 
 @pytest.mark.filterwarnings("ignore::DeprecationWarning", "ignore::ResourceWarning")

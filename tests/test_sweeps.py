@@ -75,16 +75,26 @@ def test_unknown_sweep_name():
         load_sweep("paper_sped")
 
 
-def test_a_sweep_of_billions_of_variants_is_refused_by_its_count_before_it_is_built(tmp_path):
+def test_a_sweep_of_billions_of_variants_is_planned_and_refused_within_seconds(tmp_path):
+    """4e9 variants (the issue's gamma step of 1e-4 times a kappa step of 1e-3): the run
+    command counts them, plans them from a sample and refuses the disk they need, without
+    building their table (seconds, and little memory)."""
     import resource
+    import subprocess
+    import sys
     import time
 
     p = tmp_path / "huge.toml"
     p.write_text('name = "huge"\ncases = ["coupled"]\n[axes]\n'
                  "gamma = { start = 0.1, stop = 50.0, step = 1e-4 }\n"
-                 "kappa = { start = 0.0, stop = 8.0, step = 1e-3 }\n")
-    t0, rss0 = time.perf_counter(), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    with pytest.raises(SweepError, match=r"3,992,507,001 variants \(499001 x 8001 axis"):
-        load_sweep(str(p))
-    assert time.perf_counter() - t0 < 10
-    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - rss0 < 500_000  # kB
+                 "kappa = { start = 1.0, stop = 9.0, step = 1e-3 }\n")
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "ensemble.cli", "run", str(p), "--out",
+                           str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
+    wall = time.perf_counter() - t0
+    rss_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert "3,992,507,001 variants in 15,595,731 chunks" in proc.stderr, proc.stderr
+    assert "the tables need about" in proc.stderr and "TB" in proc.stderr
+    assert not (tmp_path / "out").exists()
+    assert wall < 10 and rss_kb < 1_000_000, (wall, rss_kb)

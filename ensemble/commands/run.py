@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
         if args.chunk_size:
             sw.chunk_size = args.chunk_size
         target = out / sw.name if len(sweeps) > 1 else out
-        print(f"{sw.name}: {sw.title} ({len(sw.variants)} variants) -> {target}")
+        print(f"{sw.name}: {sw.title} ({len(sw):,} variants) -> {target}")
         if sw.continue_axis:
             from ..study.continuation import JUMPS_FILE, print_jumps, run_continuation
 
@@ -54,6 +54,11 @@ def run(args: argparse.Namespace) -> int:
             tables, summary = run_sweep(sw, target, dask=args.dask, progress=not args.quiet,
                                         threads=args.threads, workers=args.workers)
             print_summary(summary, target)
+        if tables is None:  # a run too large to hold: its tables stay on disk
+            print(f"  the tables ({summary['variants']:,} variants) stay on disk and are "
+                  f"read in parts (pyarrow.parquet.ParquetFile.iter_batches); no report or "
+                  f"sensitivity table is made from them here")
+            continue
         if sw.design is not None:
             from ..study.sensitivity import FILE, write_sensitivity
             from .sensitivity import print_ranking

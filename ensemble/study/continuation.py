@@ -30,7 +30,7 @@ from ..model.channels import Channels
 from ..model.rotor_file import load_rotor
 from .export import write_parquet
 from .runner import Progress, _sweep_meta, natural_frequencies, summary
-from .store import RunDir, chunk_hash
+from .store import RunDir, chunk_hash, load_run
 from .sweep import Sweep
 from .tables import analyse
 
@@ -191,12 +191,15 @@ def run_continuation(sweep: Sweep, out, progress: bool = True, threads: int | No
 
     march(len(points), integrate)
     bar.close()
-    tables = run.assemble(done_keys, meta={**_sweep_meta(sweep), "chain_keys": keys})
+    run.assemble(done_keys, meta={**_sweep_meta(sweep), "chain_keys": keys})
+    tables = load_run(out)
     pp = f"pp_{Channels.of_table(tables.variants).rub_y}_m"
     jumps = find_jumps(tables.variants, axis, keys, pp)
     write_parquet(jumps, Path(out) / JUMPS_FILE, {**tables.meta, "table": "jumps"})
-    s = summary(tables, time.perf_counter() - t0, len(ran) // len(points[0]), len(done_keys),
-                set(ran))
+    ids = np.asarray(ran, dtype=np.int64)
+    s = summary([tables.variants], tables.meta, time.perf_counter() - t0,
+                len(ran) // len(points[0]), len(done_keys),
+                lambda v: np.isin(v.variant_id.to_numpy(), ids))
     s["jumps"] = jumps
     return tables, s
 

@@ -1,15 +1,17 @@
 """What a sweep will cost, said before it starts, and a run that cannot fit refused.
 
-``plan(ens, table, settings, chunk_size, out)`` counts the variants and chunks, the planned
-variant-steps (steps per revolution x (planned transient + record) per variant, twins and
-verification copies counted: settling can add up to ``settle_factor`` x the transient), the
-wall time at ``REFERENCE_RATE`` and the size of the tables it will write and hold:
+``plan(ens, sample, chunk_size, pending, out, variants=...)`` counts the variants and chunks,
+the planned variant-steps (steps per revolution x (planned transient + record) per
+variant, twins and verification copies counted: settling can add up to ``settle_factor`` x
+the transient; from every row, or scaled from a sample of a large sweep), the wall time at
+``REFERENCE_RATE`` and the size of the tables it will write and hold:
 
 - disk: the variant table (~``VARIANT_ROW_BYTES`` a row), the Poincare table (record_revs x
   12 values), the histories of recorded variants (record_revs x samples_per_rev x 10
   values), each written twice (chunk files, then the assembled tables);
-- memory: one chunk's histories, Poincare records and batch state, and the assembled
-  tables, held at the end.
+- memory: one chunk's histories, Poincare records and batch state, the tables of the
+  chunks in flight (at most ``WAVE_VARIANTS`` variants' worth), and the assembled tables
+  if the run has at most ``IN_MEMORY_VARIANTS`` (a larger run leaves them on disk).
 
 A run whose tables would not fit the output disk's free space, or whose largest chunk and
 tables would not fit the memory available, is refused with the numbers (``PlanError``).
@@ -34,6 +36,13 @@ from ..engine.verify import COPIES
 # many short variants lower (about 2e6 before the predictor change that gained 1.7x). The
 # estimate says which rate it used; the progress bar's own rate takes over once chunks end.
 REFERENCE_RATE = 3.5e6
+# Chunks planned and cut into tasks together (costliest first within a wave); the tables of
+# the chunks in flight are at most this many variants' worth, whatever the sweep's size.
+WAVE_VARIANTS = 16_384
+# A run of at most this many variants gives back its assembled tables in memory (report,
+# sensitivity and attractor tables then follow); a larger one leaves them on disk.
+IN_MEMORY_VARIANTS = 200_000
+PLAN_SAMPLE = 20_000  # rows whose planned work is computed; a larger sweep is scaled
 VARIANT_ROW_BYTES = 1200  # ~150 columns, compressed parquet is smaller: an upper estimate
 POINCARE_VALUES = 12  # variant_id, rev, 10 channels
 HISTORY_VALUES = 10  # variant_id, t_s, 5 displacements, F_N, F_T, state
@@ -52,10 +61,13 @@ class Plan:
     wall_s: float
     disk_bytes: float
     memory_bytes: float
+    sampled: int = 0  # rows the planned work was scaled from (0: every row)
 
     def describe(self) -> str:
-        return (f"{self.variants:,} variants in {self.chunks} chunks ({self.pending_chunks} to "
-                f"run); planned {self.variant_steps:.3g} variant-steps (before any settling), "
+        basis = f", scaled from {self.sampled:,} rows" if self.sampled else ""
+        return (f"{self.variants:,} variants in {self.chunks:,} chunks ({self.pending_chunks:,} "
+                f"to run); planned {self.variant_steps:.3g} variant-steps (before any "
+                f"settling{basis}), "
                 f"about {_duration(self.wall_s)} at {REFERENCE_RATE:.2g} variant-steps/s; "
                 f"tables about {_size(self.disk_bytes)} on disk, "
                 f"{_size(self.memory_bytes)} in memory")
@@ -66,11 +78,15 @@ def _duration(s: float) -> str:
         return f"{s:.0f} s"
     if s < 5400:
         return f"{s / 60:.0f} min"
-    return f"{s / 3600:.1f} h"
+    if s < 3 * 86400:
+        return f"{s / 3600:.1f} h"
+    if s < 730 * 86400:
+        return f"{s / 86400:.0f} days"
+    return f"{s / (365.25 * 86400):.3g} years"
 
 
 def _size(b: float) -> str:
-    for unit, f in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+    for unit, f in (("PB", 1e15), ("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
         if b >= f:
             return f"{b / f:.3g} {unit}"
     return f"{b:.0f} B"
@@ -104,23 +120,34 @@ def integrated_copies(s) -> int:
 
 
 # Many arguments on purpose: what runs, how it is cut, and where it goes.
-def plan(ens, table: pd.DataFrame, chunk_size: int, pending: int, out,  # noqa: PLR0913
-         work: np.ndarray | None = None) -> Plan:
-    """The plan of running ``table`` (prepared) with ``ens``'s settings (module docstring);
-    ``work``: its :func:`variant_work`, if the caller has it already. Raises PlanError if
-    it cannot fit."""
+def plan(ens, sample: pd.DataFrame, chunk_size: int, pending: int, out,  # noqa: PLR0913
+         work: np.ndarray | None = None, variants: int | None = None,
+         recorded: float | None = None) -> Plan:
+    """The plan of running a sweep of ``variants`` rows (default: the rows of ``sample``,
+    prepared) with ``ens``'s settings (module docstring); ``sample``: every row, or rows
+    spread over the sweep, whose mean planned work is scaled to all; ``work``: their
+    :func:`variant_work`, if the caller has it already; ``recorded``: variants with
+    histories (default: from the sample). Raises PlanError if it cannot fit."""
     s = ens.settings
-    work = float(np.sum(variant_work(ens, table) if work is None else work))
-    n, rec = len(table), int(table["record"].sum()) if "record" in table else 0
-    poincare = n * s.record_revs * POINCARE_VALUES * 8
-    histories = rec * s.record_revs * s.samples_per_rev * HISTORY_VALUES * 8
+    work = variant_work(ens, sample) if work is None else np.asarray(work, float)
+    n = len(sample) if variants is None else int(variants)
+    total = float(np.mean(work)) * n if len(work) else 0.0
+    if recorded is None:
+        recorded = (float(sample["record"].mean()) * n if "record" in sample else 0.0)
+    rec = float(recorded)
+    poincare_per = s.record_revs * POINCARE_VALUES * 8
+    history_per = s.record_revs * s.samples_per_rev * HISTORY_VALUES * 8
+    poincare, histories = n * poincare_per, rec * history_per
     disk = 2 * (n * VARIANT_ROW_BYTES + poincare + histories)
     chunk = min(chunk_size, n)
     per_copy = s.settle_record_factor * s.record_revs * 10 * 8 + 4000
     chunk_mem = (chunk * integrated_copies(s) * per_copy
                  + min(rec, chunk) * s.record_revs * s.samples_per_rev * 8 * 8 * 2)
-    memory = chunk_mem + n * VARIANT_ROW_BYTES + poincare + histories
-    p = Plan(n, -(-n // chunk_size), pending, work, work / REFERENCE_RATE, disk, memory)
+    held = n if n <= IN_MEMORY_VARIANTS else min(n, WAVE_VARIANTS)  # tables in memory
+    memory = chunk_mem + held * (VARIANT_ROW_BYTES + poincare_per
+                                 + (rec / max(n, 1)) * history_per)
+    p = Plan(n, -(-n // chunk_size), pending, total, total / REFERENCE_RATE, disk, memory,
+             len(sample) if len(sample) < n else 0)
     out = Path(out)
     probe = next((q for q in (out, *out.parents) if q.exists()), Path("."))
     free = shutil.disk_usage(probe).free

@@ -11,13 +11,14 @@ way the files are the same and a finished chunk is never run twice.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import multiprocessing
 import os
 import time
 import tomllib
-from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
-from concurrent.futures import as_completed as as_completed_futures
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor
+from concurrent.futures import wait as wait_futures
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,14 +31,15 @@ from ..engine.integration import IntegrationSettings
 from ..engine.verify import COPIES, not_robust
 from ..model.modal import modes
 from ..model.rotor_file import load_rotor, parse_rotor
-from .plan import plan, variant_work
-from .store import RunDir, chunk_hash
+from .plan import IN_MEMORY_VARIANTS, PLAN_SAMPLE, WAVE_VARIANTS, plan, variant_work
+from .store import RunDir, chunk_hash, load_run
 from .sweep import Sweep
 from .tables import Tables, analyse
 
 _WORKER_ENGINES: dict = {}  # one engine per (rotor, settings) in each worker process
 MIN_TASK = 2  # variants: a task costs ~0.3 s beside its integration (batch, labels, transfer)
 TASKS_PER_WORKER = 8  # tasks per worker process, so the last ones are small
+IN_FLIGHT_PER_SLOT = 4  # tasks submitted ahead per worker slot (the rest wait here)
 
 
 def natural_frequencies(ens: Ensemble, n: int = 3) -> tuple[float, ...]:
@@ -82,30 +84,32 @@ def _client(dask: str):
 @dataclass
 class Task:
     """A part of a pending chunk, the unit of scheduling (the chunk stays the unit of
-    writing and resuming): ``chunk`` its position in the pending list, ``part`` of
-    ``parts``, its rows and their planned variant-steps."""
+    writing and resuming): chunk ``chunk`` with hash ``key``, ``part`` of ``parts``, its
+    rows and their planned variant-steps."""
 
     chunk: int
+    key: str
     part: int
     parts: int
     rows: pd.DataFrame
     cost: float
 
 
-def split_tasks(pending: list, work: pd.Series, workers: int) -> list[Task]:
-    """The pending chunks cut into tasks of about max(MIN_TASK, n / (TASKS_PER_WORKER x
-    workers)) variants (a chunk into the nearest whole number of equal parts), costliest
-    first: a worker that finishes early takes the next, so the last tasks are small and no
-    core waits long for the slowest."""
+def split_tasks(pending: list, works: list[np.ndarray], workers: int) -> list[Task]:
+    """The pending chunks ((index, hash, rows), each with its rows' planned variant-steps
+    in ``works``) cut into tasks of about max(MIN_TASK, n / (TASKS_PER_WORKER x workers))
+    variants (a chunk into the nearest whole number of equal parts), costliest first: a
+    worker that finishes early takes the next, so the last tasks are small and no core
+    waits long for the slowest."""
     total = sum(len(rows) for *_, rows in pending)
     size = max(MIN_TASK, -(-total // (TASKS_PER_WORKER * workers)))
     tasks = []
-    for c, (_, _, rows) in enumerate(pending):
+    for (i, h, rows), work in zip(pending, works, strict=True):
         n = max(1, round(len(rows) / size))  # parts of about the task size
         cuts = np.linspace(0, len(rows), n + 1).round().astype(int)
         for p in range(n):
-            part = rows.iloc[cuts[p]: cuts[p + 1]]
-            tasks.append(Task(c, p, n, part, float(work.loc[part.index].sum())))
+            tasks.append(Task(i, h, p, n, rows.iloc[cuts[p]: cuts[p + 1]],
+                              float(np.sum(work[cuts[p]: cuts[p + 1]]))))
     tasks.sort(key=lambda t: -t.cost)
     return tasks
 
@@ -126,40 +130,89 @@ def _one_blas_thread():
                 os.environ[k] = v
 
 
-def _run_tasks(tasks, submit, wait, on_part) -> None:
-    """Submit every task; hand each finished one to on_part (in completion order)."""
-    futures = {submit(t): t for t in tasks}
-    for fut in wait(futures):
-        on_part(futures[fut], fut.result())
+def _run_tasks(tasks: Iterable[Task], submit, first_done, limit: int, on_part) -> None:
+    """Keep at most ``limit`` tasks submitted, taking the next from ``tasks`` as each one
+    ends, and hand each finished one to on_part (in completion order): the client holds
+    the tables of the tasks in flight, not of the sweep."""
+    running: dict = {}
+    it = iter(tasks)
+
+    def fill() -> None:
+        while len(running) < limit and (t := next(it, None)) is not None:
+            running[submit(t)] = t
+
+    fill()
+    while running:
+        for fut in first_done(list(running)):
+            on_part(running.pop(fut), fut.result())
+        fill()
+
+
+class Chunks:
+    """The sweep's chunks, made as they come (``ensemble.study.grid``): prepared rows and
+    hash of each, the keys of all seen so far, and the pending ones in waves of about
+    ``WAVE_VARIANTS`` variants with their planned work."""
+
+    def __init__(self, sweep: Sweep, ens: Ensemble, settings: dict, run: RunDir):
+        self.sweep, self.ens, self.settings, self.run = sweep, ens, settings, run
+        self.n = -(-len(sweep.grid) // sweep.chunk_size)
+        self.keys: list[tuple[int, str]] = []
+        self.ran: list[int] = []  # chunks run now
+
+    def __iter__(self) -> Iterator[tuple[int, str, pd.DataFrame]]:
+        size, rotor_text = self.sweep.chunk_size, self.ens.model.spec.text
+        for i in range(self.n):
+            rows = self.ens.prepare(self.sweep.grid.rows(i * size, (i + 1) * size))
+            h = chunk_hash(rows, self.settings, rotor_text)
+            self.keys.append((i, h))
+            if not self.run.done(i, h):
+                self.ran.append(i)
+                yield i, h, rows
+
+    def waves(self) -> Iterator[tuple[list, list[np.ndarray]]]:
+        wave, count = [], 0
+        for chunk in self:
+            wave.append(chunk)
+            count += len(chunk[2])
+            if count >= WAVE_VARIANTS:
+                yield wave, [variant_work(self.ens, rows) for *_, rows in wave]
+                wave, count = [], 0
+        if wave:
+            yield wave, [variant_work(self.ens, rows) for *_, rows in wave]
 
 
 # Many arguments on purpose: the sweep, where it goes and how it runs.
 def run_sweep(sweep: Sweep, out, dask: str | None = None, progress: bool = True,  # noqa: PLR0913
-              threads: int | None = None, workers: int | None = None) -> tuple[Tables, dict]:
-    """Run every pending chunk of ``sweep`` into ``out``; returns the tables and a summary.
+              threads: int | None = None, workers: int | None = None
+) -> tuple[Tables | None, dict]:
+    """Run every pending chunk of ``sweep`` into ``out``; returns the tables (None for a
+    run of more than ``IN_MEMORY_VARIANTS``: they stay on disk) and a summary.
 
-    ``workers``: processes on this machine (default: one per core; 1: this process alone,
-    with ``threads`` Taichi threads). With several, the chunks are cut into tasks
-    (:func:`split_tasks`) that the worker processes take one by one, each with ``threads``
-    Taichi threads (default: cores / workers), labelling included; a chunk is written as
-    soon as its last task is back. With ``dask`` the tasks go to the cluster's workers
-    instead. A single small chunk runs in this process."""
+    The rows are made a chunk at a time (``ensemble.study.grid``), after a probe of every
+    case and each axis's extreme values has passed the checks. ``workers``: processes on
+    this machine (default: one per core; 1: this process alone, with ``threads`` Taichi
+    threads). With several, each wave of chunks is cut into tasks (:func:`split_tasks`)
+    that the worker processes take one by one, each with ``threads`` Taichi threads
+    (default: cores / workers), labelling included; a chunk is written as soon as its last
+    task is back. With ``dask`` the tasks go to the cluster's workers instead, a few per
+    worker thread in flight. A single small chunk runs in this process."""
     t0 = time.perf_counter()
     ens = Ensemble(load_rotor(sweep.rotor), sweep.settings, threads=threads)
-    table = ens.prepare(sweep.variants)  # every row checked before anything runs
+    grid = sweep.grid
+    # Every case and the ends of every axis checked, their transients planned, before
+    # anything runs (ensemble.study.grid.VariantGrid.probe).
+    variant_work(ens, ens.prepare(grid.probe()))
     settings = dataclasses.asdict(sweep.settings)
     rotor_text = ens.model.spec.text
     _WORKER_ENGINES[_key(rotor_text, settings, threads)] = ens
     run = RunDir(out)
-    starts = range(0, len(table), sweep.chunk_size)
-    keys = []
-    for i, s in enumerate(starts):
-        rows = table.iloc[s : s + sweep.chunk_size]
-        keys.append((i, chunk_hash(rows, settings, rotor_text), rows))
-    pending = [(i, h, rows) for i, h, rows in keys if not run.done(i, h)]
-    work = pd.Series(variant_work(ens, table), index=table.index)  # planned variant-steps
-    cost = plan(ens, table, sweep.chunk_size, len(pending), out,  # refuses what cannot fit
-                work.to_numpy())
+    chunks = Chunks(sweep, ens, settings, run)
+    finished = {i for i in run.finished() if i < chunks.n}  # hashes checked as they come
+    done_variants = sum(min(sweep.chunk_size, len(grid) - i * sweep.chunk_size)
+                        for i in finished)
+    sample = ens.prepare(grid.take(grid.sample_index(PLAN_SAMPLE)))
+    cost = plan(ens, sample, sweep.chunk_size, chunks.n - len(finished), out,  # refuses
+                variants=len(grid), recorded=grid.record_count(PLAN_SAMPLE))  # what can't fit
     run.prepare(sweep.text)
     cores = os.cpu_count() or 1
     n_workers = max(1, min(workers or cores, cores))
@@ -167,42 +220,59 @@ def run_sweep(sweep: Sweep, out, dask: str | None = None, progress: bool = True,
     if dask:
         client, cluster, worker_threads = _client(dask)
         n_workers = max(1, sum(client.nthreads().values()))  # the cluster's task slots
-    tasks = []
-    if dask or n_workers > 1:
-        tasks = split_tasks(pending, work, n_workers)
-    parallel = bool(dask) or len(tasks) > 1
+    waves = chunks.waves()
+    first = next(waves, ([], []))
+    tasks = split_tasks(*first, n_workers) if (dask or n_workers > 1) else []
+    parallel = bool(dask) or len(tasks) > 1 or (
+        n_workers > 1 and chunks.n - len(finished) > len(first[0]))
     if progress:
         how = (f"on the Dask cluster ({n_workers} slots)" if dask else
                f"{n_workers} worker processes" if parallel else "this process")
-        print(f"  {cost.describe()}; {len(tasks) or len(pending)} tasks, {how}", flush=True)
-    left = float(sum(work.loc[rows.index].sum() for *_, rows in pending))
-    bar = Progress(float(work.sum()), float(work.sum()) - left, len(table),
-                   len(table) - sum(len(r) for *_, r in pending), progress, sweep.name)
+        print(f"  {cost.describe()}; {how}", flush=True)
+    bar = Progress(cost.variant_steps, cost.variant_steps * done_variants / len(grid),
+                   len(grid), done_variants, progress, sweep.name)
     job = (rotor_text, settings)
     try:
         if parallel:
-            _run_parallel(job, run, sweep, pending, tasks, bar, client, worker_threads if dask
-                          else (threads or max(1, cores // n_workers)), n_workers, bool(dask))
+            more = (t for wave in waves for t in split_tasks(*wave, n_workers))
+            _run_parallel(job, run, sweep, itertools.chain(tasks, more), bar, client,
+                          worker_threads if dask else (threads or max(1, cores // n_workers)),
+                          n_workers, bool(dask))
         else:
-            for i, h, rows in pending:
-                tick = _ticker(bar, float(work.loc[rows.index].sum()), len(rows))
-                tab = run_chunk(rotor_text, settings, rows, threads, progress=tick)
-                run.write_chunk(i, h, _with_sweep(tab, sweep))
-                tick(1, 1)
+            for wave, works in itertools.chain([first], waves):
+                for (i, h, rows), work in zip(wave, works, strict=True):
+                    tick = _ticker(bar, float(work.sum()), len(rows))
+                    tab = run_chunk(rotor_text, settings, rows, threads, progress=tick)
+                    run.write_chunk(i, h, _with_sweep(tab, sweep))
+                    tick(1, 1)
     finally:
         if client is not None:
             client.close()
         if cluster is not None:
             cluster.close()
     bar.close()
-    tables = run.assemble([(i, h) for i, h, _ in keys], meta=_sweep_meta(sweep))
+    return _finish(sweep, run, chunks, settings, t0)
+
+
+def _finish(sweep: Sweep, run: RunDir, chunks: Chunks, settings: dict, t0: float
+            ) -> tuple[Tables | None, dict]:
+    """Assemble the run's tables (a chunk at a time), read them back if the run is small
+    enough to hold, the attractor table of a multi-start run, and the summary."""
+    out = run.out
+    run.assemble(chunks.keys, meta=_sweep_meta(sweep))
+    held = len(sweep.grid) <= IN_MEMORY_VARIANTS
+    tables = load_run(out) if held else None
     att = None
-    if sweep.starts > 1:
+    if sweep.starts > 1 and held:
         from .attractors import write_attractors
 
         att = write_attractors(out, tables)
-    ran = set(np.concatenate([rows.variant_id.to_numpy() for *_, rows in pending] or [[]]))
-    out_summary = summary(tables, time.perf_counter() - t0, len(pending), len(keys), ran)
+    meta = tables.meta if held else {**_sweep_meta(sweep), "settings": settings}
+    frames = [tables.variants] if held else variant_batches(out, list(sweep.axes))
+    ran = np.asarray(chunks.ran, dtype=np.int64)  # chunk i: ids i x chunk_size ...
+    out_summary = summary(frames, meta, time.perf_counter() - t0, len(ran), chunks.n,
+                          lambda v: np.isin(v.variant_id.to_numpy() // sweep.chunk_size, ran))
+    out_summary["tables_in_memory"] = held
     if att is not None:
         from .attractors import cells
 
@@ -211,10 +281,10 @@ def run_sweep(sweep: Sweep, out, dask: str | None = None, progress: bool = True,
 
 
 # Many arguments on purpose: what the run is, where it goes, and who runs it.
-def _run_parallel(job, run, sweep, pending, tasks, bar, client, threads,  # noqa: PLR0913
+def _run_parallel(job, run, sweep, tasks, bar, client, threads,  # noqa: PLR0913
                   n_workers: int, dask: bool) -> None:
-    """Run the tasks on worker processes (or the Dask client) and write each chunk when its
-    last task is back."""
+    """Run the tasks on worker processes (or the Dask client), a few per slot in flight,
+    and write each chunk when its last task is back."""
     rotor_text, settings = job
     parts: dict[int, list] = {}
 
@@ -222,21 +292,24 @@ def _run_parallel(job, run, sweep, pending, tasks, bar, client, threads,  # noqa
         done = parts.setdefault(task.chunk, [None] * task.parts)
         done[task.part] = tab
         if all(p is not None for p in done):
-            i, h, _ = pending[task.chunk]
-            run.write_chunk(i, h, _with_sweep(Tables.concat(done), sweep))
+            run.write_chunk(task.chunk, task.key, _with_sweep(Tables.concat(done), sweep))
             del parts[task.chunk]
         bar.advance(task.cost, len(task.rows))
 
+    limit = IN_FLIGHT_PER_SLOT * n_workers
     if dask:
-        from dask.distributed import as_completed
+        from dask.distributed import wait
 
         _run_tasks(tasks, lambda t: client.submit(run_chunk, rotor_text, settings, t.rows,
-                                                  threads, pure=False), as_completed, on_part)
+                                                  threads, pure=False),
+                   lambda fs: wait(fs, return_when="FIRST_COMPLETED").done, limit, on_part)
         return
     with _one_blas_thread(), ProcessPoolExecutor(
             max_workers=n_workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         _run_tasks(tasks, lambda t: pool.submit(run_chunk, rotor_text, settings, t.rows,
-                                                threads), as_completed_futures, on_part)
+                                                threads),
+                   lambda fs: wait_futures(fs, return_when=FIRST_COMPLETED).done, limit,
+                   on_part)
 
 
 def _ticker(bar, work: float, n: int) -> Callable[[int, int], None]:
@@ -254,7 +327,7 @@ def _ticker(bar, work: float, n: int) -> Callable[[int, int], None]:
 
 def _sweep_meta(sweep: Sweep) -> dict:
     return dict(sweep=sweep.name, sweep_title=sweep.title, sweep_toml=sweep.text,
-                axes={k: list(v) for k, v in sweep.axes.items()}, report=sweep.report,
+                axes={k: v.describe() for k, v in sweep.axes.items()}, report=sweep.report,
                 design=sweep.design.to_dict() if sweep.design else None,
                 starts=sweep.starts, continue_axis=sweep.continue_axis)
 
@@ -291,27 +364,57 @@ class Progress:
         self.bar.close()
 
 
-def summary(tables: Tables, wall_s: float, ran: int, chunks: int, ran_ids=()) -> dict:
-    """Counts and rates; the steps counted are those of the variants run now (ran_ids)."""
-    v = tables.variants
-    now = v[v.variant_id.isin(list(ran_ids))]
-    steps = float((now.steps_per_rev * (now.transient_revs + now.record_revs)).sum())
-    st = tables.meta.get("settings") or {}
+SUMMARY_COLUMNS = ("variant_id", "case", "motion", "steps_per_rev", "transient_revs",
+                   "record_revs", "transient_planned_revs", "diverged", "newton_failures",
+                   "label_robust", "robust_note")
+
+
+def variant_batches(out, axes: list[str]) -> Iterator[pd.DataFrame]:
+    """The assembled variants table of ``out``, a row group at a time, the columns the
+    summary reads only."""
+    import pyarrow.parquet as pq
+
+    f = pq.ParquetFile(Path(out) / "variants.parquet")
+    cols = [c for c in (*SUMMARY_COLUMNS, *axes) if c in f.schema_arrow.names]
+    for batch in f.iter_batches(columns=cols):
+        yield batch.to_pandas()
+
+
+# Many arguments on purpose: the variants, the run's provenance and what was run now.
+def summary(variants: Iterable[pd.DataFrame], meta: dict, wall_s: float,  # noqa: PLR0913
+            ran: int, chunks: int, run_now: Callable[[pd.DataFrame], np.ndarray]) -> dict:
+    """Counts and rates, from the variants table in one or more parts (a large run's is
+    read a row group at a time); the steps counted are those of the rows where
+    ``run_now`` is True (the variants run now, not those of finished chunks)."""
+    st = meta.get("settings") or {}
     # Every integrated copy counts: the twin doubles, verification adds the half-step copy
     # (twice the steps) and the nudged one (their own settling is not in the table).
-    steps *= (2 if st.get("twin") else 1) * (1 + sum(COPIES.values()) if st.get("verify")
+    copies = (2 if st.get("twin") else 1) * (1 + sum(COPIES.values()) if st.get("verify")
                                              else 1)
-    counts = v.groupby(["case", "motion"]).size().unstack(fill_value=0)
-    out = {"variants": len(v), "chunks_run": ran, "chunks": chunks, "wall_s": wall_s,
+    axes = list(meta.get("axes") or {})
+    n = diverged = newton = late = 0
+    steps = 0.0
+    counts, shaky = [], []
+    for v in variants:
+        now = v[run_now(v)]
+        steps += float((now.steps_per_rev * (now.transient_revs + now.record_revs)).sum())
+        n += len(v)
+        diverged += int(v.diverged.sum())
+        newton += int(v.newton_failures.sum())
+        if "transient_planned_revs" in v:
+            late += int((v.transient_revs > v.transient_planned_revs).sum())
+        counts.append(v.groupby(["case", "motion"]).size())
+        if "label_robust" in v:
+            shaky.append(v[not_robust(v)][["variant_id", "case",
+                                           *[a for a in axes if a in v], "robust_note"]])
+    steps *= copies
+    counts = pd.concat(counts).groupby(level=[0, 1]).sum().unstack(fill_value=0)
+    out = {"variants": n, "chunks_run": ran, "chunks": chunks, "wall_s": wall_s,
            "variant_steps": steps, "variant_steps_per_s": steps / wall_s if ran else np.nan,
-           "diverged": int(v.diverged.sum()), "newton_failures": int(v.newton_failures.sum()),
-           "motion_counts": counts,
-           "settled_late": int((v.transient_revs > v.transient_planned_revs).sum())
-           if "transient_planned_revs" in v else 0}
-    if "label_robust" in v:
-        shaky = v[not_robust(v)]
-        out["not_robust"] = shaky[["variant_id", "case", *[a for a in tables.meta.get(
-            "axes", {}) if a in v], "robust_note"]]
+           "diverged": diverged, "newton_failures": newton, "motion_counts": counts,
+           "settled_late": late}
+    if shaky:
+        out["not_robust"] = pd.concat(shaky, ignore_index=True)
     return out
 
 

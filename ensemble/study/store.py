@@ -4,6 +4,9 @@
     OUT/chunks/c00003-<hash>.<table>.parquet  one file per table and chunk
     OUT/variants.parquet, poincare.parquet, peaks.parquet, histories.parquet   (assembled)
 
+The assembled tables are written a chunk at a time (a row group per chunk, the chunks'
+column types unified), so assembling holds one chunk in memory, not the run.
+
 A chunk's hash covers its variant rows, the integration settings, the rotor file and the
 package version, so an edited sweep never reuses stale results. Each file is written to a
 temporary name and renamed (``ensemble.study.export``); the ``variants`` file of a chunk is written
@@ -18,9 +21,11 @@ import json
 from pathlib import Path
 
 import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 from .. import __version__
-from .export import _jsonable, read_parquet, write_parquet
+from .export import META_KEY, _atomic, _jsonable, read_parquet, write_parquet
 from .tables import TABLE_NAMES, Tables
 
 # Written in this order: the variants table last, as the chunk's done-marker.
@@ -54,6 +59,11 @@ class RunDir:
     def done(self, index: int, h: str) -> bool:
         return self._path(index, h, "variants").exists()
 
+    def finished(self) -> set[int]:
+        """Indices of the chunks with a variants file (of any hash: whether it is the
+        current sweep's is checked when the chunk comes up)."""
+        return {int(p.name[1:6]) for p in self.chunks.glob("c*.variants.parquet")}
+
     def write_chunk(self, index: int, h: str, tables: Tables) -> None:
         for old in self.chunks.glob(f"c{index:05d}-*.parquet"):  # results of an older sweep
             if f"-{h}." not in old.name:
@@ -67,13 +77,45 @@ class RunDir:
             parts[name], meta = read_parquet(self._path(index, h, name))
         return Tables(**parts, meta=meta)
 
-    def assemble(self, keys: list[tuple[int, str]], meta: dict | None = None) -> Tables:
-        """Concatenate the chunks ``keys`` into the run's tables and write them, with the
-        chunks' provenance updated by ``meta`` (the sweep as run now: title, report...)."""
-        tables = Tables.concat([self.read_chunk(i, h) for i, h in keys], meta)
-        for name in TABLES:
-            write_parquet(getattr(tables, name), self.out / f"{name}.parquet", tables.meta)
-        return tables
+    def assemble(self, keys: list[tuple[int, str]], meta: dict | None = None) -> None:
+        """Concatenate the chunks ``keys`` into the run's tables (in their order), with the
+        chunks' provenance updated by ``meta`` (the sweep as run now: title, report...),
+        a chunk at a time."""
+        first = json.loads(pq.read_schema(self._path(*keys[0], "variants")).metadata
+                           .get(META_KEY, b"{}"))
+        provenance = {**first, **(meta or {})}
+        for name in TABLES:  # the variants table last: the run's done-marker
+            concat_parquet([self._path(i, h, name) for i, h in keys],
+                           self.out / f"{name}.parquet", provenance)
+
+
+def concat_parquet(paths: list[Path], out: Path, meta: dict) -> None:
+    """The tables in ``paths`` one after another into ``out`` (atomically), one row group
+    each, with ``meta`` as its provenance; column types are unified over the files (an
+    integer column of one chunk and a float one of another become float, an all-missing
+    column takes the others' type), so the result reads as the pandas concatenation."""
+    schemas = [pq.read_schema(p) for p in paths]
+    rows = [pq.read_metadata(p).num_rows for p in paths]
+    kept = [s for s, n in zip(schemas, rows, strict=True) if n] or schemas[:1]
+    target = pa.unify_schemas([s.remove_metadata() for s in kept],
+                              promote_options="permissive")
+    md = dict(kept[0].metadata or {})
+    md[META_KEY] = json.dumps(_jsonable(meta)).encode()
+    target = target.with_metadata(md)
+
+    def write(tmp: Path) -> None:
+        with pq.ParquetWriter(tmp, target) as writer:
+            for p, n in zip(paths, rows, strict=True):
+                if not n:
+                    continue
+                t = pq.read_table(p)
+                cols = [t.column(f.name).cast(f.type) if f.name in t.column_names
+                        else pa.nulls(n, f.type) for f in target]
+                writer.write_table(pa.Table.from_arrays(cols, schema=target))
+            if not any(rows):
+                writer.write_table(target.empty_table())
+
+    _atomic(out, write)
 
 
 def load_run(out) -> Tables:

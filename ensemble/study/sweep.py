@@ -33,8 +33,6 @@ for TOML syntax errors) and what is allowed; the variant table is then validated
 
 from __future__ import annotations
 
-import itertools
-import math
 import re
 import tomllib
 from dataclasses import dataclass, field, fields
@@ -48,11 +46,14 @@ from ..engine.integration import IntegrationSettings
 from ..engine.starts import DEFAULT_BOX
 from ..engine.variants import CASES, KNOWN, RANGES
 from .design import Design, DesignError, parse_design
+from .grid import Axis, VariantGrid
 
 TOP_KEYS = {"name", "title", "rotor", "grid", "chunk_size", "record", "settings", "fixed",
             "cases", "axes", "report", "description", "design", "starts", "start_seed",
             "start_box", "continue"}
-MAX_VARIANTS = 1_000_000
+# A table held whole (``Sweep.variants``) has at most this many rows; a run never holds one
+# (``ensemble.study.runner`` makes its rows a chunk at a time).
+MAX_IN_MEMORY = 1_000_000
 
 
 class SweepError(ValueError):
@@ -65,8 +66,8 @@ class Sweep:
     title: str
     rotor: str | None  # None: the built-in rotor
     settings: IntegrationSettings
-    variants: pd.DataFrame  # raw variant table (validated later against the rotor)
-    axes: dict[str, list]
+    grid: VariantGrid  # the raw variant rows, made on demand (validated later)
+    axes: dict[str, Axis]
     chunk_size: int
     report: dict = field(default_factory=dict)
     source: str = ""
@@ -74,6 +75,18 @@ class Sweep:
     design: Design | None = None  # a sampled design (``[design]``), else a grid
     starts: int = 1  # starts per cell (``ensemble.engine.starts``)
     continue_axis: str | None = None  # continuation along this axis (run-up and run-down)
+
+    def __len__(self) -> int:
+        return len(self.grid)
+
+    @property
+    def variants(self) -> pd.DataFrame:
+        """The whole raw variant table (for sweeps of up to MAX_IN_MEMORY variants; a run
+        takes its rows a chunk at a time from ``grid``)."""
+        if len(self.grid) > MAX_IN_MEMORY:
+            raise SweepError(f"{self.name}: {len(self.grid):,} variants; a table of at most "
+                             f"{MAX_IN_MEMORY:,} is held whole (take rows from .grid.rows)")
+        return self.grid.rows(0, len(self.grid))
 
 
 def builtin_sweeps() -> dict[str, Path]:
@@ -93,11 +106,11 @@ def resolve(name_or_path: str) -> Path:
                      f"(built-in: {', '.join(sorted(shipped))})")
 
 
-def _axis_values(key: str, spec) -> list:
+def _axis_values(key: str, spec) -> Axis:
     if isinstance(spec, list):
         if not spec:
             raise SweepError(f"[axes].{key}: empty list")
-        return spec
+        return Axis(key, spec)
     if isinstance(spec, dict):
         extra = set(spec) - {"start", "stop", "step"}
         if extra or not {"start", "stop", "step"} <= set(spec):
@@ -106,7 +119,7 @@ def _axis_values(key: str, spec) -> list:
         if step <= 0 or stop < start:
             raise SweepError(f"[axes].{key}: need step > 0 and stop >= start")
         n = int(np.floor((stop - start) / step + 1e-9)) + 1
-        return [round(start + i * step, 12) for i in range(n)]
+        return Axis(key, start=start, step=step, n=n)  # values made when asked for
     raise SweepError(f"[axes].{key}: a list of values or {{start, stop, step}}")
 
 
@@ -172,29 +185,19 @@ def _build(data: dict, path: Path, text: str) -> Sweep:
     cases = _cases(data.get("cases"))
     starts = _starts(data, axes)
     grid = data.get("grid", "full")
-    n_combos = (math.prod(len(v) for v in axes.values()) if grid == "full"
-                else len(next(iter(axes.values()), [None])))
-    n_rows = len(cases) * n_combos * (design.rows if design else 1) * starts["starts"]
-    if n_rows > MAX_VARIANTS:  # counted before anything is built
-        raise SweepError(f"{n_rows:,} variants ({' x '.join(str(len(v)) for v in axes.values())}"
-                         f" axis values, {len(cases)} case(s)"
-                         + (f", {design.rows} design rows" if design else "")
-                         + (f", {starts['starts']} starts" if starts["starts"] > 1 else "")
-                         + f"); allowed at most {MAX_VARIANTS:,} in one sweep file")
-    combos = _combos(axes, grid)
-    rows = []
-    for case in cases:
-        for combo in combos:
-            rows.append({**fixed, **case, **dict(zip(axes, combo, strict=True))})
-    df = pd.DataFrame(rows)
-    if design is not None:  # the whole design at every case and axis combination
-        df = df.merge(design.sample(), how="cross")
-    if starts["starts"] > 1:  # N starts per cell, start 0 the state at rest
-        df = df.assign(cell=np.arange(len(df))).merge(
-            pd.DataFrame({"start": np.arange(starts["starts"])}), how="cross")
-        df["start_seed"], df["start_box"] = starts["start_seed"], starts["start_box"]
-    df.insert(0, "variant_id", np.arange(len(df)))
-    df["record"] = _record(data.get("record", len(df) <= 200), df)
+    if grid not in ("full", "zip"):
+        raise SweepError(f"grid: {grid!r}; allowed 'full' or 'zip'")
+    if grid == "zip" and len({len(v) for v in axes.values()}) > 1:
+        raise SweepError("grid = 'zip': every axis needs the same number of values")
+    record = data.get("record")
+    if record is not None and not isinstance(record, (bool, dict)):
+        raise SweepError("record: true, false, or a table of axis values")
+    rows = VariantGrid(fixed, cases, axes, grid, design, starts["starts"],
+                       starts["start_seed"], starts["start_box"], record)
+    if isinstance(record, dict):
+        bad = [k for k in record if k not in rows.columns]
+        if bad:
+            raise SweepError(f"[record].{bad[0]}: not a column of the sweep")
     chunk = data.get("chunk_size", 256)
     if not isinstance(chunk, int) or chunk < 1:
         raise SweepError(f"chunk_size: {chunk!r}; allowed integers >= 1")
@@ -203,7 +206,7 @@ def _build(data: dict, path: Path, text: str) -> Sweep:
     if rotor_path is not None and not Path(rotor_path).is_file():
         raise SweepError(f"rotor: {rotor!r} is not 'default' or a rotor file")
     return Sweep(data.get("name", path.stem), data.get("title", path.stem), rotor_path,
-                 settings, df, axes, chunk, data.get("report", {}), str(path), text, design,
+                 settings, rows, axes, chunk, data.get("report", {}), str(path), text, design,
                  starts["starts"], starts["continue"])
 
 
@@ -217,16 +220,6 @@ def _settings(st: dict) -> IntegrationSettings:
         return IntegrationSettings(**st)
     except (TypeError, ValueError) as exc:
         raise SweepError(f"[settings]: {exc}") from None
-
-
-def _combos(axes: dict, grid: str) -> list[tuple]:
-    if grid == "full":
-        return list(itertools.product(*axes.values()))
-    if grid == "zip":
-        if len({len(v) for v in axes.values()}) != 1:
-            raise SweepError("grid = 'zip': every axis needs the same number of values")
-        return list(zip(*axes.values(), strict=True))
-    raise SweepError(f"grid: {grid!r}; allowed 'full' or 'zip'")
 
 
 def _starts(data: dict, axes: dict) -> dict:
@@ -273,21 +266,3 @@ def _design(data: dict, fixed: dict, axes: dict) -> Design | None:
             raise SweepError(f"[design.ranges].{name}: also given in {where}; a parameter is "
                              f"either sampled or fixed/swept")
     return design
-
-
-def _record(spec, df: pd.DataFrame) -> np.ndarray:
-    if isinstance(spec, bool):
-        return np.full(len(df), spec)
-    if isinstance(spec, dict):
-        mask = np.ones(len(df), dtype=bool)
-        for k, vals in spec.items():
-            if k not in df:
-                raise SweepError(f"[record].{k}: not a column of the sweep")
-            vals = vals if isinstance(vals, list) else [vals]
-            if df[k].dtype == object:
-                mask &= df[k].isin(vals).to_numpy()
-            else:
-                mask &= np.isin(np.round(df[k].astype(float), 12),
-                                np.round(np.asarray(vals, float), 12))
-        return mask
-    raise SweepError("record: true, false, or a table of axis values")

@@ -1,0 +1,82 @@
+"""A run too large to hold, in miniature: chunks made and planned in waves, a bounded number
+of tasks in flight, the tables assembled a chunk at a time and left on disk. The files
+must be those of the same sweep run whole in one process."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from ensemble.study import runner
+from ensemble.study.store import concat_parquet, load_run
+from ensemble.study.sweep import load_sweep
+
+SWEEP = """
+name = "streamed"
+cases = ["rub", "coupled"]
+record = { gamma = [5.5] }
+chunk_size = 5
+[fixed]
+gap = 60e-6
+[axes]
+gamma = { start = 5.0, stop = 6.0, step = 0.1 }
+[settings]
+transient_revs = 6
+record_revs = 8
+"""
+
+
+@pytest.mark.filterwarnings("ignore::DeprecationWarning", "ignore::ResourceWarning")
+def test_a_streamed_run_writes_the_tables_of_a_whole_one(tmp_path, monkeypatch):
+    p = tmp_path / "streamed.toml"
+    p.write_text(SWEEP)
+    sweep = load_sweep(str(p))
+    whole, s_whole = runner.run_sweep(sweep, tmp_path / "whole", progress=False, workers=1)
+    monkeypatch.setattr(runner, "WAVE_VARIANTS", 7)  # waves of 2 chunks
+    monkeypatch.setattr(runner, "IN_MEMORY_VARIANTS", 10)  # 22 variants: left on disk
+    monkeypatch.setattr(runner, "IN_FLIGHT_PER_SLOT", 1)
+    submitted, running, most = [], [0], [0]
+    real = runner._run_tasks
+
+    def watched(tasks, submit, first_done, limit, on_part):
+        def count(t):
+            submitted.append(t)
+            running[0] += 1
+            most[0] = max(most[0], running[0])
+            return submit(t)
+
+        def done(task, tab):
+            running[0] -= 1
+            on_part(task, tab)
+
+        real(tasks, count, first_done, limit, done)
+
+    monkeypatch.setattr(runner, "_run_tasks", watched)
+    none, s_streamed = runner.run_sweep(sweep, tmp_path / "streamed", progress=False,
+                                        workers=2)
+    assert none is None and not s_streamed["tables_in_memory"]
+    assert most[0] <= 2 < len(submitted)  # never more than a task per slot in flight
+    streamed = load_run(tmp_path / "streamed")
+    for name in ("variants", "poincare", "peaks", "histories"):
+        pd.testing.assert_frame_equal(getattr(streamed, name), getattr(whole, name),
+                                      check_exact=True)
+    assert len(whole.variants) == 22 and len(whole.histories)
+    for key in ("variants", "chunks", "chunks_run", "variant_steps", "diverged"):
+        assert s_streamed[key] == s_whole[key], key
+    pd.testing.assert_frame_equal(s_streamed["motion_counts"], s_whole["motion_counts"])
+
+
+def test_assembled_columns_take_the_type_of_all_chunks(tmp_path):
+    a = pd.DataFrame({"n": [1, 2], "note": [None, None], "ok": [True, False]})
+    b = pd.DataFrame({"n": [2.5], "note": ["nudged start"], "ok": [True]})
+    empty = a.iloc[:0]
+    paths = []
+    for i, df in enumerate((a, empty, b)):
+        paths.append(tmp_path / f"{i}.parquet")
+        df.to_parquet(paths[-1], index=False)
+    concat_parquet(paths, tmp_path / "all.parquet", {"run": 1})
+    got = pd.read_parquet(tmp_path / "all.parquet")
+    want = pd.concat([a, b], ignore_index=True)
+    assert got.n.tolist() == [1.0, 2.0, 2.5] and got.n.dtype == float
+    assert got.note.tolist()[2] == "nudged start" and got.note.isna().tolist()[:2] == [True] * 2
+    assert got.ok.tolist() == want.ok.tolist()
+    assert np.all(got.columns == want.columns)
