@@ -38,6 +38,27 @@ def _cli(*args, **kw):
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, **kw)
 
 
+def _children(pid: int) -> list[int]:
+    """Processes whose parent is ``pid`` (from /proc)."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
 def test_killed_sweep_resumes_with_every_variant_once(tmp_path):
     # Eight variants at gamma = 1 (2432 steps per revolution), one per chunk, ~0.3 s each.
     sweep = _write(tmp_path, ", ".join(["1.0", "1.05", "1.1", "1.15"]), transient=120)
@@ -47,9 +68,15 @@ def test_killed_sweep_resumes_with_every_variant_once(tmp_path):
     deadline = time.time() + 120
     while time.time() < deadline and not list(chunks.glob("*.variants.parquet")):
         time.sleep(0.01)
+    workers = _children(proc.pid)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     done = sorted(chunks.glob("*.variants.parquet"))
+    assert workers, "the run should have started worker processes"
+    deadline = time.time() + 20  # they watch their parent every second
+    while time.time() < deadline and any(_alive(w) for w in workers):
+        time.sleep(0.1)
+    assert not any(_alive(w) for w in workers), "worker processes outlived the killed run"
     assert 1 <= len(done) < 8, "the kill should land mid-run"
     assert not (out / "variants.parquet").exists()
     for f in done:  # every chunk marked done is whole and readable

@@ -130,6 +130,19 @@ def _one_blas_thread():
                 os.environ[k] = v
 
 
+def _exit_with_parent(parent: int, every_s: float = 1.0) -> None:
+    """In a worker process: end it when the run that started it is gone (a killed run
+    must not leave its workers behind, idle and holding their memory)."""
+    import threading
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(every_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="exit-with-parent").start()
+
+
 def _run_tasks(tasks: Iterable[Task], submit, first_done, limit: int, on_part) -> None:
     """Keep at most ``limit`` tasks submitted, taking the next from ``tasks`` as each one
     ends, and hand each finished one to on_part (in completion order): the client holds
@@ -305,7 +318,8 @@ def _run_parallel(job, run, sweep, tasks, bar, client, threads,  # noqa: PLR0913
                    lambda fs: wait(fs, return_when="FIRST_COMPLETED").done, limit, on_part)
         return
     with _one_blas_thread(), ProcessPoolExecutor(
-            max_workers=n_workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            max_workers=n_workers, mp_context=multiprocessing.get_context("spawn"),
+            initializer=_exit_with_parent, initargs=(os.getpid(),)) as pool:
         _run_tasks(tasks, lambda t: pool.submit(run_chunk, rotor_text, settings, t.rows,
                                                 threads),
                    lambda fs: wait_futures(fs, return_when=FIRST_COMPLETED).done, limit,
