@@ -30,7 +30,7 @@ from ..model.craig_bampton import craig_bampton, default_retained
 from ..model.rotor_file import RotorSpec, load_rotor
 from . import settle, verify
 from .batch import build_batch, linear_part
-from .integration import IntegrationSettings, slowest_decay_rate
+from .integration import DECAY_E_FOLDS, IntegrationSettings, slowest_decay_rate
 from .results import N_POINCARE, Results
 from .starts import States
 from .variants import prepare
@@ -157,7 +157,9 @@ class Ensemble:
                             self.model.spec.rub.direction, self.decay_rate, s, starts)
         step = self._stepper()
         V = batch.n_variants
-        win = settle.Windows(batch.transient[:V], s, N_POINCARE)
+        # sigma / f_run of each variant, from its planned transient of DECAY_E_FOLDS e-folds
+        decay = DECAY_E_FOLDS / np.maximum(batch.transient[:V], 1)
+        win = settle.Windows(batch.transient[:V], s, N_POINCARE, decay)
         n_rec = int((batch.rec_slots >= 0).sum())
         histories = np.full((n_rec, s.record_revs, s.samples_per_rev, L.REC.n), np.nan)
         omega = batch.par[:V, L.PAR.omega]

@@ -17,7 +17,10 @@ and what the engine measured over the recorded window:
   variant needed to settle (``ensemble.engine.settle``): the planned transient
   ``transient_planned_revs`` plus the ``settle_windows - 1`` windows that were not yet
   steady; ``record_revs``: the length of the labelled window (longer than the setting for
-  the variants that needed it; their whole window is in ``long_poincare``).
+  the variants that needed it; their whole window is in ``long_poincare``);
+  ``transient_converged``: the record is a probe window that started before the planned
+  transient because its Poincare map had converged, ``transient_bound`` the bound on its
+  remaining drift, relative to the attractor's size (``ensemble.engine.settle``).
 
 With verification (``IntegrationSettings.verify``) ``copies`` holds the Results of each
 variant's copies (``ensemble.engine.verify``), row for row.
@@ -75,6 +78,8 @@ class Results:
         out["transient_revs"] = transient
         out["transient_planned_revs"] = planned
         out["settle_windows"] = win.windows
+        out["transient_converged"] = win.converged
+        out["transient_bound"] = win.bound
         out["record_revs"] = length
         measured = []  # a diverged variant's are blanked
         for f in FAULTS:

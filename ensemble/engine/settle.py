@@ -1,4 +1,22 @@
-"""Settle before giving up: a variant whose recorded window is not steady keeps integrating.
+"""Settle before giving up, and record early what has converged.
+
+**Probe windows.** A variant whose planned transient (18 e-folds of its slowest linear
+mode, ``ensemble.engine.integration``) is long first records a probe window at
+``FIRST_PROBE_REVS`` revolutions, then at twice that, ... while a probe ends before
+``PROBE_SHARE`` of the plan. A probe is kept as the variant's record when its Poincare
+map has converged, by an a-posteriori bound (:func:`remaining_drift`): a periodic branch
+whose points approach their limit at least as fast as the slowest linear mode decays,
+exp(-sigma t), and that moved by r over a span of T revolutions, is within
+r / (exp(sigma T / f_run) - 1) of that limit (used where the probe shows that rate); one
+whose steps do not grow moves by at most r x (revolutions left to the planned record) / T
+(used otherwise). The bound must be below
+``IntegrationSettings.converged_tol`` (1e-6 of the attractor's size: a thousandth of the
+period tolerance of the labels), the branch's spread over the second half of the probe no
+larger than over the first (it contracts: no orbit is being left), and the window steady
+to the labels' own test (``is_steady``); a probe that fails
+only hands the integration on (it was transient anyway), so aperiodic motion is recorded
+where it was planned, bit for bit as without probes. The table says which
+(``transient_converged``, ``transient_bound``).
 
 At the end of a variant's window of ``record_revs`` revolutions its Poincare record is put
 to the classifier's steady-state test (``ensemble.analysis.steady.check_steady`` with the channel
@@ -22,8 +40,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..analysis.poincare import MAX_PERIOD
+from ..analysis.poincare import MAX_PERIOD, effective_scale
 from ..analysis.steady import check_steady
+
+FIRST_PROBE_REVS = 256  # revolutions before the first probe window
+PROBE_SHARE = 0.5  # a probe ends before this share of the planned transient
+MIN_BRANCH = 6  # points per branch of a period in a probe
+CONTRACTION_FLOOR = 1e-11  # relative spread under which round-off hides the trend
 
 
 def channel_scale(pp: np.ndarray, omega: float) -> np.ndarray:
@@ -46,6 +69,48 @@ def is_steady(samples: np.ndarray, pp: np.ndarray, omega: float,
         return None
 
 
+# Many arguments on purpose: the window, its scales and the two rates of the bound.
+def remaining_drift(samples: np.ndarray, pp: np.ndarray, omega: float,  # noqa: PLR0913
+                    decay_per_rev: float, remaining_revs: float,
+                    max_period: int = MAX_PERIOD) -> float:
+    """Bound on how far (relative to the attractor's size, channel by channel as the labels
+    scale it) a window's last Poincare points can still move before the planned record
+    ends, ``remaining_revs`` later: min over periods p of r_p x (1 / (exp(sigma T_p /
+    f_run) - 1) or remaining_revs / T_p), r_p the largest spread of a branch s[j::p] over the
+    window, T_p = p (points per branch - 1) its span in revolutions, decay_per_rev = sigma /
+    f_run. The first factor holds if the branch approaches its limit at least as fast as
+    the slowest linear mode decays, and is used only where the window shows that rate (its
+    second half's spread at most exp(-sigma half / f_run) of its first's); the second
+    holds if the steps do not grow (checked: the second half's spread no larger than the
+    first's, past round-off). inf where no period has a contracting branch or the window
+    is not finite."""
+    s = np.asarray(samples, float)
+    if not np.all(np.isfinite(s)) or not np.all(np.isfinite(pp)) or decay_per_rev <= 0:
+        return np.inf
+    x = s / effective_scale(s, channel_scale=channel_scale(pp, omega))
+    half = len(x) // 2
+    best = np.inf
+    for p in range(1, max_period + 1):
+        m = len(x) // p
+        if m < MIN_BRANCH:
+            break
+
+        def spread(part, p=p):
+            return max(float(np.ptp(part[j::p], axis=0).max()) for j in range(p))
+
+        first, second = spread(x[:half]), spread(x[half:])
+        if second > max(first, CONTRACTION_FLOOR):
+            continue
+        span = p * (m - 1)
+        # The linear rate only where the window shows it: the second half's spread at most
+        # exp(-sigma half / f_run) of the first's (1 % slack for the branch ends).
+        at_linear_rate = second <= 1.01 * first * np.exp(-decay_per_rev * half)
+        factor = (1.0 / np.expm1(decay_per_rev * span) if at_linear_rate
+                  else max(remaining_revs, 0.0) / span)
+        best = min(best, spread(x) * factor)
+    return best
+
+
 def transient_cap(transient: np.ndarray, record_revs: int, settle_factor: float) -> np.ndarray:
     """Largest transient (revolutions) a variant may reach while settling."""
     base = np.maximum(np.asarray(transient, float), record_revs)
@@ -58,7 +123,8 @@ class Windows:
     the whole window of the variants whose window is longer (row -> (length, C)), and the
     same for the twins' log separations (``twin``, ``long_twin``) when there are twins."""
 
-    def __init__(self, transient: np.ndarray, settings, n_channels: int):
+    def __init__(self, transient: np.ndarray, settings, n_channels: int,
+                 decay_per_rev: np.ndarray | None = None):
         s = settings
         V = len(transient)
         self.R = s.record_revs
@@ -66,6 +132,17 @@ class Windows:
         self.settle_factor = s.settle_factor
         self.planned = np.asarray(transient, np.int64).copy()
         self.start = self.planned.copy()
+        # Probe windows (module doc): only where the transient was planned from the decay.
+        self.tol = s.converged_tol if s.transient_revs is None else None
+        self.decay = (np.zeros(V) if decay_per_rev is None
+                      else np.asarray(decay_per_rev, float))
+        self.probing = np.zeros(V, dtype=bool)
+        self.converged = np.zeros(V, dtype=bool)
+        self.bound = np.full(V, np.nan)
+        if self.tol is not None and decay_per_rev is not None:
+            first = np.array([self._next_probe(k, -1) for k in range(V)], dtype=float)
+            self.probing = np.isfinite(first)
+            self.start = np.where(self.probing, first, self.planned).astype(np.int64)
         self.length = np.full(V, self.R, dtype=np.int64)
         self.cap = transient_cap(self.planned, self.R, s.settle_factor)
         self.done = np.zeros(V, dtype=bool)
@@ -74,6 +151,13 @@ class Windows:
         self.long: dict[int, np.ndarray] = {}
         self.twin = np.full((V, self.R), np.nan) if s.twin else None
         self.long_twin: dict[int, np.ndarray] = {}
+
+    def _next_probe(self, k: int, r: int) -> float:
+        """Start of row k's first probe window after revolution r (inf: none left)."""
+        p = FIRST_PROBE_REVS
+        while p <= r:
+            p *= 2
+        return float(p) if p + self.R <= PROBE_SHARE * self.planned[k] else np.inf
 
     def position(self, r: int) -> np.ndarray:
         """Index of revolution r in each variant's window (< 0: transient)."""
@@ -104,11 +188,27 @@ class Windows:
     def settle(self, r: int, ended: np.ndarray, pp: np.ndarray, omega: np.ndarray
                ) -> np.ndarray:
         """Rows ``ended`` finished their window at revolution r (pp: their peak-to-peak
-        amplitudes): those that are steady, or may not go on, are done; the others get a
-        new, longer window from r + 1. Returns the latter."""
-        again = []
+        amplitudes): a probe that converged is done, one that did not hands on to the next
+        probe or the planned transient; of the others, those that are steady, or may not go
+        on, are done, the rest get a new, longer window from r + 1. Returns the rows with a
+        new window."""
+        again, probes = [], []
         for i, k in enumerate(ended):
             nxt = r + 1
+            if self.probing[k]:
+                left = self.planned[k] + self.R - (r + 1)  # to the planned record's end
+                bound = remaining_drift(self.record(k), pp[i], omega[k], self.decay[k], left)
+                if bound <= self.tol and is_steady(self.record(k), pp[i], omega[k]):
+                    # converged, and steady to the labels' own test: this probe is the record
+                    self.done[k] = self.converged[k] = True
+                    self.bound[k] = bound
+                else:  # hand on to the next probe, or to the planned transient
+                    after = self._next_probe(k, r)
+                    self.probing[k] = np.isfinite(after)
+                    self.start[k] = int(after) if self.probing[k] else self.planned[k]
+                    self.poincare[k] = np.nan
+                    probes.append(k)
+                continue
             if (self.settle_factor > 1 and nxt <= self.cap[k]
                     and is_steady(self.record(k), pp[i], omega[k]) is False):
                 again.append(k)
@@ -125,4 +225,4 @@ class Windows:
                 if self.twin is not None:
                     self.twin[k] = np.nan
                     self.long_twin[k] = np.full(self.length[k], np.nan)
-        return again
+        return np.concatenate([again, np.asarray(probes, dtype=np.int64)])
