@@ -9,7 +9,8 @@ For every sampled variant: the whole-state label, the two node labels, the perio
 pp at the rub node; the variants recorded early (``transient_converged``) are where a
 difference could come from, so their count, their transient and the largest relative pp
 change among them are printed; the variant-steps integrated by each run (steps per
-revolution x (transient + record)) and the wall times; then a line
+revolution x (transient + record), each copy once: twins and verification copies
+follow their variant) and the wall times; then a line
 ``RESULT labels_equal=<n>/<N> early=<n> pp_change_max=<x> work_ratio=<x>``. Measured in
 this run on this machine.
 """
@@ -29,7 +30,7 @@ from ensemble.study.tables import analyse
 
 
 def _run(sweep, rows, tol, threads):
-    ens = Ensemble(None, dataclasses.replace(sweep.settings, converged_tol=tol),
+    ens = Ensemble(sweep.rotor, dataclasses.replace(sweep.settings, converged_tol=tol),
                    threads=threads)
     t = time.perf_counter()
     tab = analyse(ens.run(rows), natural_hz=natural_frequencies(ens)).variants
@@ -68,7 +69,7 @@ def main(argv=None) -> int:
           f"planned median {np.median(planned.transient_revs[early]) if early.any() else 0:.0f};"
           f" largest bound {np.nanmax(probed.transient_bound) if early.any() else np.nan:.2g})")
     print(f"{pp} change: early ones max {change[early].max() if early.any() else 0:.2g}, "
-          f"the others max {change[~early].max():.2g} (0: bit for bit)")
+          f"the others max {change[~early].max() if (~early).any() else 0:.2g} (0: bit for bit)")
     print("motion of the early ones: " + ", ".join(
         f"{m} {n}" for m, n in probed.motion[early].value_counts().items()))
     for vid in planned.index[~same]:

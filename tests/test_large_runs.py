@@ -80,3 +80,26 @@ def test_assembled_columns_take_the_type_of_all_chunks(tmp_path):
     assert got.note.tolist()[2] == "nudged start" and got.note.isna().tolist()[:2] == [True] * 2
     assert got.ok.tolist() == want.ok.tolist()
     assert np.all(got.columns == want.columns)
+
+
+def test_only_chunks_of_the_sweep_as_it_is_count_as_finished(tmp_path):
+    """A chunk file of an edited sweep (another hash) is not finished work: the plan and
+    the progress bar must count it as pending. Chunk numbers past 99 999 are read whole."""
+    import dataclasses
+
+    from ensemble.engine.driver import Ensemble
+    from ensemble.study.store import RunDir
+
+    p = tmp_path / "streamed.toml"
+    p.write_text(SWEEP)
+    sweep = load_sweep(str(p))
+    ens = Ensemble(None, sweep.settings)
+    run = RunDir(tmp_path / "run")
+    run.chunks.mkdir(parents=True)
+    chunks = runner.Chunks(sweep, ens, dataclasses.asdict(sweep.settings), run)
+    h0, _ = chunks.chunk(0)
+    h1, _ = chunks.chunk(1)
+    for name in (f"c00000-{h0}", f"c00001-{h1[::-1]}", "c123456-0123456789abcdef"):
+        (run.chunks / f"{name}.variants.parquet").write_bytes(b"")
+    assert run.finished() == {0, 1, 123456}
+    assert chunks.finished() == [0]  # chunk 1's file is of another sweep, 123456 past the end

@@ -70,9 +70,14 @@ def test_early_records_match_the_planned_ones():
                          "kappa": [1.0, 1.2]})
     s = IntegrationSettings(record_revs=128)
     out = {}
+    ticks = []
     for tol in (None, s.converged_tol):
-        res = Ensemble(None, dataclasses.replace(s, converged_tol=tol)).run(rows)
+        res = Ensemble(None, dataclasses.replace(s, converged_tol=tol)).run(
+            rows, progress=lambda r, total, tol=tol: ticks.append((tol, r / total)))
         out[tol] = (analyse(res).variants, res.poincare)
+    for tol in (None, s.converged_tol):  # the share done never goes back at a hand-on
+        f = [x for t, x in ticks if t == tol]
+        assert np.all(np.diff(f) >= 0) and f[-1] == 1.0
     (plan, p_plan), (early, p_early) = out[None], out[s.converged_tol]
     assert early.transient_converged.tolist() == [True, False]
     assert not plan.transient_converged.any() and plan.transient_bound.isna().all()

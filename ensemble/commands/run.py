@@ -36,6 +36,7 @@ def run(args: argparse.Namespace) -> int:
 
     sweeps = [load_sweep(s) for s in args.sweeps]  # every file checked before any runs
     out = Path(args.out)
+    reported = []  # the sweeps with a report of their own
     for sw in sweeps:
         if args.chunk_size:
             sw.chunk_size = args.chunk_size
@@ -56,8 +57,8 @@ def run(args: argparse.Namespace) -> int:
             print_summary(summary, target)
         if tables is None:  # a run too large to hold: its tables stay on disk
             print(f"  the tables ({summary['variants']:,} variants) stay on disk and are "
-                  f"read in parts (pyarrow.parquet.ParquetFile.iter_batches); no report or "
-                  f"sensitivity table is made from them here")
+                  f"read in parts (pyarrow.parquet.ParquetFile.iter_batches); no report, "
+                  f"sensitivity or attractor table is made from them here")
             continue
         if sw.design is not None:
             from ..study.sensitivity import FILE, write_sensitivity
@@ -71,8 +72,9 @@ def run(args: argparse.Namespace) -> int:
 
             index = write_report(target, tables)
             print(f"  report: {index}")
-    if len(sweeps) > 1 and not args.no_report:
+            reported.append(sw.name)
+    if len(reported) > 1:
         from ..figures.report import write_parent_index
 
-        print(f"report of all sweeps: {write_parent_index(out, [s.name for s in sweeps])}")
+        print(f"report of all sweeps: {write_parent_index(out, reported)}")
     return 0

@@ -195,7 +195,7 @@ class Ensemble:
                 self._new_window(batch, again, V if s.twin else None)
                 r += revs
                 if progress is not None:
-                    progress(r, int(np.max(np.where(win.done, r, win.start + win.length))))
+                    progress(r, int(np.max(np.where(win.done, r, win.end()))))
         res = Results.from_batch(rows, batch, win, histories, self)
         if starts is not None or "cell" in rows:  # one of several runs of a grid cell
             self._start_columns(res.table, batch)

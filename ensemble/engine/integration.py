@@ -54,7 +54,7 @@ class IntegrationSettings:
     verify: bool = False  # label copies at half the step and from a nudged start
     verify_perturbation: float = 1e-6  # m, the nudged start's offset of y and z at the rub
     # A probe window whose Poincare map has converged to this share of the attractor's size
-    # is the record (ensemble.engine.settle); None: always the planned transient.
+    # is the record (ensemble.engine.settle); 0 (or None): always the planned transient.
     converged_tol: float | None = 1e-6
 
     def __post_init__(self):
@@ -79,8 +79,8 @@ class IntegrationSettings:
             ("settle_factor", self.settle_factor >= 1, ">= 1 (1: no settling)"),
             ("settle_record_factor", self.settle_record_factor >= 1, ">= 1"),
             ("verify_perturbation", self.verify_perturbation > 0, "> 0"),
-            ("converged_tol", self.converged_tol is None or 0 < self.converged_tol < 1e-3,
-             "> 0 and < 1e-3 (the labels' period tolerance), or None (always the planned "
+            ("converged_tol", self.converged_tol is None or 0 <= self.converged_tol < 1e-3,
+             ">= 0 and < 1e-3 (the labels' period tolerance; 0 or None: always the planned "
              "transient)"),
         ]
         for name, ok, allowed in checks:

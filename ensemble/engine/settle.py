@@ -133,7 +133,7 @@ class Windows:
         self.planned = np.asarray(transient, np.int64).copy()
         self.start = self.planned.copy()
         # Probe windows (module doc): only where the transient was planned from the decay.
-        self.tol = s.converged_tol if s.transient_revs is None else None
+        self.tol = s.converged_tol if s.transient_revs is None and s.converged_tol else None
         self.decay = (np.zeros(V) if decay_per_rev is None
                       else np.asarray(decay_per_rev, float))
         self.probing = np.zeros(V, dtype=bool)
@@ -158,6 +158,11 @@ class Windows:
         while p <= r:
             p *= 2
         return float(p) if p + self.R <= PROBE_SHARE * self.planned[k] else np.inf
+
+    def end(self) -> np.ndarray:
+        """Revolution at which each row's record would end as things stand (a probing row's:
+        that of the planned record, which it reaches unless a probe converges)."""
+        return np.where(self.probing, self.planned + self.R, self.start + self.length)
 
     def position(self, r: int) -> np.ndarray:
         """Index of revolution r in each variant's window (< 0: transient)."""
@@ -207,6 +212,8 @@ class Windows:
                     self.probing[k] = np.isfinite(after)
                     self.start[k] = int(after) if self.probing[k] else self.planned[k]
                     self.poincare[k] = np.nan
+                    if self.twin is not None:
+                        self.twin[k] = np.nan
                     probes.append(k)
                 continue
             if (self.settle_factor > 1 and nxt <= self.cap[k]

@@ -212,7 +212,7 @@ class VariantGrid:
                            for i, p in enumerate(pos) for x in p)
             combos = sorted({int(np.ravel_multi_index(c, shape)) for c in corners})
         designs = range(self.design_n)
-        if self.design_n > MAX_PROBE_CORNERS:
+        if len(combos) * self.design_n > MAX_PROBE_CORNERS:  # the design's extremes only
             rows = self._design_rows.drop(columns="design_row").reset_index(drop=True)
             designs = sorted({0, *rows.idxmin().tolist(), *rows.idxmax().tolist()})
         starts = sorted({0, self.starts - 1})

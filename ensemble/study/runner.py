@@ -1,10 +1,14 @@
-"""Run a sweep in chunks, in this process or on a Dask cluster, into a run folder.
+"""Run a sweep in chunks, on worker processes or a Dask cluster, into a run folder.
 
-In-process (the default) one :class:`~ensemble.engine.driver.Ensemble` steps each chunk with all
-cores. With ``dask`` (a scheduler address, or ``"local:N"`` for a local cluster of N worker
-processes) each pending chunk is a task; a worker process builds its own engine once (one
-Taichi runtime per process, CPU threads = cores / workers on a local cluster) and sends the
-chunk's tables back, and this process writes them, so workers need no shared disk. Either
+The sweep's rows are made a chunk at a time (``ensemble.study.grid``), in waves of about
+``WAVE_VARIANTS`` variants; each wave's chunks are cut into tasks, costliest first
+(:func:`split_tasks`), and a few tasks per worker slot are in flight at a time, so this
+process holds the tables of the tasks in flight, not of the sweep. By default one worker
+process per core takes the tasks (``workers = 1``: this process alone); with ``dask`` (a
+scheduler address, or ``"local:N"`` for a local cluster of N worker processes) the
+cluster's workers do, each building its own engine once (one Taichi runtime per process)
+and sending the tables back, so workers need no shared disk. This process writes a chunk
+when its last task is back and assembles the tables a chunk at a time at the end. Either
 way the files are the same and a finished chunk is never run twice.
 """
 
@@ -172,11 +176,20 @@ class Chunks:
         self.keys: list[tuple[int, str]] = []
         self.ran: list[int] = []  # chunks run now
 
+    def chunk(self, i: int) -> tuple[str, pd.DataFrame]:
+        """Hash and prepared rows of chunk i."""
+        size = self.sweep.chunk_size
+        rows = self.ens.prepare(self.sweep.grid.rows(i * size, (i + 1) * size))
+        return chunk_hash(rows, self.settings, self.ens.model.spec.text), rows
+
+    def finished(self) -> list[int]:
+        """The chunks already written for this sweep as it is now (their hash matches)."""
+        return [i for i in sorted(self.run.finished()) if i < self.n
+                and self.run.done(i, self.chunk(i)[0])]
+
     def __iter__(self) -> Iterator[tuple[int, str, pd.DataFrame]]:
-        size, rotor_text = self.sweep.chunk_size, self.ens.model.spec.text
         for i in range(self.n):
-            rows = self.ens.prepare(self.sweep.grid.rows(i * size, (i + 1) * size))
-            h = chunk_hash(rows, self.settings, rotor_text)
+            h, rows = self.chunk(i)
             self.keys.append((i, h))
             if not self.run.done(i, h):
                 self.ran.append(i)
@@ -220,7 +233,7 @@ def run_sweep(sweep: Sweep, out, dask: str | None = None, progress: bool = True,
     _WORKER_ENGINES[_key(rotor_text, settings, threads)] = ens
     run = RunDir(out)
     chunks = Chunks(sweep, ens, settings, run)
-    finished = {i for i in run.finished() if i < chunks.n}  # hashes checked as they come
+    finished = chunks.finished()
     done_variants = sum(min(sweep.chunk_size, len(grid) - i * sweep.chunk_size)
                         for i in finished)
     sample = ens.prepare(grid.take(grid.sample_index(PLAN_SAMPLE)))
@@ -332,7 +345,7 @@ def _ticker(bar, work: float, n: int) -> Callable[[int, int], None]:
     done = [0.0]
 
     def tick(revs: int, total: int) -> None:
-        f = revs / total
+        f = max(revs / total, done[0])  # never backwards
         bar.advance(work * (f - done[0]), n * (f - done[0]))
         done[0] = f
 
@@ -384,8 +397,8 @@ SUMMARY_COLUMNS = ("variant_id", "case", "motion", "steps_per_rev", "transient_r
 
 
 def variant_batches(out, axes: list[str]) -> Iterator[pd.DataFrame]:
-    """The assembled variants table of ``out``, a row group at a time, the columns the
-    summary reads only."""
+    """The assembled variants table of ``out`` in batches (of pyarrow's default size), the
+    columns the summary reads only."""
     import pyarrow.parquet as pq
 
     f = pq.ParquetFile(Path(out) / "variants.parquet")

@@ -60,9 +60,10 @@ class RunDir:
         return self._path(index, h, "variants").exists()
 
     def finished(self) -> set[int]:
-        """Indices of the chunks with a variants file (of any hash: whether it is the
-        current sweep's is checked when the chunk comes up)."""
-        return {int(p.name[1:6]) for p in self.chunks.glob("c*.variants.parquet")}
+        """Indices of the chunks with a variants file, of any hash (whether it is the
+        current sweep's is for the caller to check)."""
+        return {int(p.name[1:p.name.index("-")])
+                for p in self.chunks.glob("c*.variants.parquet")}
 
     def write_chunk(self, index: int, h: str, tables: Tables) -> None:
         for old in self.chunks.glob(f"c{index:05d}-*.parquet"):  # results of an older sweep

@@ -28,7 +28,8 @@ design at each of their combinations, and every row records its ``design_row``.
 
 A shorthand ``cases = ["rub", "coupled"]`` is accepted. Errors name the key (and the line,
 for TOML syntax errors) and what is allowed; the variant table is then validated by
-``ensemble.engine.variants.prepare`` before anything runs.
+``ensemble.engine.variants.prepare``: before anything runs on a probe of every case and each
+axis's extremes (``ensemble.study.grid``), then each chunk as it is made.
 """
 
 from __future__ import annotations
