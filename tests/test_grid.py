@@ -79,7 +79,8 @@ def test_cases_with_their_own_columns_and_record_spec(tmp_path):
         pd.testing.assert_frame_equal(sw.grid.rows(a, b), whole.iloc[a:b].reset_index(
             drop=True))
     assert whole.record.sum() == 2 * 3 * 2  # looseness at gamma 1 and 3
-    assert sw.grid.record_count() == whole.record.sum()
+    g = sw.grid  # the plan's sample (all rows of a sweep this small) counts them all
+    assert g.record_mask(g.take(g.sample_index(20_000))).sum() == whole.record.sum()
     # A chunk of rub rows alone still carries the looseness columns, empty, as floats.
     rub = sw.grid.rows(0, 10)
     assert rub.delta_1.isna().all() and rub.delta_1.dtype == float

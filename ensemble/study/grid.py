@@ -73,9 +73,7 @@ class Axis:
 
     def describe(self, limit: int = 10_000):
         """The axis for the run's provenance: its values, or its range if it is long."""
-        if self.series is not None and self.n <= limit:
-            return self.series.tolist()
-        if self.series is None and self.n <= limit:
+        if self.n <= limit:
             return self.take(np.arange(self.n)).tolist()
         return {"start": self.value(0), "stop": self.value(self.n - 1),
                 "step": self.step if self.series is None else None, "n": self.n}
@@ -228,12 +226,3 @@ class VariantGrid:
             return np.arange(self.n, dtype=np.int64)
         rng = np.random.default_rng(seed)
         return np.unique(rng.integers(0, self.n, size, dtype=np.int64))
-
-    def record_count(self, sample: int = 20_000) -> float:
-        """Variants whose history is kept: exact up to ``sample`` rows, else estimated
-        from a spread sample."""
-        spec = self.n <= 200 if self.record is None else self.record
-        if isinstance(spec, bool):
-            return float(self.n if spec else 0)
-        idx = self.sample_index(sample)
-        return float(self.record_mask(self.take(idx)).mean() * self.n)

@@ -175,6 +175,7 @@ class Chunks:
         self.n = -(-len(sweep.grid) // sweep.chunk_size)
         self.keys: list[tuple[int, str]] = []
         self.ran: list[int] = []  # chunks run now
+        self._finished: dict[int, str] = {}  # hashes of the chunks found written
 
     def chunk(self, i: int) -> tuple[str, pd.DataFrame]:
         """Hash and prepared rows of chunk i."""
@@ -183,12 +184,18 @@ class Chunks:
         return chunk_hash(rows, self.settings, self.ens.model.spec.text), rows
 
     def finished(self) -> list[int]:
-        """The chunks already written for this sweep as it is now (their hash matches)."""
-        return [i for i in sorted(self.run.finished()) if i < self.n
-                and self.run.done(i, self.chunk(i)[0])]
+        """The chunks already written for this sweep as it is now (their hash matches);
+        iterating then skips them without making their rows again."""
+        for i in sorted(self.run.finished()):
+            if i < self.n and self.run.done(i, h := self.chunk(i)[0]):
+                self._finished[i] = h
+        return sorted(self._finished)
 
     def __iter__(self) -> Iterator[tuple[int, str, pd.DataFrame]]:
         for i in range(self.n):
+            if i in self._finished:
+                self.keys.append((i, self._finished[i]))
+                continue
             h, rows = self.chunk(i)
             self.keys.append((i, h))
             if not self.run.done(i, h):
@@ -238,7 +245,7 @@ def run_sweep(sweep: Sweep, out, dask: str | None = None, progress: bool = True,
                         for i in finished)
     sample = ens.prepare(grid.take(grid.sample_index(PLAN_SAMPLE)))
     cost = plan(ens, sample, sweep.chunk_size, chunks.n - len(finished), out,  # refuses
-                variants=len(grid), recorded=grid.record_count(PLAN_SAMPLE))  # what can't fit
+                variants=len(grid))  # what cannot fit
     run.prepare(sweep.text)
     cores = os.cpu_count() or 1
     n_workers = max(1, min(workers or cores, cores))
