@@ -66,9 +66,11 @@ def test_killed_sweep_resumes_with_every_variant_once(tmp_path):
     proc = _cli("run", str(sweep), "--out", str(out), "--quiet", "--no-report")
     chunks = out / "chunks"
     deadline = time.time() + 120
+    workers, scanned = [], 0.0  # its worker processes, looked up while it runs so that the
     while time.time() < deadline and not list(chunks.glob("*.variants.parquet")):
+        if time.time() - scanned > 0.5:  # kill below is not delayed by a scan of /proc
+            workers, scanned = _children(proc.pid) or workers, time.time()
         time.sleep(0.01)
-    workers = _children(proc.pid)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     done = sorted(chunks.glob("*.variants.parquet"))
