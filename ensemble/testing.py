@@ -227,10 +227,10 @@ def step_oscillator(system, dt: float, t_end: float, switching: str = "located")
     import pandas as pd
 
     from kernels import layout as L
-    from kernels.newmark import revolution
     from kernels.runtime import ensure_init
 
     from .engine.batch import LinearPart, build_batch
+    from .engine.driver import launch
     from .engine.integration import IntegrationSettings
     from .engine.variants import prepare
     from .model.assembly import RotorModel
@@ -264,8 +264,7 @@ def step_oscillator(system, dt: float, t_end: float, switching: str = "located")
         b.hist[0, L.HIST.lifted] = 1.0
         b.fnl[0, 2] = system.k_b1 * system.lift * (1.0 if switching == "endpoint" else 2.0)
     b.ipar[:, L.IPAR.acc] = 1
-    revolution(b.par, b.ipar, b.ops.P1, b.ops.P2, b.ops.H, b.ops.wc, b.ops.ws, b.ops.wg,
-               b.u, b.v, b.ustar, b.fnl, b.hist, b.stats, b.rec, 1, int(b.ops.P1.shape[1]))
+    launch(b)
     return n_steps * dt, float(b.u[0, dof]), float(b.v[0, dof]), b.stats[0].copy()
 
 

@@ -28,10 +28,12 @@ Taichi 1.7 may serve a load with a constant index (u[k, 0]) from before a store 
 run-time index (u[k, i]) to the same ndarray: every state array is therefore indexed at run
 time only, and the fault DOFs travel in locals.
 
-The rows of the arrays a step writes (u, v, ustar, hist, stats) are padded to whole cache
+The rows of the arrays a step writes (u, v, hist, stats) are padded to whole cache
 lines (``ensemble.engine.batch.padded``): two threads stepping neighbouring variants would otherwise
 write to one line, and its traffic between the cores costs more than the second core gives.
 """
+
+import functools
 
 import taichi as ti
 
@@ -68,43 +70,33 @@ def fault_forces(x, xo, vo, k, par: ti.template(), ipar: ti.template(),  # noqa:
 @ti.func
 # Many arguments on purpose: Taichi functions and kernels take their arrays one by one.
 def predict(  # noqa: PLR0913
-        k, s, steps, fp, ipar: ti.template(), P1: ti.template(), P2: ti.template(),
-        H: ti.template(), wc: ti.template(), ws: ti.template(), wg: ti.template(),
-        u: ti.template(), v: ti.template(), ustar: ti.template(), n: ti.template()):
-    """u_b of the module doc into ``ustar``; returns its fault DOFs and u_n, v_n there.
+        k, s, steps, fp, ipar: ti.template(), P1c: ti.template(), P2c: ti.template(),
+        Hc: ti.template(), wc: ti.template(), ws: ti.template(), wg: ti.template(),
+        u: ti.template(), v: ti.template(), n: ti.template()):
+    """u_b of the module doc (a vector of n), its fault DOFs, and u_n, v_n there.
 
-    The products run by columns into n independent accumulators (one per row, a local
-    each: ``n`` is the reduced size, fixed at compile time), so the n sums advance side by
-    side instead of one after another; each row still adds its terms in the order j = 0 ..
-    n - 1, so the result is the same, bit for bit, as row by row."""
+    The operators come by columns (``P1c[op, j]`` is column j of P1, a vector of n), so the
+    product is a sum of n column vectors: its n rows advance side by side in SIMD lanes,
+    and each row still adds its terms in the order j = 0 .. n - 1, the order of a row-by-row
+    product, so the result is the same bit for bit."""
     th0 = TWO_PI * s / steps
     th1 = TWO_PI * (s + 1) / steps
     cs = ti.cos(th0) + ti.cos(th1)
     sn = ti.sin(th0) + ti.sin(th1)
     carried = 1.0 if ipar[k, IP.switch] == L.SWITCH_ENDPOINT else 0.0
-    xs = ti.Vector([0.0, 0.0, 0.0], dt=F64)
+    op = ipar[k, IP.op]  # the shared operators of this variant's speed and step
+    ub = cs * wc[k] - sn * ws[k] + wg[k]
+    for j in range(n):
+        ub += P1c[op, j] * u[k, j] + P2c[op, j] * v[k, j]
+    for m in ti.static(range(L.N_NL)):
+        ub -= carried * Hc[op, m] * fp[m]
+    xs = ti.Vector([ub[i] for i in ti.static(range(L.N_NL))], dt=F64)
     uo = ti.Vector([0.0, 0.0, 0.0], dt=F64)
     vo = ti.Vector([0.0, 0.0, 0.0], dt=F64)
-    op = ipar[k, IP.op]  # the shared operators of this variant's speed and step
-    acc = ti.Vector.zero(F64, n)
-    for i in ti.static(range(n)):
-        acc[i] = cs * wc[k, i] - sn * ws[k, i] + wg[k, i]
-    for j in range(n):
-        uj = u[k, j]
-        vj = v[k, j]
-        for i in ti.static(range(n)):
-            acc[i] += P1[op, i, j] * uj + P2[op, i, j] * vj
-    for i in ti.static(range(n)):
-        for m in ti.static(range(L.N_NL)):
-            acc[i] -= carried * H[op, i, m] * fp[m]
-        if ti.static(i < L.N_NL):
-            xs[i] = acc[i]
-    for i in range(n):  # stored at run-time indices (the module doc's caveat)
-        ustar[k, i] = acc[i]
-    for i in range(L.N_NL):
+    for i in range(L.N_NL):  # loaded at run-time indices (the module doc's caveat)
         uo[i] = u[k, i]
         vo[i] = v[k, i]
-    return xs, uo, vo
+    return ub, xs, uo, vo
 
 
 @ti.func
@@ -168,19 +160,15 @@ def solve_fault_dofs(  # noqa: PLR0913
 
 
 @ti.func
-def correct(k, op, g, dvdx: F64, H: ti.template(), u: ti.template(), v: ti.template(),
-            ustar: ti.template()):
+def correct(k, op, ub, g, dvdx: F64, Hc: ti.template(), u: ti.template(), v: ti.template()):
     """u_n+1 = u_b - H g, v_n+1 = 2 / dt (u_n+1 - u_n) - v_n; returns q[0:5] at n+1."""
-    uout = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0], dt=F64)
-    for i in range(H.shape[1]):
-        acc_i = ustar[k, i]
-        for m in ti.static(range(L.N_NL)):
-            acc_i -= H[op, i, m] * g[m]
-        v[k, i] = dvdx * (acc_i - u[k, i]) - v[k, i]
-        u[k, i] = acc_i
-        if i < 5:
-            uout[i] = acc_i
-    return uout
+    unew = ub
+    for m in ti.static(range(L.N_NL)):
+        unew -= Hc[op, m] * g[m]
+    for i in range(ub.n):  # stored at run-time indices (the module doc's caveat)
+        v[k, i] = dvdx * (unew[i] - u[k, i]) - v[k, i]
+        u[k, i] = unew[i]
+    return ti.Vector([unew[i] for i in ti.static(range(5))], dt=F64)
 
 
 @ti.func
@@ -228,51 +216,60 @@ def diverged(x, lim: F64) -> ti.i32:
     return out
 
 
-@ti.kernel
-# Many arguments on purpose: Taichi functions and kernels take their arrays one by one.
-def revolution(  # noqa: PLR0913
-        par: ND2, ipar: IND2, P1: ND3, P2: ND3, H: ND3, wc: ND2, ws: ND2, wg: ND2,
-        u: ND2, v: ND2, ustar: ND2, fnl: ND2, hist: ND2, stats: ND2, rec: ND3,
-        revs: ti.i32, n: ti.template()):
-    """Advance every active variant by ``revs`` revolutions of its own IPAR.steps steps
-    (``n``: the reduced model's size, one compiled kernel per size): predict, solve the
-    fault DOFs, correct, count, carry the faults' history, record. The driver asks for
-    more than one revolution only when nothing is recorded or sampled in between (a
-    transient), so one launch need not wait on Python for each revolution."""
-    ti.loop_config(block_dim=1)  # one variant a task, to the next free thread (runtime.py)
-    for k in range(u.shape[0]):
-        if ipar[k, IP.active] == 1:
-            steps = ipar[k, IP.steps]
-            dvdx = 2.0 / par[k, P.dt]
-            acc = ipar[k, IP.acc]
-            slot = ipar[k, IP.rec]
-            decim = ipar[k, IP.decim]
-            op = ipar[k, IP.op]
-            HNN = ti.Matrix.zero(F64, 3, 3)
-            for a in ti.static(range(3)):
-                for b in ti.static(range(3)):
-                    HNN[a, b] = H[op, a, b]
-            fp = ti.Vector([fnl[k, 0], fnl[k, 1], fnl[k, 2]], dt=F64)
-            rev = 0
-            while rev < revs:
-                s = 0
-                while s < steps:
-                    xs, uo, vo = predict(k, s, steps, fp, ipar, P1, P2, H, wc, ws, wg, u, v,
-                                         ustar, n)
-                    x, g, extra, lam, converged, iters = solve_fault_dofs(
-                        k, xs, uo, vo, fp, HNN, par, ipar, hist)
-                    uout = correct(k, op, g, dvdx, H, u, v, ustar)
-                    fp = g
-                    accumulate(k, extra, iters, converged, uout, stats, hist, acc)
-                    carry(k, extra, lam, hist)
-                    if slot >= 0 and (s + 1) % decim == 0:
-                        record((s + 1) // decim - 1, uout, extra, rec, slot)
-                    if diverged(x, par[k, P.div_limit]) == 1:
-                        stats[k, S.diverged] = 1.0
-                        ipar[k, IP.active] = 0
-                        s = steps
-                        rev = revs
-                    s += 1
-                rev += 1
-            for m in ti.static(range(L.N_NL)):
-                fnl[k, m] = fp[m]
+@functools.cache
+def revolution(n: int):
+    """The kernel ``revolution`` for a reduced model of n DOFs (compiled once per size: its
+    operators and load vectors are arrays of vectors of n)."""
+    vec = ti.types.ndarray(dtype=ti.types.vector(n, F64), ndim=1)  # (V,) per variant
+    cols = ti.types.ndarray(dtype=ti.types.vector(n, F64), ndim=2)  # (G, columns) per group
+
+    @ti.kernel
+    # Many arguments on purpose: Taichi kernels take their arrays one by one.
+    def revolution(  # noqa: PLR0913
+            par: ND2, ipar: IND2, P1c: cols, P2c: cols, Hc: cols, wc: vec, ws: vec, wg: vec,
+            u: ND2, v: ND2, fnl: ND2, hist: ND2, stats: ND2, rec: ND3, revs: ti.i32):
+        """Advance every active variant by ``revs`` revolutions of its own IPAR.steps steps:
+        predict, solve the fault DOFs, correct, count, carry the faults' history, record.
+        P1c, P2c, Hc: the shared operators by columns (``ensemble.engine.integration.
+        operator_columns``); wc, ws, wg: each variant's load vectors. The driver asks for
+        more than one revolution only when nothing is recorded or sampled in between (a
+        transient), so one launch need not wait on Python for each revolution."""
+        ti.loop_config(block_dim=1)  # one variant a task, to the next free thread (runtime.py)
+        for k in range(u.shape[0]):
+            if ipar[k, IP.active] == 1:
+                steps = ipar[k, IP.steps]
+                dvdx = 2.0 / par[k, P.dt]
+                acc = ipar[k, IP.acc]
+                slot = ipar[k, IP.rec]
+                decim = ipar[k, IP.decim]
+                op = ipar[k, IP.op]
+                HNN = ti.Matrix.zero(F64, 3, 3)
+                for a in ti.static(range(3)):
+                    for b in ti.static(range(3)):
+                        HNN[a, b] = Hc[op, b][a]
+                fp = ti.Vector([fnl[k, 0], fnl[k, 1], fnl[k, 2]], dt=F64)
+                rev = 0
+                while rev < revs:
+                    s = 0
+                    while s < steps:
+                        ub, xs, uo, vo = predict(k, s, steps, fp, ipar, P1c, P2c, Hc, wc, ws,
+                                                 wg, u, v, n)
+                        x, g, extra, lam, converged, iters = solve_fault_dofs(
+                            k, xs, uo, vo, fp, HNN, par, ipar, hist)
+                        uout = correct(k, op, ub, g, dvdx, Hc, u, v)
+                        fp = g
+                        accumulate(k, extra, iters, converged, uout, stats, hist, acc)
+                        carry(k, extra, lam, hist)
+                        if slot >= 0 and (s + 1) % decim == 0:
+                            record((s + 1) // decim - 1, uout, extra, rec, slot)
+                        if diverged(x, par[k, P.div_limit]) == 1:
+                            stats[k, S.diverged] = 1.0
+                            ipar[k, IP.active] = 0
+                            s = steps
+                            rev = revs
+                        s += 1
+                    rev += 1
+                for m in ti.static(range(L.N_NL)):
+                    fnl[k, m] = fp[m]
+
+    return revolution

@@ -58,13 +58,17 @@ def current_arch() -> str | None:
     return _STATE.get("arch")
 
 
-def device_array(a):
+def device_array(a, vector: bool = False):
     """A Taichi ndarray (in the device's memory on CUDA) holding a copy of the NumPy array a
-    (float64 or int32)."""
+    (float64 or int32); with ``vector``, an ndarray of vectors of a.shape[-1] over
+    a.shape[:-1] (float64), as the kernels' vector arguments take."""
     import numpy as np
 
     a = np.ascontiguousarray(a)
-    dtype = {np.dtype(np.float64): ti.f64, np.dtype(np.int32): ti.i32}[a.dtype]
-    out = ti.ndarray(dtype, a.shape)
+    if vector:
+        out = ti.Vector.ndarray(a.shape[-1], ti.f64, a.shape[:-1])
+    else:
+        dtype = {np.dtype(np.float64): ti.f64, np.dtype(np.int32): ti.i32}[a.dtype]
+        out = ti.ndarray(dtype, a.shape)
     out.from_numpy(a)
     return out

@@ -115,7 +115,7 @@ def padded(rows: int, cols: int) -> np.ndarray:
 @dataclass
 class Batch:
     """Flat arrays of a batch of variants, ready for ``kernels.newmark.revolution``; the
-    rows of u, v, ustar, fnl, hist and stats are padded to whole cache lines (the columns
+    rows of u, v, fnl, hist and stats are padded to whole cache lines (the columns
     past the layout's are unused)."""
 
     par: np.ndarray
@@ -123,7 +123,6 @@ class Batch:
     ops: StepOperators
     u: np.ndarray
     v: np.ndarray
-    ustar: np.ndarray
     fnl: np.ndarray
     hist: np.ndarray
     stats: np.ndarray
@@ -133,10 +132,10 @@ class Batch:
     rec_slots: np.ndarray  # history slot per variant, -1 none
     n_variants: int  # without twins
     extra: dict = field(default_factory=dict)
-    # Device copies of what the kernel only reads (par, the step operators) and of its
-    # scratch ustar, made on the batch's first launch when the engine keeps them on the
-    # device (``Ensemble(device_arrays=...)``, on by default with CUDA).
-    device: tuple = ()
+    # What the kernel only reads (par, the step operators by columns, the load vectors),
+    # made on the batch's first launch: device copies when the engine keeps them on the
+    # device (``Ensemble(device_arrays=...)``, on by default with CUDA), else host arrays.
+    resident: tuple = ()
 
 
 def steps_and_dt(table: pd.DataFrame, lin: LinearPart, omega: np.ndarray,
@@ -240,7 +239,7 @@ def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction
     u_pad[:, :n], v_pad[:, :n], fnl_pad[:, :L.N_NL] = u, vel, fnl
     n_rec = max(int(record.sum()), 1)
     return Batch(par=np.ascontiguousarray(par), ipar=np.ascontiguousarray(ipar), ops=ops,
-                 u=u_pad, v=v_pad, ustar=padded(Vt, n), fnl=fnl_pad, hist=hist,
+                 u=u_pad, v=v_pad, fnl=fnl_pad, hist=hist,
                  stats=stats,
                  rec=np.zeros((n_rec, settings.samples_per_rev, L.REC.n)), steps=steps,
                  transient=transient, rec_slots=rec_slots, n_variants=V,

@@ -30,7 +30,7 @@ from ..model.craig_bampton import craig_bampton, default_retained
 from ..model.rotor_file import RotorSpec, load_rotor
 from . import settle, verify
 from .batch import build_batch, linear_part
-from .integration import DECAY_E_FOLDS, IntegrationSettings, slowest_decay_rate
+from .integration import DECAY_E_FOLDS, IntegrationSettings, operator_columns, slowest_decay_rate
 from .results import N_POINCARE, Results
 from .starts import States
 from .variants import prepare
@@ -49,6 +49,24 @@ def _threadpool_limit():
         import contextlib
 
         return contextlib.nullcontext()
+
+
+def launch(b, revs: int = 1, on_device: bool = False) -> None:
+    """Advance batch b by ``revs`` revolutions with ``kernels.newmark.revolution``. What the
+    kernel only reads (par, the operators by columns, the load vectors) is made on the
+    batch's first launch and kept in ``b.resident``: in Taichi ndarrays (on the device with
+    CUDA) when ``on_device``, else the host arrays themselves."""
+    from kernels.newmark import revolution
+    from kernels.runtime import device_array
+
+    if not b.resident:
+        kept = (b.par, *operator_columns(b.ops), b.ops.wc, b.ops.ws, b.ops.wg)
+        b.resident = (tuple(device_array(a, vector=a is not b.par) for a in kept)
+                      if on_device else kept)
+    n = int(b.ops.P1.shape[1])
+    par, P1c, P2c, Hc, wc, ws, wg = b.resident
+    revolution(n)(par, b.ipar, P1c, P2c, Hc, wc, ws, wg, b.u, b.v, b.fnl, b.hist, b.stats,
+                  b.rec, revs)
 
 
 class Ensemble:
@@ -105,24 +123,11 @@ class Ensemble:
                 from kernels.runtime import ensure_init
 
                 self.arch = ensure_init(self.arch, self.threads)
-                from kernels.newmark import revolution
-                from kernels.runtime import device_array
-
                 on_device = (self.arch == "cuda" if self.device_arrays is None
                              else self.device_arrays)
 
                 def step(b, revs: int = 1):
-                    # What the kernel only reads, and its scratch: on the device, copied on
-                    # the batch's first launch, or the batch's own arrays.
-                    kept = (b.par, b.ops.P1, b.ops.P2, b.ops.H, b.ops.wc, b.ops.ws, b.ops.wg,
-                            b.ustar)
-                    if on_device:
-                        if not b.device:
-                            b.device = tuple(device_array(a) for a in kept)
-                        kept = b.device
-                    par, P1, P2, H, wc, ws, wg, ustar = kept
-                    revolution(par, b.ipar, P1, P2, H, wc, ws, wg, b.u, b.v, ustar, b.fnl,
-                               b.hist, b.stats, b.rec, revs, int(b.ops.P1.shape[1]))
+                    launch(b, revs, on_device)
             else:
                 from .numpy_step import revolution
 
