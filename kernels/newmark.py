@@ -70,19 +70,16 @@ def fault_forces(x, xo, vo, k, par: ti.template(), ipar: ti.template(),  # noqa:
 @ti.func
 # Many arguments on purpose: Taichi functions and kernels take their arrays one by one.
 def predict(  # noqa: PLR0913
-        k, s, steps, fp, ipar: ti.template(), P1c: ti.template(), P2c: ti.template(),
+        k, cs: F64, sn: F64, fp, ipar: ti.template(), P1c: ti.template(), P2c: ti.template(),
         Hc: ti.template(), wc: ti.template(), ws: ti.template(), wg: ti.template(),
         u: ti.template(), v: ti.template(), n: ti.template()):
-    """u_b of the module doc (a vector of n), its fault DOFs, and u_n, v_n there.
+    """u_b of the module doc (a vector of n), its fault DOFs, and u_n, v_n there; cs, sn:
+    cos th_n + cos th_n+1 and sin th_n + sin th_n+1.
 
     The operators come by columns (``P1c[op, j]`` is column j of P1, a vector of n), so the
     product is a sum of n column vectors: its n rows advance side by side in SIMD lanes,
     and each row still adds its terms in the order j = 0 .. n - 1, the order of a row-by-row
     product, so the result is the same bit for bit."""
-    th0 = TWO_PI * s / steps
-    th1 = TWO_PI * (s + 1) / steps
-    cs = ti.cos(th0) + ti.cos(th1)
-    sn = ti.sin(th0) + ti.sin(th1)
     carried = 1.0 if ipar[k, IP.switch] == L.SWITCH_ENDPOINT else 0.0
     op = ipar[k, IP.op]  # the shared operators of this variant's speed and step
     ub = cs * wc[k] - sn * ws[k] + wg[k]
@@ -251,9 +248,18 @@ def revolution(n: int):
                 rev = 0
                 while rev < revs:
                     s = 0
+                    c0 = 1.0  # cos th_0, th_0 = 0
+                    s0 = 0.0  # sin th_0
                     while s < steps:
-                        ub, xs, uo, vo = predict(k, s, steps, fp, ipar, P1c, P2c, Hc, wc, ws,
-                                                 wg, u, v, n)
+                        # th_n+1's cos and sin are th_n's at the next step (the same number:
+                        # 2 pi (s + 1) / N either way), so each step takes one pair
+                        th1 = TWO_PI * (s + 1) / steps
+                        c1 = ti.cos(th1)
+                        s1 = ti.sin(th1)
+                        ub, xs, uo, vo = predict(k, c0 + c1, s0 + s1, fp, ipar, P1c, P2c, Hc,
+                                                 wc, ws, wg, u, v, n)
+                        c0 = c1
+                        s0 = s1
                         x, g, extra, lam, converged, iters = solve_fault_dofs(
                             k, xs, uo, vo, fp, HNN, par, ipar, hist)
                         uout = correct(k, op, ub, g, dvdx, Hc, u, v)
