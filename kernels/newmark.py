@@ -215,20 +215,20 @@ def diverged(x, lim: F64) -> ti.i32:
 
 @functools.cache
 def revolution(n: int):
-    """The kernel ``revolution`` for a reduced model of n DOFs (compiled once per size: its
-    operators and load vectors are arrays of vectors of n)."""
+    """The kernel ``revolution`` for a reduced model of n DOFs (compiled once per size and
+    operator fields: its operators and load vectors are vectors of n)."""
     vec = ti.types.ndarray(dtype=ti.types.vector(n, F64), ndim=1)  # (V,) per variant
-    cols = ti.types.ndarray(dtype=ti.types.vector(n, F64), ndim=2)  # (G, columns) per group
 
     @ti.kernel
     # Many arguments on purpose: Taichi kernels take their arrays one by one.
     def revolution(  # noqa: PLR0913
-            par: ND2, ipar: IND2, P1c: cols, P2c: cols, Hc: cols, wc: vec, ws: vec, wg: vec,
+            par: ND2, ipar: IND2, P1c: ti.template(), P2c: ti.template(), Hc: ti.template(),
+            wc: vec, ws: vec, wg: vec,
             u: ND2, v: ND2, fnl: ND2, hist: ND2, stats: ND2, rec: ND3, revs: ti.i32):
         """Advance every active variant by ``revs`` revolutions of its own IPAR.steps steps:
         predict, solve the fault DOFs, correct, count, carry the faults' history, record.
-        P1c, P2c, Hc: the shared operators by columns (``ensemble.engine.integration.
-        operator_columns``); wc, ws, wg: each variant's load vectors. The driver asks for
+        P1c, P2c, Hc: the shared operators by columns, in fields (``kernels.operators``);
+        wc, ws, wg: each variant's load vectors. The driver asks for
         more than one revolution only when nothing is recorded or sampled in between (a
         transient), so one launch need not wait on Python for each revolution."""
         ti.loop_config(block_dim=1)  # one variant a task, to the next free thread (runtime.py)

@@ -77,7 +77,7 @@ def test_worker_processes_write_the_same_tables_as_one_process(tmp_path):
 
 
 def test_device_arrays_give_the_same_bits():
-    """The CUDA path (par, operators and scratch in Taichi ndarrays, copied once per batch)
+    """The CUDA path (par and the load vectors in Taichi ndarrays, copied once per batch)
     run on the CPU: the same numbers as from NumPy arrays."""
     rows = pd.DataFrame({"case": ["coupled", "rub"], "gamma": [3.0, 5.5]})
     s = IntegrationSettings(transient_revs=10, record_revs=8, settle_factor=1.0, twin=True)

@@ -132,9 +132,10 @@ class Batch:
     rec_slots: np.ndarray  # history slot per variant, -1 none
     n_variants: int  # without twins
     extra: dict = field(default_factory=dict)
-    # What the kernel only reads (par, the step operators by columns, the load vectors),
-    # made on the batch's first launch: device copies when the engine keeps them on the
-    # device (``Ensemble(device_arrays=...)``, on by default with CUDA), else host arrays.
+    # What the kernel only reads, made on the batch's first launch (``ensemble.engine.
+    # driver.launch``): the number of its operators in the operator fields, then par and
+    # the load vectors: device copies when the engine keeps them on the device
+    # (``Ensemble(device_arrays=...)``, on by default with CUDA), else the host arrays.
     resident: tuple = ()
 
 

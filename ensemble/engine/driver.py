@@ -53,18 +53,21 @@ def _threadpool_limit():
 
 def launch(b, revs: int = 1, on_device: bool = False) -> None:
     """Advance batch b by ``revs`` revolutions with ``kernels.newmark.revolution``. What the
-    kernel only reads (par, the operators by columns, the load vectors) is made on the
-    batch's first launch and kept in ``b.resident``: in Taichi ndarrays (on the device with
-    CUDA) when ``on_device``, else the host arrays themselves."""
+    kernel only reads is made on the batch's first launch and kept in ``b.resident``: par
+    and the load vectors (in Taichi ndarrays, on the device with CUDA, when ``on_device``;
+    else the host arrays themselves) and the number under which its operators, by
+    columns, go into the operator fields (``kernels.operators``)."""
     from kernels.newmark import revolution
+    from kernels.operators import new_owner, operator_fields
     from kernels.runtime import device_array
 
     if not b.resident:
-        kept = (b.par, *operator_columns(b.ops), b.ops.wc, b.ops.ws, b.ops.wg)
-        b.resident = (tuple(device_array(a, vector=a is not b.par) for a in kept)
-                      if on_device else kept)
+        kept = (b.par, b.ops.wc, b.ops.ws, b.ops.wg)
+        b.resident = (new_owner(), *(tuple(device_array(a, vector=a is not b.par)
+                                           for a in kept) if on_device else kept))
     n = int(b.ops.P1.shape[1])
-    par, P1c, P2c, Hc, wc, ws, wg = b.resident
+    owner, par, wc, ws, wg = b.resident
+    P1c, P2c, Hc = operator_fields(n).hold(owner, lambda: operator_columns(b.ops))
     revolution(n)(par, b.ipar, P1c, P2c, Hc, wc, ws, wg, b.u, b.v, b.fnl, b.hist, b.stats,
                   b.rec, revs)
 

@@ -1,0 +1,85 @@
+"""The step operators of the batch being stepped, held in Taichi fields for the kernel.
+
+``kernels.newmark.revolution`` reads P1, P2 and H by columns: P1c[g, j] is column j of P1 of
+operator group g, a vector of n (``ensemble.engine.integration.operator_columns``). They
+live in Taichi fields, not ndarrays: Taichi addresses an ndarray's element through one
+flattened 32-bit index, which LLVM cannot prove contiguous across a vector's components,
+so it loads a column with gathers; a field's element is one struct, loaded whole. On this
+machine (2 cores) the whole step was 1.3x faster with the fields (1000 coupled variants,
+gamma 0.5 ... 6, the same bits).
+
+One ``OperatorFields`` per reduced size n holds the operators of one batch at a time; a
+launch for another batch first copies that batch's in (``hold``: its G groups only, however
+large the fields). The fields hold 1024 groups (6.4 MB at n = 19) and grow by factors of 4,
+never shrinking: each new size compiles the kernel once more (its fields are its template
+arguments; Taichi's offline cache keeps the compiled kernel for the next process).
+"""
+
+import itertools
+
+import numpy as np
+import taichi as ti
+
+MIN_GROUPS = 1024  # the fields' first capacity, in operator groups
+
+_BY_SIZE: "dict[int, OperatorFields]" = {}
+_SERIAL = itertools.count(1)
+
+
+def new_owner() -> int:
+    """A number naming one batch's operators (``OperatorFields.hold`` copies a batch's
+    operators in only when the number differs from the one held)."""
+    return next(_SERIAL)
+
+
+class OperatorFields:
+    """Fields P1c, P2c (capacity, n) and Hc (capacity, 3) of vectors of n (float64)."""
+
+    def __init__(self, n: int):
+        self.n = n
+        self.capacity = 0
+        self.owner = None
+        self.tree = None
+        self.fields: tuple = ()
+
+    def _grow(self, groups: int) -> None:
+        if self.tree is not None:
+            self.tree.destroy()
+        cap = MIN_GROUPS
+        while cap < groups:
+            cap *= 4
+        fb = ti.FieldsBuilder()
+        P1c, P2c, Hc = (ti.Vector.field(self.n, ti.f64) for _ in range(3))
+        fb.dense(ti.ij, (cap, self.n)).place(P1c)
+        fb.dense(ti.ij, (cap, self.n)).place(P2c)
+        fb.dense(ti.ij, (cap, 3)).place(Hc)
+        self.tree = fb.finalize()
+        self.capacity, self.fields, self.owner = cap, (P1c, P2c, Hc), None
+
+    def hold(self, owner: int, columns) -> tuple:
+        """The fields, holding the operators of ``owner``; ``columns()`` gives them, (P1c,
+        P2c, Hc) as NumPy arrays (G, n, n), (G, n, n), (G, 3, n), when they must be copied."""
+        if owner != self.owner:
+            cols = columns()
+            G = cols[0].shape[0]
+            if G > self.capacity:
+                self._grow(G)
+            for field, a in zip(self.fields, cols, strict=True):
+                _copy_rows(field, np.ascontiguousarray(a, dtype=np.float64), G)
+            self.owner = owner
+        return self.fields
+
+
+def operator_fields(n: int) -> OperatorFields:
+    """The process's operator fields for reduced size n."""
+    if n not in _BY_SIZE:
+        _BY_SIZE[n] = OperatorFields(n)
+    return _BY_SIZE[n]
+
+
+@ti.kernel
+def _copy_rows(dst: ti.template(), src: ti.types.ndarray(), G: ti.i32):
+    """dst[g, j] = src[g, j, :] for the first G rows (src: (G, columns, n) float64)."""
+    for g, j in ti.ndrange(G, src.shape[1]):
+        for i in ti.static(range(dst.n)):
+            dst[g, j][i] = src[g, j, i]
