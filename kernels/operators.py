@@ -16,6 +16,7 @@ arguments; Taichi's offline cache keeps the compiled kernel for the next process
 """
 
 import itertools
+import threading
 
 import numpy as np
 import taichi as ti
@@ -23,6 +24,10 @@ import taichi as ti
 MIN_GROUPS = 1024  # the fields' first capacity, in operator groups
 
 _BY_SIZE: "dict[int, OperatorFields]" = {}
+# Held from ``hold`` to the end of the launch that reads the fields: a worker process whose
+# threads step two batches at once (a Dask worker with several threads) would otherwise
+# copy one batch's operators in while the other's launch reads them.
+LAUNCH_LOCK = threading.Lock()
 _SERIAL = itertools.count(1)
 
 

@@ -58,7 +58,7 @@ def launch(b, revs: int = 1, on_device: bool = False) -> None:
     else the host arrays themselves) and the number under which its operators, by
     columns, go into the operator fields (``kernels.operators``)."""
     from kernels.newmark import revolution
-    from kernels.operators import new_owner, operator_fields
+    from kernels.operators import LAUNCH_LOCK, new_owner, operator_fields
     from kernels.runtime import device_array
 
     if not b.resident:
@@ -67,9 +67,10 @@ def launch(b, revs: int = 1, on_device: bool = False) -> None:
                                            for a in kept) if on_device else kept))
     n = int(b.ops.P1.shape[1])
     owner, par, wc, ws, wg = b.resident
-    P1c, P2c, Hc = operator_fields(n).hold(owner, lambda: operator_columns(b.ops))
-    revolution(n)(par, b.ipar, P1c, P2c, Hc, wc, ws, wg, b.u, b.v, b.fnl, b.hist, b.stats,
-                  b.rec, revs)
+    with LAUNCH_LOCK:
+        P1c, P2c, Hc = operator_fields(n).hold(owner, lambda: operator_columns(b.ops))
+        revolution(n)(par, b.ipar, P1c, P2c, Hc, wc, ws, wg, b.u, b.v, b.fnl, b.hist,
+                      b.stats, b.rec, revs)
 
 
 class Ensemble:
