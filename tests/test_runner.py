@@ -127,3 +127,21 @@ def test_bad_sweep_fails_before_running(tmp_path):
     log = p.communicate(timeout=120)[0]
     assert p.returncode == 2 and "(variant_id 1), column 'gamma'" in log, log
     assert not (tmp_path / "x").exists()
+
+
+def test_temporaries_of_dead_writers_are_removed(tmp_path):
+    """A killed run's half-written ``.<name>.<pid>.tmp`` goes at the next run's start; a live
+    writer's stays."""
+    from ensemble.study.store import RunDir
+
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    run = RunDir(tmp_path / "run")
+    run.chunks.mkdir(parents=True)
+    left = run.chunks / f".c00003-ab12.poincare.parquet.{dead.pid}.tmp"
+    live = run.chunks / f".c00004-ab12.poincare.parquet.{os.getpid()}.tmp"
+    top = run.out / f".variants.parquet.{dead.pid}.tmp"
+    for f in (left, live, top):
+        f.write_bytes(b"half")
+    run.prepare("name = 'x'\n")
+    assert not left.exists() and not top.exists() and live.exists()

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 from pathlib import Path
 
 import pandas as pd
@@ -39,6 +40,25 @@ def chunk_hash(rows: pd.DataFrame, settings: dict, rotor_text: str) -> str:
     return hashlib.sha256(payload.encode()).hexdigest()[:16]
 
 
+def remove_dead_temporaries(folder: Path) -> list[Path]:
+    """Remove the temporary files (``.<name>.<pid>.tmp``, ``ensemble.study.export``) that a
+    killed writer left in ``folder``: those whose pid is no live process on this machine
+    (the chunks are written by the run's own process). Returns what was removed."""
+    gone = []
+    for tmp in folder.glob(".*.tmp"):
+        pid = tmp.name.rsplit(".", 2)[-2]
+        if not pid.isdigit():
+            continue
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            tmp.unlink(missing_ok=True)
+            gone.append(tmp)
+        except PermissionError:  # a live process of another user
+            continue
+    return gone
+
+
 class RunDir:
     def __init__(self, out):
         self.out = Path(out)
@@ -52,6 +72,8 @@ class RunDir:
         first), so that a run stopped before its ``assemble`` never leaves an old
         variants table beside newer long tables."""
         self.chunks.mkdir(parents=True, exist_ok=True)
+        for folder in (self.out, self.chunks):
+            remove_dead_temporaries(folder)
         for name in reversed(TABLES):
             (self.out / f"{name}.parquet").unlink(missing_ok=True)
         (self.out / "sweep.toml").write_text(sweep_text)
