@@ -6,8 +6,14 @@ u_b = P1 u + P2 v for V variants of n = 19 reduced DOFs sharing one operator pai
 the velocity update (no fault forces, no Newton): what the predictor of
 ``kernels.newmark`` costs at best. Layouts:
 
-- ``rows``: state (V, n), n independent accumulators per variant (today's kernel);
+- ``rows``: state (V, n), n independent accumulators per variant (the kernel until
+  2026-12-18);
 - ``transposed``: the same with the operators stored transposed;
+- ``columns ndarray``: the operators by columns, an ndarray of vectors of n, the sum one
+  vector per column (LLVM gathers each column: Taichi addresses an ndarray's components
+  through one flattened 32-bit index it cannot prove contiguous);
+- ``columns field``: the same columns in a Taichi field of vectors, loaded whole (today's
+  kernel, ``kernels.operators``);
 - ``lanes L``: state (V / L, n, L), L variants side by side in SIMD lanes (L = 4, 8).
 
 Prints variant-steps per second for each, measured in this run on this machine.
@@ -41,6 +47,22 @@ def rows(P1: ND3, P2: ND3, u: ND2, v: ND2, steps: ti.i32, n: ti.template(),
                         acc[i] += P1[0, j, i] * uj + P2[0, j, i] * vj
                     else:
                         acc[i] += P1[0, i, j] * uj + P2[0, i, j] * vj
+            for i in range(n):
+                v[k, i] = 1e-3 * (acc[i] - u[k, i]) - v[k, i]
+                u[k, i] = acc[i]
+
+
+@ti.kernel
+def columns(P1c: ti.template(), P2c: ti.template(), u: ND2, v: ND2, steps: ti.i32,
+            n: ti.template()):
+    """State (V, n); P1c[0, j] is column j of P1, a vector of n, from an ndarray or a field
+    (both are template arguments here: one compiled kernel for each)."""
+    ti.loop_config(block_dim=1)
+    for k in range(u.shape[0]):
+        for _ in range(steps):
+            acc = ti.Vector.zero(F64, n)
+            for j in range(n):
+                acc += P1c[0, j] * u[k, j] + P2c[0, j] * v[k, j]
             for i in range(n):
                 v[k, i] = 1e-3 * (acc[i] - u[k, i]) - v[k, i]
                 u[k, i] = acc[i]
@@ -90,6 +112,17 @@ def main(argv=None) -> int:
         rows(P1, P2, u, v, 4, n, transposed)  # compile
         t = time.perf_counter()
         rows(P1, P2, u, v, S, n, transposed)
+        print(f"{name:12s} {V * S / (time.perf_counter() - t):10.3e} variant-steps/s")
+    cols = [np.ascontiguousarray(P.transpose(0, 2, 1)) for P in (P1, P2)]
+    nd = [ti.Vector.ndarray(n, F64, (1, n)) for _ in cols]
+    fd = [ti.Vector.field(n, F64, shape=(1, n)) for _ in cols]
+    for a, c in zip(nd + fd, cols + cols, strict=True):
+        a.from_numpy(c)
+    for name, (A, B) in (("columns ndarray", nd), ("columns field", fd)):
+        u, v = np.ones((V, 24)), np.zeros((V, 24))
+        columns(A, B, u, v, 4, n)  # compile
+        t = time.perf_counter()
+        columns(A, B, u, v, S, n)
         print(f"{name:12s} {V * S / (time.perf_counter() - t):10.3e} variant-steps/s")
     for ln in (4, 8):
         u, v = np.ones((V // ln, n, ln)), np.zeros((V // ln, n, ln))

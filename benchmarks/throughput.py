@@ -12,7 +12,8 @@ memory of the process and the wall time of one variant of the source's speed stu
 
 The last line reads ``RESULT variant_steps_per_s=<x> numpy_ratio=<y>
 study_variant_steps_per_s=<z>``: x and y for 1000 coupled variants with gamma spread over
-0.5 ... 6 (Taichi, and Taichi against NumPy on the same batch), z for the source's speed
+0.5 ... 6 (Taichi, the median of three revolutions, and Taichi against NumPy on the same
+batch), z for the source's speed
 study run end to end (``paper_speed``: twins and verification copies counted, labelling and
 writing included).
 """
@@ -123,13 +124,17 @@ def main(argv=None) -> int:
     return 0
 
 
-def spread_batch(ens: Ensemble, step, quick: bool) -> tuple[float, float]:
+def spread_batch(ens: Ensemble, step, quick: bool, repeats: int = 3) -> tuple[float, float]:
     """1000 coupled variants with gamma spread over 0.5 ... 6 (each its own steps per
-    revolution, so one launch waits for the slowest): Taichi and NumPy, one revolution."""
-    _, b = coupled_batch(ens, 1000, (0.5, 6.0))
-    step(b)  # past the start-up
-    el = time_revolutions(step, b, 1)
-    rate_ti = float(b.steps[:1000].sum()) / el
+    revolution, so one launch waits for the slowest): Taichi (the median of ``repeats``
+    revolutions, each of a fresh batch past its first revolution: this machine is noisy)
+    and NumPy, one revolution."""
+    rates = []
+    for _ in range(repeats):
+        _, b = coupled_batch(ens, 1000, (0.5, 6.0))
+        step(b)  # past the start-up
+        rates.append(float(b.steps[:1000].sum()) / time_revolutions(step, b, 1))
+    rate_ti = float(np.median(rates))
     # NumPy, vectorised over the variants that share a step count (its loop steps a batch
     # in lock-step, so a spread batch would pay the slowest variant's steps for all).
     table, _ = coupled_batch(ens, 1000, (0.5, 6.0))
@@ -144,7 +149,8 @@ def spread_batch(ens: Ensemble, step, quick: bool) -> tuple[float, float]:
         el_np += time_revolutions(numpy_revolution, bn, 1)
         work += float(bn.ipar[:, L.IPAR.steps].sum())
     rate_np = work / el_np
-    print(f"batch  1000, gamma 0.5 ... 6: taichi {rate_ti:10.3e} variant-steps/s   numpy "
+    print(f"batch  1000, gamma 0.5 ... 6: taichi {rate_ti:10.3e} variant-steps/s (median of "
+          f"{', '.join(f'{r:.3e}' for r in rates)})   numpy "
           f"{rate_np:10.3e}   ratio {rate_ti / rate_np:6.1f}", flush=True)
     return rate_ti, rate_ti / rate_np
 

@@ -25,8 +25,8 @@ a 3-unknown Newton iteration on r(x) = x - u_b[0:3] + H[0:3] g(x) = 0. th_n = 2 
 the rotor angle at step n of a revolution of N steps (no phase drift over long runs).
 
 Taichi 1.7 may serve a load with a constant index (u[k, 0]) from before a store with a
-run-time index (u[k, i]) to the same ndarray: every state array is therefore indexed at run
-time only, and the fault DOFs travel in locals.
+run-time index (u[k, i]) to the same ndarray: u and v are therefore read and written at
+run-time indices only, once per launch, and the state travels in locals in between.
 
 The rows of the arrays a step writes (u, v, hist, stats) are padded to whole cache
 lines (``ensemble.engine.batch.padded``): two threads stepping neighbouring variants would otherwise
@@ -70,30 +70,23 @@ def fault_forces(x, xo, vo, k, par: ti.template(), ipar: ti.template(),  # noqa:
 @ti.func
 # Many arguments on purpose: Taichi functions and kernels take their arrays one by one.
 def predict(  # noqa: PLR0913
-        k, cs: F64, sn: F64, fp, ipar: ti.template(), P1c: ti.template(), P2c: ti.template(),
-        Hc: ti.template(), wc: ti.template(), ws: ti.template(), wg: ti.template(),
-        u: ti.template(), v: ti.template(), n: ti.template()):
-    """u_b of the module doc (a vector of n), its fault DOFs, and u_n, v_n there; cs, sn:
-    cos th_n + cos th_n+1 and sin th_n + sin th_n+1.
+        k, op, cs: F64, sn: F64, carried: F64, fp, q, qd, P1c: ti.template(),
+        P2c: ti.template(), Hc: ti.template(), wc: ti.template(), ws: ti.template(),
+        wg: ti.template()):
+    """u_b of the module doc, a vector of n, from the state q = u_n, qd = v_n (vectors of
+    n); cs, sn: cos th_n + cos th_n+1 and sin th_n + sin th_n+1; carried: 1 with the
+    endpoint treatment (f_n = fp acts), else 0.
 
     The operators come by columns (``P1c[op, j]`` is column j of P1, a vector of n), so the
     product is a sum of n column vectors: its n rows advance side by side in SIMD lanes,
     and each row still adds its terms in the order j = 0 .. n - 1, the order of a row-by-row
     product, so the result is the same bit for bit."""
-    carried = 1.0 if ipar[k, IP.switch] == L.SWITCH_ENDPOINT else 0.0
-    op = ipar[k, IP.op]  # the shared operators of this variant's speed and step
     ub = cs * wc[k] - sn * ws[k] + wg[k]
-    for j in range(n):
-        ub += P1c[op, j] * u[k, j] + P2c[op, j] * v[k, j]
+    for j in ti.static(range(q.n)):
+        ub += P1c[op, j] * q[j] + P2c[op, j] * qd[j]
     for m in ti.static(range(L.N_NL)):
         ub -= carried * Hc[op, m] * fp[m]
-    xs = ti.Vector([ub[i] for i in ti.static(range(L.N_NL))], dt=F64)
-    uo = ti.Vector([0.0, 0.0, 0.0], dt=F64)
-    vo = ti.Vector([0.0, 0.0, 0.0], dt=F64)
-    for i in range(L.N_NL):  # loaded at run-time indices (the module doc's caveat)
-        uo[i] = u[k, i]
-        vo[i] = v[k, i]
-    return ub, xs, uo, vo
+    return ub
 
 
 @ti.func
@@ -157,15 +150,12 @@ def solve_fault_dofs(  # noqa: PLR0913
 
 
 @ti.func
-def correct(k, op, ub, g, dvdx: F64, Hc: ti.template(), u: ti.template(), v: ti.template()):
-    """u_n+1 = u_b - H g, v_n+1 = 2 / dt (u_n+1 - u_n) - v_n; returns q[0:5] at n+1."""
+def correct(op, ub, g, q, qd, dvdx: F64, Hc: ti.template()):
+    """u_n+1 = u_b - H g and v_n+1 = 2 / dt (u_n+1 - u_n) - v_n (q = u_n, qd = v_n)."""
     unew = ub
     for m in ti.static(range(L.N_NL)):
         unew -= Hc[op, m] * g[m]
-    for i in range(ub.n):  # stored at run-time indices (the module doc's caveat)
-        v[k, i] = dvdx * (unew[i] - u[k, i]) - v[k, i]
-        u[k, i] = unew[i]
-    return ti.Vector([unew[i] for i in ti.static(range(5))], dt=F64)
+    return unew, dvdx * (unew - q) - qd
 
 
 @ti.func
@@ -245,6 +235,14 @@ def revolution(n: int):
                     for b in ti.static(range(3)):
                         HNN[a, b] = Hc[op, b][a]
                 fp = ti.Vector([fnl[k, 0], fnl[k, 1], fnl[k, 2]], dt=F64)
+                carried = 1.0 if ipar[k, IP.switch] == L.SWITCH_ENDPOINT else 0.0
+                # The state travels in locals through the launch (vectors of n: whole-vector
+                # arithmetic), read from and written back to u, v at run-time indices
+                q = ti.Vector.zero(F64, n)
+                qd = ti.Vector.zero(F64, n)
+                for i in range(n):
+                    q[i] = u[k, i]
+                    qd[i] = v[k, i]
                 rev = 0
                 while rev < revs:
                     s = 0
@@ -256,13 +254,17 @@ def revolution(n: int):
                         th1 = TWO_PI * (s + 1) / steps
                         c1 = ti.cos(th1)
                         s1 = ti.sin(th1)
-                        ub, xs, uo, vo = predict(k, c0 + c1, s0 + s1, fp, ipar, P1c, P2c, Hc,
-                                                 wc, ws, wg, u, v, n)
+                        ub = predict(k, op, c0 + c1, s0 + s1, carried, fp, q, qd, P1c, P2c,
+                                     Hc, wc, ws, wg)
+                        xs = ti.Vector([ub[i] for i in ti.static(range(L.N_NL))], dt=F64)
+                        uo = ti.Vector([q[i] for i in ti.static(range(L.N_NL))], dt=F64)
+                        vo = ti.Vector([qd[i] for i in ti.static(range(L.N_NL))], dt=F64)
                         c0 = c1
                         s0 = s1
                         x, g, extra, lam, converged, iters = solve_fault_dofs(
                             k, xs, uo, vo, fp, HNN, par, ipar, hist)
-                        uout = correct(k, op, ub, g, dvdx, Hc, u, v)
+                        q, qd = correct(op, ub, g, q, qd, dvdx, Hc)
+                        uout = ti.Vector([q[i] for i in ti.static(range(5))], dt=F64)
                         fp = g
                         accumulate(k, extra, iters, converged, uout, stats, hist, acc)
                         carry(k, extra, lam, hist)
@@ -275,6 +277,9 @@ def revolution(n: int):
                             rev = revs
                         s += 1
                     rev += 1
+                for i in range(n):
+                    u[k, i] = q[i]
+                    v[k, i] = qd[i]
                 for m in ti.static(range(L.N_NL)):
                     fnl[k, m] = fp[m]
 
