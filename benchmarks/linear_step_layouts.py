@@ -52,20 +52,24 @@ def rows(P1: ND3, P2: ND3, u: ND2, v: ND2, steps: ti.i32, n: ti.template(),
                 u[k, i] = acc[i]
 
 
-@ti.kernel
-def columns(P1c: ti.template(), P2c: ti.template(), u: ND2, v: ND2, steps: ti.i32,
-            n: ti.template()):
-    """State (V, n); P1c[0, j] is column j of P1, a vector of n, from an ndarray or a field
-    (both are template arguments here: one compiled kernel for each)."""
-    ti.loop_config(block_dim=1)
-    for k in range(u.shape[0]):
-        for _ in range(steps):
-            acc = ti.Vector.zero(F64, n)
-            for j in range(n):
-                acc += P1c[0, j] * u[k, j] + P2c[0, j] * v[k, j]
-            for i in range(n):
-                v[k, i] = 1e-3 * (acc[i] - u[k, i]) - v[k, i]
-                u[k, i] = acc[i]
+def columns_kernel(operators):
+    """The kernel for state (V, n) and operators by columns, P1c[0, j] column j of P1 (a
+    vector of n), taken as ``operators`` says: an ndarray of vectors or a field."""
+
+    @ti.kernel
+    def columns(P1c: operators, P2c: operators, u: ND2, v: ND2, steps: ti.i32,
+                n: ti.template()):
+        ti.loop_config(block_dim=1)
+        for k in range(u.shape[0]):
+            for _ in range(steps):
+                acc = ti.Vector.zero(F64, n)
+                for j in range(n):
+                    acc += P1c[0, j] * u[k, j] + P2c[0, j] * v[k, j]
+                for i in range(n):
+                    v[k, i] = 1e-3 * (acc[i] - u[k, i]) - v[k, i]
+                    u[k, i] = acc[i]
+
+    return columns
 
 
 @ti.kernel
@@ -112,24 +116,29 @@ def main(argv=None) -> int:
         rows(P1, P2, u, v, 4, n, transposed)  # compile
         t = time.perf_counter()
         rows(P1, P2, u, v, S, n, transposed)
-        print(f"{name:12s} {V * S / (time.perf_counter() - t):10.3e} variant-steps/s")
+        print(f"{name:16s} {V * S / (time.perf_counter() - t):10.3e} variant-steps/s")
     cols = [np.ascontiguousarray(P.transpose(0, 2, 1)) for P in (P1, P2)]
     nd = [ti.Vector.ndarray(n, F64, (1, n)) for _ in cols]
     fd = [ti.Vector.field(n, F64, shape=(1, n)) for _ in cols]
     for a, c in zip(nd + fd, cols + cols, strict=True):
         a.from_numpy(c)
-    for name, (A, B) in (("columns ndarray", nd), ("columns field", fd)):
+    kernels = {"ndarray": columns_kernel(ti.types.ndarray(dtype=ti.types.vector(n, F64),
+                                                          ndim=2)),
+               "field": columns_kernel(ti.template())}
+    for name, (A, B) in (("ndarray", nd), ("field", fd)):
+        columns = kernels[name]
+        name = f"columns {name}"
         u, v = np.ones((V, 24)), np.zeros((V, 24))
         columns(A, B, u, v, 4, n)  # compile
         t = time.perf_counter()
         columns(A, B, u, v, S, n)
-        print(f"{name:12s} {V * S / (time.perf_counter() - t):10.3e} variant-steps/s")
+        print(f"{name:16s} {V * S / (time.perf_counter() - t):10.3e} variant-steps/s")
     for ln in (4, 8):
         u, v = np.ones((V // ln, n, ln)), np.zeros((V // ln, n, ln))
         lanes(P1, P2, u, v, 4, n, ln)
         t = time.perf_counter()
         lanes(P1, P2, u, v, S, n, ln)
-        print(f"lanes {ln:<6d} {V * S / (time.perf_counter() - t):10.3e} variant-steps/s")
+        print(f"lanes {ln:<10d} {V * S / (time.perf_counter() - t):10.3e} variant-steps/s")
     return 0
 
 
