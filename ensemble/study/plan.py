@@ -32,10 +32,10 @@ from ..engine.verify import COPIES
 
 # Variant-steps per second end to end (integration, labelling, writing; every copy
 # counted) of the default settings on the 2 cores this project is measured on: the main job's
-# three studies ran at 3.6e6, 4.7e6 and 4.6e6 (README quick start, 2026-12-15), sweeps of
-# many short variants lower (about 2e6 before the predictor change that gained 1.7x). The
-# estimate says which rate it used; the progress bar's own rate takes over once chunks end.
-REFERENCE_RATE = 3.5e6
+# three studies ran at 6.9e6, 9.6e6 and 8.4e6 and atlas_gamma_kappa at 8.5e6 (2026-12-18,
+# the kernel with its operators by columns in fields; 3.6e6 to 4.7e6 before). The estimate
+# says which rate it used; the progress bar's own rate takes over once chunks end.
+REFERENCE_RATE = 7e6
 # Chunks planned and cut into tasks together (costliest first within a wave); the tables of
 # the chunks in flight are at most this many variants' worth, whatever the sweep's size.
 WAVE_VARIANTS = 16_384
