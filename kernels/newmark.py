@@ -25,8 +25,9 @@ a 3-unknown Newton iteration on r(x) = x - u_b[0:3] + H[0:3] g(x) = 0. th_n = 2 
 the rotor angle at step n of a revolution of N steps (no phase drift over long runs).
 
 Taichi 1.7 may serve a load with a constant index (u[k, 0]) from before a store with a
-run-time index (u[k, i]) to the same ndarray: u and v are therefore read and written at
-run-time indices only, once per launch, and the state travels in locals in between.
+run-time index (u[k, i]) to the same ndarray: u, v and fnl are therefore read and written
+at run-time indices only, once per revolution run, and the state travels in locals in
+between.
 
 The rows of the arrays a step writes (u, v, hist, stats) are padded to whole cache
 lines (``ensemble.engine.batch.padded``): two threads stepping neighbouring variants would otherwise
@@ -203,6 +204,112 @@ def diverged(x, lim: F64) -> ti.i32:
     return out
 
 
+@ti.func
+# Many arguments on purpose: Taichi functions take their arrays one by one.
+def advance(  # noqa: PLR0913
+        k, revs, par: ti.template(), ipar: ti.template(), P1c: ti.template(),
+        P2c: ti.template(), Hc: ti.template(), wc: ti.template(), ws: ti.template(),
+        wg: ti.template(), u: ti.template(), v: ti.template(), fnl: ti.template(),
+        hist: ti.template(), stats: ti.template(), rec: ti.template(), n: ti.template()):
+    """Variant k, ``revs`` revolutions of its own IPAR.steps steps: predict, solve the fault
+    DOFs, correct, count, carry the faults' history, record; a diverged variant is stopped
+    (IPAR.active = 0) and flagged."""
+    steps = ipar[k, IP.steps]
+    dvdx = 2.0 / par[k, P.dt]
+    acc = ipar[k, IP.acc]
+    slot = ipar[k, IP.rec]
+    decim = ipar[k, IP.decim]
+    op = ipar[k, IP.op]
+    HNN = ti.Matrix.zero(F64, 3, 3)
+    for a in ti.static(range(3)):
+        for b in ti.static(range(3)):
+            HNN[a, b] = Hc[op, b][a]
+    fp = ti.Vector([0.0, 0.0, 0.0], dt=F64)
+    for m in range(L.N_NL):  # at run-time indices, as every access to u, v and fnl here
+        fp[m] = fnl[k, m]
+    carried = 1.0 if ipar[k, IP.switch] == L.SWITCH_ENDPOINT else 0.0
+    # The state travels in locals through the launch (vectors of n: whole-vector
+    # arithmetic), read from and written back to u, v at run-time indices
+    q = ti.Vector.zero(F64, n)
+    qd = ti.Vector.zero(F64, n)
+    for i in range(n):
+        q[i] = u[k, i]
+        qd[i] = v[k, i]
+    rev = 0
+    while rev < revs:
+        s = 0
+        c0 = 1.0  # cos th_0, th_0 = 0
+        s0 = 0.0  # sin th_0
+        while s < steps:
+            # th_n+1's cos and sin are th_n's at the next step (the same number:
+            # 2 pi (s + 1) / N either way), so each step takes one pair
+            th1 = TWO_PI * (s + 1) / steps
+            c1 = ti.cos(th1)
+            s1 = ti.sin(th1)
+            ub = predict(k, op, c0 + c1, s0 + s1, carried, fp, q, qd, P1c, P2c,
+                         Hc, wc, ws, wg)
+            xs = ti.Vector([ub[i] for i in ti.static(range(L.N_NL))], dt=F64)
+            uo = ti.Vector([q[i] for i in ti.static(range(L.N_NL))], dt=F64)
+            vo = ti.Vector([qd[i] for i in ti.static(range(L.N_NL))], dt=F64)
+            c0 = c1
+            s0 = s1
+            x, g, extra, lam, converged, iters = solve_fault_dofs(
+                k, xs, uo, vo, fp, HNN, par, ipar, hist)
+            q, qd = correct(op, ub, g, q, qd, dvdx, Hc)
+            uout = ti.Vector([q[i] for i in ti.static(range(5))], dt=F64)
+            fp = g
+            accumulate(k, extra, iters, converged, uout, stats, hist, acc)
+            carry(k, extra, lam, hist)
+            if slot >= 0 and (s + 1) % decim == 0:
+                record((s + 1) // decim - 1, uout, extra, rec, slot)
+            if diverged(x, par[k, P.div_limit]) == 1:
+                stats[k, S.diverged] = 1.0
+                ipar[k, IP.active] = 0
+                s = steps
+                rev = revs
+            s += 1
+        rev += 1
+    for i in range(n):
+        u[k, i] = q[i]
+        v[k, i] = qd[i]
+    for m in range(L.N_NL):
+        fnl[k, m] = fp[m]
+
+
+@ti.func
+def renormalise_twin(k, t, ok_start, d0: F64, par: ti.template(), u: ti.template(),  # noqa: PLR0913
+                     v: ti.template(), fnl: ti.template(), hist: ti.template(),
+                     stats: ti.template(), n: ti.template()):
+    """Twin t of variant k pulled back to the separation d0 (``ensemble.engine.driver.
+    Ensemble._renormalise_twins``, the same operations in the same order, so the same bits):
+    d = sqrt(sum (u_t - u_k)^2 + sum ((v_t - v_k) / Omega)^2) over the output DOFs, and
+    u_t = u_k + (u_t - u_k) f, the same for v, the carried fault force and the faults'
+    TWIN_SCALED history, with f = d0 / d where both ran (ok_start) and neither diverged,
+    else f = 1."""
+    omega = par[k, P.omega]
+    out = ti.Vector(L.Q_OUT, dt=ti.i32)  # the output DOFs, read at run-time indices
+    s_u = 0.0
+    s_v = 0.0
+    for c in range(L.N_OUT):
+        du = u[t, out[c]] - u[k, out[c]]
+        s_u += du * du
+    for c in range(L.N_OUT):
+        dv = (v[t, out[c]] - v[k, out[c]]) / omega
+        s_v += dv * dv
+    d = ti.sqrt(s_u + s_v)
+    fac = 1.0
+    calm = stats[k, S.diverged] == 0.0 and stats[t, S.diverged] == 0.0
+    if ok_start == 1 and calm and d > 0.0 and d < ti.math.inf:
+        fac = d0 / d
+    for i in range(n):
+        u[t, i] = u[k, i] + (u[t, i] - u[k, i]) * fac
+        v[t, i] = v[k, i] + (v[t, i] - v[k, i]) * fac
+    for m in range(L.N_NL):
+        fnl[t, m] = fnl[k, m] + (fnl[t, m] - fnl[k, m]) * fac
+    for c in ti.static(L.TWIN_SCALED):
+        hist[t, c] = hist[k, c] + (hist[t, c] - hist[k, c]) * fac
+
+
 @functools.cache
 def revolution(n: int):
     """The kernel ``revolution`` for a reduced model of n DOFs (compiled once per size and
@@ -214,73 +321,39 @@ def revolution(n: int):
     def revolution(  # noqa: PLR0913
             par: ND2, ipar: IND2, P1c: ti.template(), P2c: ti.template(), Hc: ti.template(),
             wc: vec, ws: vec, wg: vec,
-            u: ND2, v: ND2, fnl: ND2, hist: ND2, stats: ND2, rec: ND3, revs: ti.i32):
-        """Advance every active variant by ``revs`` revolutions of its own IPAR.steps steps:
-        predict, solve the fault DOFs, correct, count, carry the faults' history, record.
-        P1c, P2c, Hc: the shared operators by columns, in fields (``kernels.operators``);
-        wc, ws, wg: each variant's load vectors. The driver asks for
-        more than one revolution only when nothing is recorded or sampled in between (a
-        transient), so one launch need not wait on Python for each revolution."""
+            u: ND2, v: ND2, fnl: ND2, hist: ND2, stats: ND2, rec: ND3, revs: ti.i32,
+            twins: ti.i32, d0: F64):
+        """Advance every active variant by ``revs`` revolutions (``advance``). P1c, P2c,
+        Hc: the shared operators by columns, in fields (``kernels.operators``); wc, ws, wg:
+        each variant's load vectors. The driver asks for more than one revolution only
+        when nothing is recorded or sampled in between (a transient), so one launch need
+        not wait on Python for each revolution.
+
+        ``twins`` > 0: rows twins ... 2 twins - 1 are the perturbed twins of rows 0 ...
+        twins - 1; a variant and its twin then advance together, a revolution at a time,
+        and the twin is pulled back to the separation d0 after every revolution but the
+        launch's last (the driver does that one, with the exponent's logarithm); a twin
+        stops with its variant, from the next revolution on, as the driver stops it."""
         ti.loop_config(block_dim=1)  # one variant a task, to the next free thread (runtime.py)
-        for k in range(u.shape[0]):
-            if ipar[k, IP.active] == 1:
-                steps = ipar[k, IP.steps]
-                dvdx = 2.0 / par[k, P.dt]
-                acc = ipar[k, IP.acc]
-                slot = ipar[k, IP.rec]
-                decim = ipar[k, IP.decim]
-                op = ipar[k, IP.op]
-                HNN = ti.Matrix.zero(F64, 3, 3)
-                for a in ti.static(range(3)):
-                    for b in ti.static(range(3)):
-                        HNN[a, b] = Hc[op, b][a]
-                fp = ti.Vector([fnl[k, 0], fnl[k, 1], fnl[k, 2]], dt=F64)
-                carried = 1.0 if ipar[k, IP.switch] == L.SWITCH_ENDPOINT else 0.0
-                # The state travels in locals through the launch (vectors of n: whole-vector
-                # arithmetic), read from and written back to u, v at run-time indices
-                q = ti.Vector.zero(F64, n)
-                qd = ti.Vector.zero(F64, n)
-                for i in range(n):
-                    q[i] = u[k, i]
-                    qd[i] = v[k, i]
+        for k in range(u.shape[0] - twins):
+            if twins == 0:
+                if ipar[k, IP.active] == 1:
+                    advance(k, revs, par, ipar, P1c, P2c, Hc, wc, ws, wg, u, v, fnl, hist,
+                            stats, rec, n)
+            else:
+                t = k + twins
                 rev = 0
                 while rev < revs:
-                    s = 0
-                    c0 = 1.0  # cos th_0, th_0 = 0
-                    s0 = 0.0  # sin th_0
-                    while s < steps:
-                        # th_n+1's cos and sin are th_n's at the next step (the same number:
-                        # 2 pi (s + 1) / N either way), so each step takes one pair
-                        th1 = TWO_PI * (s + 1) / steps
-                        c1 = ti.cos(th1)
-                        s1 = ti.sin(th1)
-                        ub = predict(k, op, c0 + c1, s0 + s1, carried, fp, q, qd, P1c, P2c,
-                                     Hc, wc, ws, wg)
-                        xs = ti.Vector([ub[i] for i in ti.static(range(L.N_NL))], dt=F64)
-                        uo = ti.Vector([q[i] for i in ti.static(range(L.N_NL))], dt=F64)
-                        vo = ti.Vector([qd[i] for i in ti.static(range(L.N_NL))], dt=F64)
-                        c0 = c1
-                        s0 = s1
-                        x, g, extra, lam, converged, iters = solve_fault_dofs(
-                            k, xs, uo, vo, fp, HNN, par, ipar, hist)
-                        q, qd = correct(op, ub, g, q, qd, dvdx, Hc)
-                        uout = ti.Vector([q[i] for i in ti.static(range(5))], dt=F64)
-                        fp = g
-                        accumulate(k, extra, iters, converged, uout, stats, hist, acc)
-                        carry(k, extra, lam, hist)
-                        if slot >= 0 and (s + 1) % decim == 0:
-                            record((s + 1) // decim - 1, uout, extra, rec, slot)
-                        if diverged(x, par[k, P.div_limit]) == 1:
-                            stats[k, S.diverged] = 1.0
-                            ipar[k, IP.active] = 0
-                            s = steps
-                            rev = revs
-                        s += 1
+                    main_on = ipar[k, IP.active]
+                    twin_on = ipar[t, IP.active] * main_on
+                    if main_on == 1:
+                        advance(k, 1, par, ipar, P1c, P2c, Hc, wc, ws, wg, u, v, fnl, hist,
+                                stats, rec, n)
+                    if twin_on == 1:
+                        advance(t, 1, par, ipar, P1c, P2c, Hc, wc, ws, wg, u, v, fnl, hist,
+                                stats, rec, n)
+                    if rev < revs - 1:
+                        renormalise_twin(k, t, twin_on, d0, par, u, v, fnl, hist, stats, n)
                     rev += 1
-                for i in range(n):
-                    u[k, i] = q[i]
-                    v[k, i] = qd[i]
-                for m in ti.static(range(L.N_NL)):
-                    fnl[k, m] = fp[m]
 
     return revolution

@@ -25,20 +25,24 @@ record_revs = 8
 
 
 def test_many_revolutions_per_launch_give_the_same_bits(monkeypatch):
-    """The transient runs in launches of many revolutions (up to the first window start);
-    forcing one revolution per launch must give the same numbers, bit for bit."""
+    """The transient runs in launches of many revolutions (up to the first window start),
+    the twins renormalised inside the kernel between them; forcing one revolution per
+    launch (every renormalisation by the driver) must give the same numbers, bit for bit,
+    the twins' logarithms of separation included."""
     rows = pd.DataFrame({"case": ["coupled", "rub", "looseness", "coupled"],
                          "gamma": [1.5, 3.0, 4.5, 6.0], "kappa": [2.0, 4.0, 4.0, 1.0]})
-    s = IntegrationSettings(transient_revs=30, record_revs=8, settle_factor=1.0)
+    s = IntegrationSettings(transient_revs=30, record_revs=8, settle_factor=1.0, twin=True)
     ens = Ensemble(None, s)
     assert ens._revolutions_ahead(np.array([-30, -12]), np.array([True, True]), False) == 12
     assert ens._revolutions_ahead(np.array([-30, 0]), np.array([True, True]), False) == 1
     assert ens._revolutions_ahead(np.array([-30, 0]), np.array([True, False]), False) == 30
-    assert ens._revolutions_ahead(np.array([-30]), np.array([True]), True) == 1  # twins
+    # twins renormalised by the driver after every revolution (the NumPy backend)
+    assert ens._revolutions_ahead(np.array([-30]), np.array([True]), True) == 1
     fast = ens.run(rows)
     monkeypatch.setattr(Ensemble, "_revolutions_ahead", staticmethod(lambda *a: 1))
     slow = ens.run(rows)
     np.testing.assert_array_equal(fast.poincare, slow.poincare)
+    np.testing.assert_array_equal(fast.twin_log_separation, slow.twin_log_separation)
     for k in ("u", "v", "fnl", "hist"):
         np.testing.assert_array_equal(getattr(fast.final, k), getattr(slow.final, k))
     pd.testing.assert_frame_equal(fast.table, slow.table)

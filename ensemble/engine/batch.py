@@ -131,6 +131,8 @@ class Batch:
     transient: np.ndarray  # transient revolutions per variant
     rec_slots: np.ndarray  # history slot per variant, -1 none
     n_variants: int  # without twins
+    twins: int = 0  # rows n_variants ... 2 n_variants - 1 are their twins (else 0)
+    twin_d0: float = 0.0  # the twins' separation after each renormalisation
     extra: dict = field(default_factory=dict)
     # What the kernel only reads, made on the batch's first launch (``ensemble.engine.
     # driver.launch``): the number of its operators in the operator fields, then par and
@@ -244,6 +246,7 @@ def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction
                  stats=stats,
                  rec=np.zeros((n_rec, settings.samples_per_rev, L.REC.n)), steps=steps,
                  transient=transient, rec_slots=rec_slots, n_variants=V,
+                 twins=V if settings.twin else 0, twin_d0=settings.twin_perturbation,
                  extra={"f_res_hz": f_res, "dt": dt, "u0": u[:V].copy(), "v0": vel[:V].copy()})
 
 

@@ -70,7 +70,7 @@ def launch(b, revs: int = 1, on_device: bool = False) -> None:
     with LAUNCH_LOCK:
         P1c, P2c, Hc = operator_fields(n).hold(owner, lambda: operator_columns(b.ops))
         revolution(n)(par, b.ipar, P1c, P2c, Hc, wc, ws, wg, b.u, b.v, b.fnl, b.hist,
-                      b.stats, b.rec, revs)
+                      b.stats, b.rec, revs, b.twins, b.twin_d0)
 
 
 class Ensemble:
@@ -185,7 +185,8 @@ class Ensemble:
                 hw_all = win.history_index(w_all)
                 slots = np.where(hw_all >= 0, batch.rec_slots, -1)
                 batch.ipar[:V, IP.rec] = slots
-                revs = self._revolutions_ahead(w_all, live[:V], s.twin)
+                revs = self._revolutions_ahead(w_all, live[:V],
+                                               s.twin and self.backend != "taichi")
                 step(batch, revs)
                 idx = np.flatnonzero(live[:V] & (w_all >= 0) & (w_all < win.length))
                 w, hw = w_all[idx], hw_all[idx]
@@ -216,13 +217,14 @@ class Ensemble:
         return res
 
     @staticmethod
-    def _revolutions_ahead(w: np.ndarray, live: np.ndarray, twin: bool) -> int:
+    def _revolutions_ahead(w: np.ndarray, live: np.ndarray, twin_each: bool) -> int:
         """Revolutions the next launch may run in one go: while every live variant is in its
         transient (window position w < 0) nothing is sampled or counted, so up to the first
-        window start; otherwise one (with twins always one: they are renormalised after
-        every revolution)."""
+        window start; otherwise one. ``twin_each``: twins renormalised here after every
+        revolution (the NumPy twin of the step; the Taichi kernel renormalises them itself
+        between the revolutions of a launch), so always one."""
         ahead = -w[live]
-        if twin or not len(ahead) or (ahead <= 0).any():
+        if twin_each or not len(ahead) or (ahead <= 0).any():
             return 1
         return int(ahead.min())
 
