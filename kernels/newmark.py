@@ -321,13 +321,14 @@ def revolution(n: int):
     def revolution(  # noqa: PLR0913
             par: ND2, ipar: IND2, P1c: ti.template(), P2c: ti.template(), Hc: ti.template(),
             wc: vec, ws: vec, wg: vec,
-            u: ND2, v: ND2, fnl: ND2, hist: ND2, stats: ND2, rec: ND3, revs: ti.i32,
+            u: ND2, v: ND2, fnl: ND2, hist: ND2, stats: ND2, rec: ND3,
             twins: ti.i32, d0: F64):
-        """Advance every active variant by ``revs`` revolutions (``advance``). P1c, P2c,
-        Hc: the shared operators by columns, in fields (``kernels.operators``); wc, ws, wg:
-        each variant's load vectors. The driver asks for more than one revolution only
-        when nothing is recorded or sampled in between (a transient), so one launch need
-        not wait on Python for each revolution.
+        """Advance every active variant by its IPAR.revs revolutions (``advance``). P1c,
+        P2c, Hc: the shared operators by columns, in fields (``kernels.operators``); wc,
+        ws, wg: each variant's load vectors. The driver asks a variant for more than one
+        revolution only where nothing of it is recorded or sampled in between (its
+        transient), so a variant need not wait on Python for each of those revolutions
+        while others sample theirs.
 
         ``twins`` > 0: rows twins ... 2 twins - 1 are the perturbed twins of rows 0 ...
         twins - 1; a variant and its twin then advance together, a revolution at a time,
@@ -338,10 +339,11 @@ def revolution(n: int):
         for k in range(u.shape[0] - twins):
             if twins == 0:
                 if ipar[k, IP.active] == 1:
-                    advance(k, revs, par, ipar, P1c, P2c, Hc, wc, ws, wg, u, v, fnl, hist,
-                            stats, rec, n)
+                    advance(k, ipar[k, IP.revs], par, ipar, P1c, P2c, Hc, wc, ws, wg, u, v,
+                            fnl, hist, stats, rec, n)
             else:
                 t = k + twins
+                revs = ipar[k, IP.revs]  # the twin's are its variant's
                 rev = 0
                 while rev < revs:
                     main_on = ipar[k, IP.active]

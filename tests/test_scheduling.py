@@ -5,7 +5,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ensemble.engine.driver import Ensemble
+from ensemble.engine.driver import RUN_AHEAD_REVS, Ensemble
 from ensemble.engine.integration import IntegrationSettings
 from ensemble.study.runner import MIN_TASK, split_tasks
 
@@ -25,21 +25,32 @@ record_revs = 8
 
 
 def test_many_revolutions_per_launch_give_the_same_bits(monkeypatch):
-    """The transient runs in launches of many revolutions (up to the first window start),
-    the twins renormalised inside the kernel between them; forcing one revolution per
-    launch (every renormalisation by the driver) must give the same numbers, bit for bit,
-    the twins' logarithms of separation included."""
-    rows = pd.DataFrame({"case": ["coupled", "rub", "looseness", "coupled"],
-                         "gamma": [1.5, 3.0, 4.5, 6.0], "kappa": [2.0, 4.0, 4.0, 1.0]})
-    s = IntegrationSettings(transient_revs=30, record_revs=8, settle_factor=1.0, twin=True)
+    """A variant in its transient runs many revolutions a launch (up to its window start,
+    while others sample theirs), its twin renormalised inside the kernel between them;
+    forcing one revolution per launch (every renormalisation by the driver) must give the
+    same numbers, bit for bit, the twins' logarithms of separation included."""
+    # planned transients of 169, 216 and 323 revolutions: the first samples its window while
+    # the others run ahead in theirs
+    rows = pd.DataFrame({"case": ["coupled", "rub", "looseness"], "gamma": [1.5, 3.0, 4.5],
+                         "kappa": [2.0, 4.0, 4.0]})
+    s = IntegrationSettings(record_revs=8, settle_factor=1.0, twin=True)
     ens = Ensemble(None, s)
-    assert ens._revolutions_ahead(np.array([-30, -12]), np.array([True, True]), False) == 12
-    assert ens._revolutions_ahead(np.array([-30, 0]), np.array([True, True]), False) == 1
-    assert ens._revolutions_ahead(np.array([-30, 0]), np.array([True, False]), False) == 30
-    # twins renormalised by the driver after every revolution (the NumPy backend)
-    assert ens._revolutions_ahead(np.array([-30]), np.array([True]), True) == 1
+    ahead = ens._revolutions_ahead
+    both, one = np.array([True, True]), np.array([True, False])
+    # one count for all (the NumPy step): up to the first window start, else one
+    np.testing.assert_array_equal(ahead(np.array([-30, -12]), both, False, False), [12, 12])
+    np.testing.assert_array_equal(ahead(np.array([-30, 0]), both, False, False), [1, 1])
+    np.testing.assert_array_equal(ahead(np.array([-30, 0]), one, False, False), [30, 30])
+    # twins renormalised by the driver after every revolution: one
+    np.testing.assert_array_equal(ahead(np.array([-30]), np.array([True]), True, False), [1])
+    # per variant: a transient runs ahead (RUN_AHEAD_REVS while others sample), a window one
+    assert RUN_AHEAD_REVS == 32
+    np.testing.assert_array_equal(ahead(np.array([-100, -12, 0, 5]), np.ones(4, bool), False),
+                                  [32, 12, 1, 1])
+    np.testing.assert_array_equal(ahead(np.array([-100, -40]), both, False), [40, 40])
     fast = ens.run(rows)
-    monkeypatch.setattr(Ensemble, "_revolutions_ahead", staticmethod(lambda *a: 1))
+    monkeypatch.setattr(Ensemble, "_revolutions_ahead",
+                        staticmethod(lambda w, *a: np.ones(len(w), dtype=np.int64)))
     slow = ens.run(rows)
     np.testing.assert_array_equal(fast.poincare, slow.poincare)
     np.testing.assert_array_equal(fast.twin_log_separation, slow.twin_log_separation)

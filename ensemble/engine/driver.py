@@ -37,6 +37,11 @@ from .variants import prepare
 
 OUT_Q = list(L.Q_OUT)  # rub y, z; pedestal bearing y, z; y_p (ensemble.model.channels)
 IP, S = L.IPAR, L.STATS
+# Revolutions a variant in its transient runs in one launch while others sample theirs: a
+# launch then lasts at most this many of its revolutions longer than a sampling launch
+# (with several threads the others wait for it), and the transient costs a launch's Python
+# work only every this many revolutions.
+RUN_AHEAD_REVS = 32
 
 
 def _threadpool_limit():
@@ -51,8 +56,9 @@ def _threadpool_limit():
         return contextlib.nullcontext()
 
 
-def launch(b, revs: int = 1, on_device: bool = False) -> None:
-    """Advance batch b by ``revs`` revolutions with ``kernels.newmark.revolution``. What the
+def launch(b, revs=1, on_device: bool = False) -> None:
+    """Advance batch b by ``revs`` revolutions (one number, or one per row) with
+    ``kernels.newmark.revolution``. What the
     kernel only reads is made on the batch's first launch and kept in ``b.resident``: par
     and the load vectors (in Taichi ndarrays, on the device with CUDA, when ``on_device``;
     else the host arrays themselves) and the number under which its operators, by
@@ -66,11 +72,12 @@ def launch(b, revs: int = 1, on_device: bool = False) -> None:
         b.resident = (new_owner(), *(tuple(device_array(a, vector=a is not b.par)
                                            for a in kept) if on_device else kept))
     n = int(b.ops.P1.shape[1])
+    b.ipar[:, IP.revs] = revs
     owner, par, wc, ws, wg = b.resident
     with LAUNCH_LOCK:
         P1c, P2c, Hc = operator_fields(n).hold(owner, lambda: operator_columns(b.ops))
         revolution(n)(par, b.ipar, P1c, P2c, Hc, wc, ws, wg, b.u, b.v, b.fnl, b.hist,
-                      b.stats, b.rec, revs, b.twins, b.twin_d0)
+                      b.stats, b.rec, b.twins, b.twin_d0)
 
 
 class Ensemble:
@@ -173,7 +180,8 @@ class Ensemble:
         histories = np.full((n_rec, s.record_revs, s.samples_per_rev, L.REC.n), np.nan)
         omega = batch.par[:V, L.PAR.omega]
         both = (lambda a: np.concatenate([a, a])) if s.twin else (lambda a: a)
-        r = 0
+        r = np.zeros(V, dtype=np.int64)  # each variant's revolutions so far
+        per_variant = self.backend == "taichi"
         with _threadpool_limit():
             while not win.done.all():
                 live = both(~win.done) & (batch.stats[:, S.diverged] == 0)
@@ -185,9 +193,9 @@ class Ensemble:
                 hw_all = win.history_index(w_all)
                 slots = np.where(hw_all >= 0, batch.rec_slots, -1)
                 batch.ipar[:V, IP.rec] = slots
-                revs = self._revolutions_ahead(w_all, live[:V],
-                                               s.twin and self.backend != "taichi")
-                step(batch, revs)
+                revs = self._revolutions_ahead(w_all, live[:V], s.twin and not per_variant,
+                                               per_variant)
+                step(batch, both(revs) if per_variant else int(revs[0]))
                 idx = np.flatnonzero(live[:V] & (w_all >= 0) & (w_all < win.length))
                 w, hw = w_all[idx], hw_all[idx]
                 state = np.concatenate([batch.u[idx][:, OUT_Q], batch.v[idx][:, OUT_Q]], axis=1)
@@ -200,12 +208,14 @@ class Ensemble:
                 win.done |= batch.stats[:V, S.diverged] > 0
                 ended = idx[(w == win.length[idx] - 1) & ~win.done[idx]]
                 st = batch.stats[ended]
-                again = win.settle(r, ended, st[:, S.max:S.max + L.N_OUT]
+                again = win.settle(r[ended], ended, st[:, S.max:S.max + L.N_OUT]
                                    - st[:, S.min:S.min + L.N_OUT], omega)
                 self._new_window(batch, again, V if s.twin else None)
                 r += revs
                 if progress is not None:
-                    progress(r, int(np.max(np.where(win.done, r, win.end()))))
+                    left = ~win.done
+                    progress(int(r[left].min() if left.any() else r.max()),
+                             int(np.max(np.where(win.done, r, win.end()))))
         res = Results.from_batch(rows, batch, win, histories, self)
         if starts is not None or "cell" in rows:  # one of several runs of a grid cell
             self._start_columns(res.table, batch)
@@ -217,16 +227,21 @@ class Ensemble:
         return res
 
     @staticmethod
-    def _revolutions_ahead(w: np.ndarray, live: np.ndarray, twin_each: bool) -> int:
-        """Revolutions the next launch may run in one go: while every live variant is in its
-        transient (window position w < 0) nothing is sampled or counted, so up to the first
-        window start; otherwise one. ``twin_each``: twins renormalised here after every
-        revolution (the NumPy twin of the step; the Taichi kernel renormalises them itself
-        between the revolutions of a launch), so always one."""
+    def _revolutions_ahead(w: np.ndarray, live: np.ndarray, twin_each: bool,
+                           per_variant: bool = True) -> np.ndarray:
+        """Revolutions of each variant in the next launch. A variant in its transient (window
+        position w < 0) samples and counts nothing, so it may run up to its window start:
+        at most RUN_AHEAD_REVS, or as many as every live variant has left when all are in
+        their transients. A variant in its window runs one. ``per_variant`` False (the NumPy
+        step, one count for all): every variant that number, one unless all live are in
+        their transients; ``twin_each`` (twins renormalised here after every revolution):
+        always one."""
         ahead = -w[live]
-        if twin_each or not len(ahead) or (ahead <= 0).any():
-            return 1
-        return int(ahead.min())
+        common = (1 if twin_each or not len(ahead) or (ahead <= 0).any()
+                  else int(ahead.min()))
+        if not per_variant:
+            return np.full(len(w), common, dtype=np.int64)
+        return np.where(w < 0, np.minimum(-w, max(common, RUN_AHEAD_REVS)), 1).astype(np.int64)
 
     def _start_columns(self, table: pd.DataFrame, batch) -> None:
         """Where each row started: ``start_<dof>_m`` and ``start_v<dof>_m_s`` of the five

@@ -190,25 +190,28 @@ class Windows:
         """The whole window of row k."""
         return self.long.get(k, self.poincare[k])
 
-    def settle(self, r: int, ended: np.ndarray, pp: np.ndarray, omega: np.ndarray
+    def settle(self, r: np.ndarray, ended: np.ndarray, pp: np.ndarray, omega: np.ndarray
                ) -> np.ndarray:
-        """Rows ``ended`` finished their window at revolution r (pp: their peak-to-peak
-        amplitudes): a probe that converged is done, one that did not hands on to the next
-        probe or the planned transient; of the others, those that are steady, or may not go
-        on, are done, the rest get a new, longer window from r + 1. Returns the rows with a
-        new window."""
+        """Rows ``ended`` finished their window at their revolutions r (one per row of
+        ended; pp: their peak-to-peak amplitudes): a probe that converged is done, one that
+        did not hands on to the next probe or the planned transient; of the others, those
+        that are steady, or may not go on, are done, the rest get a new, longer window from
+        r + 1. Returns the rows with a new window."""
         again, probes = [], []
+        r = np.broadcast_to(np.asarray(r, dtype=np.int64), np.shape(ended))
+        starts = {}
         for i, k in enumerate(ended):
-            nxt = r + 1
+            rk = int(r[i])
+            nxt = rk + 1
             if self.probing[k]:
-                left = self.planned[k] + self.R - (r + 1)  # to the planned record's end
+                left = self.planned[k] + self.R - (rk + 1)  # to the planned record's end
                 bound = remaining_drift(self.record(k), pp[i], omega[k], self.decay[k], left)
                 if bound <= self.tol and is_steady(self.record(k), pp[i], omega[k]):
                     # converged, and steady to the labels' own test: this probe is the record
                     self.done[k] = self.converged[k] = True
                     self.bound[k] = bound
                 else:  # hand on to the next probe, or to the planned transient
-                    after = self._next_probe(k, r)
+                    after = self._next_probe(k, rk)
                     self.probing[k] = np.isfinite(after)
                     self.start[k] = int(after) if self.probing[k] else self.planned[k]
                     self.poincare[k] = np.nan
@@ -219,12 +222,13 @@ class Windows:
             if (self.settle_factor > 1 and nxt <= self.cap[k]
                     and is_steady(self.record(k), pp[i], omega[k]) is False):
                 again.append(k)
+                starts[int(k)] = nxt
             else:
                 self.done[k] = True
         again = np.asarray(again, dtype=np.int64)
         for k in again:
             self.windows[k] += 1
-            self.start[k] = r + 1
+            self.start[k] = starts[int(k)]
             self.length[k] = min(2 * self.length[k], self.longest)
             self.poincare[k] = np.nan
             if self.length[k] > self.R:
