@@ -1,9 +1,11 @@
 """The ensemble engine: ``Ensemble(rotor).run(variants) -> Results``.
 
-Builds the reduced rotor once, packs the variants (``ensemble.engine.batch``), then advances all of
-them one revolution per kernel launch (``kernels.newmark.revolution``, or the NumPy twin of
-the same step) and keeps, per variant, the Poincare sample at the end of every recorded
-revolution, its statistics and, for variants with ``record``, the time history. A variant
+Builds the reduced rotor once, packs the variants (``ensemble.engine.batch``), then advances
+them by kernel launches (``kernels.newmark.revolution``, or the NumPy twin of the same step):
+one revolution a launch for a variant in its window, up to ``RUN_AHEAD_REVS`` in its
+transient (``Ensemble._revolutions_ahead``), and keeps, per variant, the Poincare sample at
+the end of every recorded revolution, its statistics and, for variants with ``record``, the
+time history. A variant
 whose window is not steady goes on with a longer window (``ensemble.engine.settle``) while the
 others stop; with ``verify`` its verification copies run in the same batch
 (``ensemble.engine.verify``). A variant that diverges is stopped and flagged; the others go on
