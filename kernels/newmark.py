@@ -337,25 +337,23 @@ def revolution(n: int):
         stops with its variant, from the next revolution on, as the driver stops it."""
         ti.loop_config(block_dim=1)  # one variant a task, to the next free thread (runtime.py)
         for k in range(u.shape[0] - twins):
-            if twins == 0:
-                if ipar[k, IP.active] == 1:
-                    advance(k, ipar[k, IP.revs], par, ipar, P1c, P2c, Hc, wc, ws, wg, u, v,
-                            fnl, hist, stats, rec, n)
-            else:
-                t = k + twins
-                revs = ipar[k, IP.revs]  # the twin's are its variant's
-                rev = 0
-                while rev < revs:
-                    main_on = ipar[k, IP.active]
-                    twin_on = ipar[t, IP.active] * main_on
-                    if main_on == 1:
-                        advance(k, 1, par, ipar, P1c, P2c, Hc, wc, ws, wg, u, v, fnl, hist,
-                                stats, rec, n)
-                    if twin_on == 1:
-                        advance(t, 1, par, ipar, P1c, P2c, Hc, wc, ws, wg, u, v, fnl, hist,
-                                stats, rec, n)
-                    if rev < revs - 1:
-                        renormalise_twin(k, t, twin_on, d0, par, u, v, fnl, hist, stats, n)
-                    rev += 1
+            revs = ipar[k, IP.revs]  # a twin's are its variant's
+            members = 1 if twins == 0 else 2  # the variant, and its twin t = k + twins
+            per_call = revs if twins == 0 else 1  # with a twin: a revolution at a time
+            t = k + twins
+            rev = 0
+            while rev < revs:
+                main_on = ipar[k, IP.active]
+                twin_on = ipar[t, IP.active] * main_on
+                # one call site of advance (a loop, not two calls: each call is inlined,
+                # and the compile time and memory go with the step's copies)
+                for j in range(members):
+                    on = main_on if j == 0 else twin_on
+                    if on == 1:
+                        advance(k + j * twins, per_call, par, ipar, P1c, P2c, Hc, wc, ws, wg,
+                                u, v, fnl, hist, stats, rec, n)
+                if twins > 0 and rev < revs - 1:
+                    renormalise_twin(k, t, twin_on, d0, par, u, v, fnl, hist, stats, n)
+                rev += per_call
 
     return revolution
