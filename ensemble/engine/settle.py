@@ -199,7 +199,6 @@ class Windows:
         r + 1. Returns the rows with a new window."""
         again, probes = [], []
         r = np.broadcast_to(np.asarray(r, dtype=np.int64), np.shape(ended))
-        starts = {}
         for i, k in enumerate(ended):
             rk = int(r[i])
             nxt = rk + 1
@@ -222,18 +221,15 @@ class Windows:
             if (self.settle_factor > 1 and nxt <= self.cap[k]
                     and is_steady(self.record(k), pp[i], omega[k]) is False):
                 again.append(k)
-                starts[int(k)] = nxt
+                self.windows[k] += 1
+                self.start[k] = nxt
+                self.length[k] = min(2 * self.length[k], self.longest)
+                self.poincare[k] = np.nan
+                if self.length[k] > self.R:
+                    self.long[k] = np.full((self.length[k], self.poincare.shape[2]), np.nan)
+                    if self.twin is not None:
+                        self.twin[k] = np.nan
+                        self.long_twin[k] = np.full(self.length[k], np.nan)
             else:
                 self.done[k] = True
-        again = np.asarray(again, dtype=np.int64)
-        for k in again:
-            self.windows[k] += 1
-            self.start[k] = starts[int(k)]
-            self.length[k] = min(2 * self.length[k], self.longest)
-            self.poincare[k] = np.nan
-            if self.length[k] > self.R:
-                self.long[k] = np.full((self.length[k], self.poincare.shape[2]), np.nan)
-                if self.twin is not None:
-                    self.twin[k] = np.nan
-                    self.long_twin[k] = np.full(self.length[k], np.nan)
-        return np.concatenate([again, np.asarray(probes, dtype=np.int64)])
+        return np.asarray(again + probes, dtype=np.int64)
