@@ -41,6 +41,7 @@ import taichi as ti
 from ensemble.faults import FAULTS, MULTIPLIER
 
 from . import layout as L
+from .operators import lanes
 
 F64 = ti.f64
 ND2 = ti.types.ndarray(dtype=F64, ndim=2)
@@ -74,16 +75,17 @@ def predict(  # noqa: PLR0913
         k, op, cs: F64, sn: F64, carried: F64, fp, q, qd, P1c: ti.template(),
         P2c: ti.template(), Hc: ti.template(), wc: ti.template(), ws: ti.template(),
         wg: ti.template()):
-    """u_b of the module doc, a vector of n, from the state q = u_n, qd = v_n (vectors of
-    n); cs, sn: cos th_n + cos th_n+1 and sin th_n + sin th_n+1; carried: 1 with the
-    endpoint treatment (f_n = fp acts), else 0.
+    """u_b of the module doc from the state q = u_n, qd = v_n (vectors of lanes(n), zero
+    past n, as the operators' columns: ``kernels.operators``); cs, sn: cos th_n + cos
+    th_n+1 and sin th_n + sin th_n+1; carried: 1 with the endpoint treatment (f_n = fp
+    acts), else 0.
 
     The operators come by columns (``P1c[op, j]`` is column j of P1, a vector of n), so the
     product is a sum of n column vectors: its n rows advance side by side in SIMD lanes,
     and each row still adds its terms in the order j = 0 .. n - 1, the order of a row-by-row
     product, so the result is the same bit for bit."""
     ub = cs * wc[k] - sn * ws[k] + wg[k]
-    for j in ti.static(range(q.n)):
+    for j in ti.static(range(P1c.shape[1])):  # the n columns
         ub += P1c[op, j] * q[j] + P2c[op, j] * qd[j]
     for m in ti.static(range(L.N_NL)):
         ub -= carried * Hc[op, m] * fp[m]
@@ -229,9 +231,9 @@ def advance(  # noqa: PLR0913
         fp[m] = fnl[k, m]
     carried = 1.0 if ipar[k, IP.switch] == L.SWITCH_ENDPOINT else 0.0
     # The state travels in locals through the launch (vectors of n: whole-vector
-    # arithmetic), read from and written back to u, v at run-time indices
-    q = ti.Vector.zero(F64, n)
-    qd = ti.Vector.zero(F64, n)
+    # arithmetic, zero past n), read from and written back to u, v at run-time indices
+    q = ti.Vector.zero(F64, P1c.n)
+    qd = ti.Vector.zero(F64, P1c.n)
     for i in range(n):
         q[i] = u[k, i]
         qd[i] = v[k, i]
@@ -313,8 +315,8 @@ def renormalise_twin(k, t, ok_start, d0: F64, par: ti.template(), u: ti.template
 @functools.cache
 def revolution(n: int):
     """The kernel ``revolution`` for a reduced model of n DOFs (compiled once per size and
-    operator fields: its operators and load vectors are vectors of n)."""
-    vec = ti.types.ndarray(dtype=ti.types.vector(n, F64), ndim=1)  # (V,) per variant
+    operator fields: its operators and load vectors are vectors of lanes(n))."""
+    vec = ti.types.ndarray(dtype=ti.types.vector(lanes(n), F64), ndim=1)  # (V,) per variant
 
     @ti.kernel
     # Many arguments on purpose: Taichi kernels take their arrays one by one.
@@ -325,10 +327,10 @@ def revolution(n: int):
             twins: ti.i32, d0: F64):
         """Advance every active variant by its IPAR.revs revolutions (``advance``). P1c,
         P2c, Hc: the shared operators by columns, in fields (``kernels.operators``); wc,
-        ws, wg: each variant's load vectors. The driver asks a variant for more than one
-        revolution only where nothing of it is recorded or sampled in between (its
-        transient), so a variant need not wait on Python for each of those revolutions
-        while others sample theirs.
+        ws, wg: each variant's load vectors (padded as the columns). The driver asks a
+        variant for more than one revolution only where nothing of it is recorded or
+        sampled in between (its transient), so a variant need not wait on Python for
+        each of those revolutions while others sample theirs.
 
         ``twins`` > 0: rows twins ... 2 twins - 1 are the perturbed twins of rows 0 ...
         twins - 1; a variant and its twin then advance together, a revolution at a time,

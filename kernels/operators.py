@@ -8,6 +8,13 @@ so it loads a column with gathers; a field's element is one struct, loaded whole
 machine (2 cores) the whole step was 1.3x faster with the fields (1000 coupled variants,
 gamma 0.5 ... 6, the same bits).
 
+The columns are padded with zero rows to ``lanes(n)``, a whole number of SIMD registers (4
+float64 in an AVX2 register): at n = 19 a column was 4 + 4 + 4 + 4 + 2 + 1 lanes, six
+registers and their shuffles, with three vectors of 19 (u_n, v_n, u_b) live in more than
+the 16 registers; at 20 it is five. The padded rows stay zero (each adds 0 x q_j + 0) and
+every real row adds the same terms in the same order, so the results are the same bit for
+bit; on this machine (AMD EPYC, 2 cores) the step was 1.2-1.3x faster.
+
 One ``OperatorFields`` per reduced size n holds the operators of one batch at a time; a
 launch for another batch first copies that batch's in (``hold``: its G groups only, however
 large the fields). The fields hold 1024 groups (6.4 MB at n = 19) and grow by factors of 4,
@@ -22,6 +29,7 @@ import numpy as np
 import taichi as ti
 
 MIN_GROUPS = 1024  # the fields' first capacity, in operator groups
+LANES = 4  # float64 per SIMD register (AVX2)
 
 _BY_SIZE: "dict[int, OperatorFields]" = {}
 # Held from ``hold`` to the end of the launch that reads the fields: a worker process whose
@@ -37,8 +45,21 @@ def new_owner() -> int:
     return next(_SERIAL)
 
 
+def lanes(n: int) -> int:
+    """The length of the kernel's vectors for a reduced model of n DOFs: n rounded up to
+    whole SIMD registers."""
+    return LANES * -(-n // LANES)
+
+
+def padded(a: np.ndarray) -> np.ndarray:
+    """a (..., n) with zero columns up to lanes(n), contiguous."""
+    n = a.shape[-1]
+    return np.ascontiguousarray(np.pad(a, [(0, 0)] * (a.ndim - 1) + [(0, lanes(n) - n)]))
+
+
 class OperatorFields:
-    """Fields P1c, P2c (capacity, n) and Hc (capacity, 3) of vectors of n (float64)."""
+    """Fields P1c, P2c (capacity, n) and Hc (capacity, 3) of vectors of lanes(n) (float64,
+    zero past row n)."""
 
     def __init__(self, n: int):
         self.n = n
@@ -54,7 +75,7 @@ class OperatorFields:
         while cap < groups:
             cap *= 4
         fb = ti.FieldsBuilder()
-        P1c, P2c, Hc = (ti.Vector.field(self.n, ti.f64) for _ in range(3))
+        P1c, P2c, Hc = (ti.Vector.field(lanes(self.n), ti.f64) for _ in range(3))
         fb.dense(ti.ij, (cap, self.n)).place(P1c)
         fb.dense(ti.ij, (cap, self.n)).place(P2c)
         fb.dense(ti.ij, (cap, 3)).place(Hc)
@@ -84,7 +105,8 @@ def operator_fields(n: int) -> OperatorFields:
 
 @ti.kernel
 def _copy_rows(dst: ti.template(), src: ti.types.ndarray(), G: ti.i32):
-    """dst[g, j] = src[g, j, :] for the first G rows (src: (G, columns, n) float64)."""
+    """dst[g, j] = src[g, j, :], zero past src's n, for the first G rows (src: (G,
+    columns, n) float64)."""
     for g, j in ti.ndrange(G, src.shape[1]):
         for i in ti.static(range(dst.n)):
-            dst[g, j][i] = src[g, j, i]
+            dst[g, j][i] = src[g, j, i] if i < src.shape[2] else 0.0

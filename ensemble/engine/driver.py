@@ -60,17 +60,17 @@ def _threadpool_limit():
 
 def launch(b, revs=1, on_device: bool = False) -> None:
     """Advance batch b by ``revs`` revolutions (one number, or one per row) with
-    ``kernels.newmark.revolution``. What the
-    kernel only reads is made on the batch's first launch and kept in ``b.resident``: par
-    and the load vectors (in Taichi ndarrays, on the device with CUDA, when ``on_device``;
-    else the host arrays themselves) and the number under which its operators, by
+    ``kernels.newmark.revolution``. What the kernel only reads is made on the batch's
+    first launch and kept in ``b.resident``: par and the load vectors (padded to
+    ``kernels.operators.lanes``; in Taichi ndarrays, on the device with CUDA, when
+    ``on_device``; else host arrays) and the number under which its operators, by
     columns, go into the operator fields (``kernels.operators``)."""
     from kernels.newmark import revolution
-    from kernels.operators import LAUNCH_LOCK, new_owner, operator_fields
+    from kernels.operators import LAUNCH_LOCK, new_owner, operator_fields, padded
     from kernels.runtime import device_array
 
     if not b.resident:
-        kept = (b.par, b.ops.wc, b.ops.ws, b.ops.wg)
+        kept = (b.par, *(padded(w) for w in (b.ops.wc, b.ops.ws, b.ops.wg)))
         b.resident = (new_owner(), *(tuple(device_array(a, vector=a is not b.par)
                                            for a in kept) if on_device else kept))
     n = int(b.ops.P1.shape[1])
