@@ -52,7 +52,8 @@ N_OUT = len(Q_OUT)
 ENGINE_PAR = ("omega", "dt", "newton_tol", "div_limit")
 ENGINE_IPAR = ("steps", "rec", "decim", "active", "max_it", "acc", "switch",
                "op",  # op: the row of the shared step operators P1, P2, H (speed and step)
-               "revs")  # revs: revolutions of this variant in the next launch
+               "revs",  # revs: revolutions of this variant in the next launch
+               "angles")  # angles: its first row in the rotor-angle table (kernels.rotor_angle)
 ENGINE_STATS = ("steps", "newton_fail", "newton_max_it", "diverged", "newton_iters",
                 "all_steps", ("min", N_OUT), ("max", N_OUT))  # min/max: in Q_OUT order
 ENGINE_REC = ("rub_y", "rub_z", "brg_y", "brg_z", "yp")  # Q_OUT order

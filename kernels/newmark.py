@@ -211,8 +211,9 @@ def diverged(x, lim: F64) -> ti.i32:
 def advance(  # noqa: PLR0913
         k, revs, par: ti.template(), ipar: ti.template(), P1c: ti.template(),
         P2c: ti.template(), Hc: ti.template(), wc: ti.template(), ws: ti.template(),
-        wg: ti.template(), u: ti.template(), v: ti.template(), fnl: ti.template(),
-        hist: ti.template(), stats: ti.template(), rec: ti.template(), n: ti.template()):
+        wg: ti.template(), table: ti.template(), u: ti.template(), v: ti.template(),
+        fnl: ti.template(), hist: ti.template(), stats: ti.template(), rec: ti.template(),
+        n: ti.template()):
     """Variant k, ``revs`` revolutions of its own IPAR.steps steps: predict, solve the fault
     DOFs, correct, count, carry the faults' history, record; a diverged variant is stopped
     (IPAR.active = 0) and flagged."""
@@ -222,6 +223,7 @@ def advance(  # noqa: PLR0913
     slot = ipar[k, IP.rec]
     decim = ipar[k, IP.decim]
     op = ipar[k, IP.op]
+    angles = ipar[k, IP.angles]
     HNN = ti.Matrix.zero(F64, 3, 3)
     for a in ti.static(range(3)):
         for b in ti.static(range(3)):
@@ -244,10 +246,17 @@ def advance(  # noqa: PLR0913
         s0 = 0.0  # sin th_0
         while s < steps:
             # th_n+1's cos and sin are th_n's at the next step (the same number:
-            # 2 pi (s + 1) / N either way), so each step takes one pair
-            th1 = TWO_PI * (s + 1) / steps
-            c1 = ti.cos(th1)
-            s1 = ti.sin(th1)
+            # 2 pi (s + 1) / N either way), so each step takes one pair, from the table
+            # (kernels.rotor_angle) where the variant's N is in it
+            c1 = 0.0
+            s1 = 0.0
+            if angles >= 0:
+                c1 = table[angles + s, 0]
+                s1 = table[angles + s, 1]
+            else:
+                th1 = TWO_PI * (s + 1) / steps
+                c1 = ti.cos(th1)
+                s1 = ti.sin(th1)
             ub = predict(k, op, c0 + c1, s0 + s1, carried, fp, q, qd, P1c, P2c,
                          Hc, wc, ws, wg)
             xs = ti.Vector([ub[i] for i in ti.static(range(L.N_NL))], dt=F64)
@@ -322,12 +331,13 @@ def revolution(n: int):
     # Many arguments on purpose: Taichi kernels take their arrays one by one.
     def revolution(  # noqa: PLR0913
             par: ND2, ipar: IND2, P1c: ti.template(), P2c: ti.template(), Hc: ti.template(),
-            wc: vec, ws: vec, wg: vec,
+            wc: vec, ws: vec, wg: vec, table: ND2,
             u: ND2, v: ND2, fnl: ND2, hist: ND2, stats: ND2, rec: ND3,
             twins: ti.i32, d0: F64):
         """Advance every active variant by its IPAR.revs revolutions (``advance``). P1c,
         P2c, Hc: the shared operators by columns, in fields (``kernels.operators``); wc,
-        ws, wg: each variant's load vectors (padded as the columns). The driver asks a
+        ws, wg: each variant's load vectors (padded as the columns); table: the rotor
+        angle's cos and sin (``kernels.rotor_angle``). The driver asks a
         variant for more than one revolution only where nothing of it is recorded or
         sampled in between (its transient), so a variant need not wait on Python for
         each of those revolutions while others sample theirs.
@@ -353,7 +363,7 @@ def revolution(n: int):
                     on = main_on if j == 0 else twin_on
                     if on == 1:
                         advance(k + j * twins, per_call, par, ipar, P1c, P2c, Hc, wc, ws, wg,
-                                u, v, fnl, hist, stats, rec, n)
+                                table, u, v, fnl, hist, stats, rec, n)
                 if twins > 0 and rev < revs - 1:
                     renormalise_twin(k, t, twin_on, d0, par, u, v, fnl, hist, stats, n)
                 rev += per_call

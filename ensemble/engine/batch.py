@@ -135,9 +135,10 @@ class Batch:
     twin_d0: float = 0.0  # the twins' separation after each renormalisation
     extra: dict = field(default_factory=dict)
     # What the kernel only reads, made on the batch's first launch (``ensemble.engine.
-    # driver.launch``): the number of its operators in the operator fields, then par and
-    # the load vectors: device copies when the engine keeps them on the device
-    # (``Ensemble(device_arrays=...)``, on by default with CUDA), else the host arrays.
+    # driver.launch``): the number of its operators in the operator fields, then par, the
+    # load vectors and the rotor angle's table: device copies when the engine keeps them
+    # on the device (``Ensemble(device_arrays=...)``, on by default with CUDA), else host
+    # arrays.
     resident: tuple = ()
 
 

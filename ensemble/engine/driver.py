@@ -63,22 +63,30 @@ def launch(b, revs=1, on_device: bool = False) -> None:
     ``kernels.newmark.revolution``. What the kernel only reads is made on the batch's
     first launch and kept in ``b.resident``: par and the load vectors (padded to
     ``kernels.operators.lanes``; in Taichi ndarrays, on the device with CUDA, when
-    ``on_device``; else host arrays) and the number under which its operators, by
-    columns, go into the operator fields (``kernels.operators``)."""
+    ``on_device``; else host arrays), the rotor angle's table (``kernels.rotor_angle``)
+    and the number under which its operators, by columns, go into the operator fields
+    (``kernels.operators``)."""
+    import taichi as ti
+
     from kernels.newmark import revolution
     from kernels.operators import LAUNCH_LOCK, new_owner, operator_fields, padded
+    from kernels.rotor_angle import angle_table
     from kernels.runtime import device_array
 
     if not b.resident:
         kept = (b.par, *(padded(w) for w in (b.ops.wc, b.ops.ws, b.ops.wg)))
-        b.resident = (new_owner(), *(tuple(device_array(a, vector=a is not b.par)
-                                           for a in kept) if on_device else kept))
+        kept = (tuple(device_array(a, vector=a is not b.par) for a in kept) if on_device
+                else kept)
+        new_array = ((lambda shape: ti.ndarray(ti.f64, shape)) if on_device
+                     else (lambda shape: np.zeros(shape)))
+        table = angle_table(b.ipar[:, IP.steps], b.ipar, new_array)
+        b.resident = (new_owner(), *kept, table)
     n = int(b.ops.P1.shape[1])
     b.ipar[:, IP.revs] = revs
-    owner, par, wc, ws, wg = b.resident
+    owner, par, wc, ws, wg, table = b.resident
     with LAUNCH_LOCK:
         P1c, P2c, Hc = operator_fields(n).hold(owner, lambda: operator_columns(b.ops))
-        revolution(n)(par, b.ipar, P1c, P2c, Hc, wc, ws, wg, b.u, b.v, b.fnl, b.hist,
+        revolution(n)(par, b.ipar, P1c, P2c, Hc, wc, ws, wg, table, b.u, b.v, b.fnl, b.hist,
                       b.stats, b.rec, b.twins, b.twin_d0)
 
 
