@@ -231,17 +231,21 @@ def test_regime_map_missing_and_labels(run, tmp_path):
 
 def test_regime_map_marks_cells_that_are_not_robust(run, tmp_path):
     """label_robust false: the cell is greyed and cross-hatched, and the legend says why."""
-    from matplotlib.patches import Rectangle
+    from matplotlib.collections import PatchCollection
+
+    def squares(fig, hatch=None):  # the cells' hatched squares (one collection per kind)
+        return [p for c in fig.axes[0].collections if isinstance(c, PatchCollection)
+                and (hatch is None or c.get_hatch() == hatch) for p in c.get_paths()]
 
     grid = run["variants"].query("study == 'grid'").copy()
     plain = regime.regime_map(grid)
-    n_plain = sum(isinstance(p, Rectangle) for p in plain.axes[0].patches)
+    assert not squares(plain, "xxx")
     grid["label_robust"] = [True, False, True, True, True, False, True, True, True]
     fig = regime.regime_map(grid)
-    crossed = [p for p in fig.axes[0].patches
-               if isinstance(p, Rectangle) and p.get_hatch() == "xxx"]
+    crossed = squares(fig, "xxx")
     assert len(crossed) == 2
-    assert len([p for p in fig.axes[0].patches if isinstance(p, Rectangle)]) == n_plain + 2
+    assert {tuple(p.vertices.min(axis=0)) for p in crossed} == {(0.5, -0.5), (1.5, 0.5)}
+    assert len(squares(fig)) == len(squares(plain)) + 2
     marks = " ".join(t.get_text() for lg in _motion_legend(fig)[1] for t in lg.get_texts())
     assert "not robust" in marks
     save(fig, tmp_path / "regime_robust.png")

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+from matplotlib.collections import PatchCollection
 from matplotlib.colors import BoundaryNorm, ListedColormap, to_rgb
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
@@ -159,25 +160,30 @@ def _cells(ax, g: _Grid, dense: bool, labels: bool) -> None:
     ax.pcolormesh(ex, ey, np.ma.masked_less(g.code, 0), cmap=cmap, norm=norm,
                   edgecolors="none" if dense else "white", linewidth=0.6)
     ax.set_facecolor("white")
-    for j, i in zip(*np.nonzero(g.code < 0), strict=True):
-        ax.add_patch(Rectangle((i - 0.5, j - 0.5), 1, 1, facecolor=MISSING_COLOUR,
-                               edgecolor="#bbbbbb", hatch="xx", lw=0))
-        if labels:
+    missing = np.nonzero(g.code < 0)
+    _overlay(ax, missing, facecolor=MISSING_COLOUR, edgecolor="#bbbbbb", hatch="xx")
+    if labels:
+        for j, i in zip(*missing, strict=True):
             ax.text(i, j, "n/c", ha="center", va="center", fontsize=6.5, color="0.4")
+
+
+def _overlay(ax, cells, **style) -> None:
+    """One hatched square per cell (j, i) of ``cells`` (np.nonzero's rows and columns), as
+    one collection: an atlas has thousands, and a patch each took seconds to add and draw."""
+    if len(cells[0]):
+        squares = [Rectangle((i - 0.5, j - 0.5), 1, 1) for j, i in zip(*cells, strict=True)]
+        ax.add_collection(PatchCollection(squares, lw=0, **style), autolim=False)
 
 
 def _marks(ax, g: _Grid, contact_mark, boundary: bool) -> None:
     """Contact hatching or dots, the not-robust cross-hatching, the rub boundary."""
     touch = np.nonzero(g.contact & (g.code >= 0))
     if contact_mark == "hatch":
-        for j, i in zip(*touch, strict=True):
-            ax.add_patch(Rectangle((i - 0.5, j - 0.5), 1, 1, fill=False, hatch="////",
-                                   edgecolor=(1, 1, 1, 0.55), lw=0))
+        _overlay(ax, touch, facecolor="none", edgecolor=(1, 1, 1, 0.55), hatch="////")
     elif contact_mark == "dot":
         ax.plot(touch[1] + 0.33, touch[0] + 0.3, "o", ms=3, color="k", mec="w", mew=0.5)
-    for j, i in zip(*np.nonzero(g.shaky & (g.code >= 0)), strict=True):
-        ax.add_patch(Rectangle((i - 0.5, j - 0.5), 1, 1, facecolor=(0.5, 0.5, 0.5, 0.55),
-                               hatch="xxx", edgecolor=(0, 0, 0, 0.7), lw=0))
+    _overlay(ax, np.nonzero(g.shaky & (g.code >= 0)), facecolor=(0.5, 0.5, 0.5, 0.55),
+             edgecolor=(0, 0, 0, 0.7), hatch="xxx")
     if boundary:
         _boundary(ax, g.contact, g.code >= 0)
 

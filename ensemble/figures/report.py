@@ -9,6 +9,7 @@ Every run gets the rotor's Campbell diagram.
 
 from __future__ import annotations
 
+import functools
 import html
 import tomllib
 from pathlib import Path
@@ -39,19 +40,29 @@ def _config(tables: Tables) -> dict:
     return cfg
 
 
-def _campbell(tables: Tables, path: Path) -> str | None:
+@functools.lru_cache(maxsize=4)
+def _campbell_data(text: str) -> tuple:
+    """The Campbell table and critical speeds of the rotor file ``text`` (61 speeds up to 13
+    omega_n1, 8 damped modes: ~100 eigen-solves of the full model, 3 s here), once per rotor
+    in a process: a command running several sweeps of one rotor reports each."""
     from ..model.assembly import RotorModel
     from ..model.modal import campbell, critical_speeds
     from ..model.rotor_file import parse_rotor
+
+    model = RotorModel(parse_rotor(tomllib.loads(text), "run folder", text))
+    top = 2 * 6.5 * model.omega_n1_rpm
+    table = campbell(model.matrices(), np.linspace(0, top, 61), n_modes=8)
+    return table, critical_speeds(model.matrices(), max_rpm=top)
+
+
+def _campbell(tables: Tables, path: Path) -> str | None:
     from .linear import campbell_figure
 
     text = tables.meta.get("rotor_toml")
     if not text:
         return None
-    model = RotorModel(parse_rotor(tomllib.loads(text), "run folder", text))
-    top = 2 * 6.5 * model.omega_n1_rpm
-    table = campbell(model.matrices(), np.linspace(0, top, 61), n_modes=8)
-    save(campbell_figure(table, critical_speeds(model.matrices(), max_rpm=top)), path)
+    table, crit = _campbell_data(text)
+    save(campbell_figure(table.copy(), crit), path)
     return f"Campbell diagram of the rotor (damped modes, first {8}), synchronous critical speeds"
 
 
