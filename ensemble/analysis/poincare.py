@@ -111,18 +111,27 @@ def effective_scale(
 
 
 def _branch_residuals(s: np.ndarray, p: int) -> tuple[float, float]:
-    """(r_p, e_p) of scaled samples s (module doc)."""
+    """(r_p, e_p) of scaled samples s (module doc). The branches s[j::p] have one of two
+    lengths (n // p + 1 for j < n % p, else n // p), so each length's branches are taken
+    together as one array (length, branches, channels): a few array operations per period
+    instead of a dozen per branch."""
+    n, channels = s.shape
+    short, longer = divmod(n, p)  # every branch has `short` points, the first `longer` one more
+    whole = s[: short * p].reshape(short, p, channels)  # whole[m, j] = s[j + m p]
+    groups = [whole[:, longer:]] if short else []
+    if longer:
+        groups.append(np.concatenate([whole[:, :longer], s[None, short * p:]], axis=0))
     raw = det = 0.0
-    for j in range(p):
-        b = s[j::p]
-        raw = max(raw, float(np.ptp(b, axis=0).max()))
-        if b.shape[0] >= MIN_DETREND:
-            m = np.arange(b.shape[0], dtype=np.float64)
+    for g in groups:  # (points, branches, channels)
+        spread = float((g.max(axis=0) - g.min(axis=0)).max())
+        raw = max(raw, spread)
+        if g.shape[0] >= MIN_DETREND:
+            m = np.arange(g.shape[0], dtype=np.float64)
             m -= m.mean()
-            r = b - b.mean(axis=0) - np.outer(m, (m @ b) / (m @ m))
-            det = max(det, float(np.ptp(r, axis=0).max()))
-        else:
-            det = max(det, float(np.ptp(b, axis=0).max()))
+            slope = np.einsum("i,ijc->jc", m, g) / (m @ m)
+            r = g - g.mean(axis=0) - m[:, None, None] * slope
+            spread = float((r.max(axis=0) - r.min(axis=0)).max())
+        det = max(det, spread)
     return raw, det
 
 
