@@ -13,7 +13,9 @@ float64 in an AVX2 register): at n = 19 a column was 4 + 4 + 4 + 4 + 2 + 1 lanes
 registers and their shuffles, with three vectors of 19 (u_n, v_n, u_b) live in more than
 the 16 registers; at 20 it is five. The padded rows stay zero (each adds 0 x q_j + 0) and
 every real row adds the same terms in the same order, so the results are the same bit for
-bit; on this machine (AMD EPYC, 2 cores) the step was 1.2-1.3x faster.
+bit. On this machine (AMD EPYC, 2 cores) the step ran 1.2-1.3x faster with it (two runs
+against one); with the rotor angle's table too (``kernels.rotor_angle``), 1.36x (the median
+of 19 alternating pairs of runs).
 
 One ``OperatorFields`` per reduced size n holds the operators of one batch at a time; a
 launch for another batch first copies that batch's in (``hold``: its G groups only, however
