@@ -145,3 +145,27 @@ def test_temporaries_of_dead_writers_are_removed(tmp_path):
         f.write_bytes(b"half")
     run.prepare("name = 'x'\n")
     assert not left.exists() and not top.exists() and live.exists()
+
+
+def test_sweeps_in_a_shared_pool_use_one_set_of_workers(tmp_path):
+    """``shared_pool`` (what ``rotor-ensemble run`` opens around its sweeps): the second
+    sweep runs on the first one's worker processes, which end with the block, and each
+    sweep's tables are those of a run with workers of its own."""
+    from ensemble.study import runner
+    from ensemble.study.sweep import load_sweep
+
+    other = tmp_path / "other.toml"
+    other.write_text(TINY.format(gammas="4.5, 5.0", transient=4).replace('"tiny"', '"other"'))
+    sweeps = [load_sweep(str(_write(tmp_path))), load_sweep(str(other))]
+    alone = [runner.run_sweep(s, tmp_path / f"alone_{s.name}", progress=False)[0]
+             for s in sweeps]
+    pids, shared = [], []
+    with runner.shared_pool():
+        for s in sweeps:
+            shared.append(runner.run_sweep(s, tmp_path / f"shared_{s.name}", progress=False)[0])
+            pids.append(sorted(runner._SHARED["pool"][1]._processes))
+    assert len(pids[0]) == 2 and pids[1] == pids[0]
+    assert "pool" not in runner._SHARED and not any(_alive(p) for p in pids[0])
+    for a, b in zip(alone, shared, strict=True):
+        pd.testing.assert_frame_equal(a.variants, b.variants)
+        pd.testing.assert_frame_equal(a.poincare, b.poincare)

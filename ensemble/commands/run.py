@@ -31,12 +31,25 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..study.runner import print_summary, run_sweep
+    from ..study.runner import shared_pool
     from ..study.sweep import load_sweep
 
     sweeps = [load_sweep(s) for s in args.sweeps]  # every file checked before any runs
     out = Path(args.out)
-    reported = []  # the sweeps with a report of their own
+    with shared_pool():  # the sweeps' worker processes are started once
+        reported = _run_all(args, sweeps, out)
+    if len(reported) > 1:
+        from ..figures.report import write_parent_index
+
+        print(f"report of all sweeps: {write_parent_index(out, reported)}")
+    return 0
+
+
+def _run_all(args: argparse.Namespace, sweeps: list, out: Path) -> list[str]:
+    """Run and report each sweep; the names of those with a report of their own."""
+    from ..study.runner import print_summary, run_sweep
+
+    reported = []
     for sw in sweeps:
         if args.chunk_size:
             sw.chunk_size = args.chunk_size
@@ -73,8 +86,4 @@ def run(args: argparse.Namespace) -> int:
             index = write_report(target, tables)
             print(f"  report: {index}")
             reported.append(sw.name)
-    if len(reported) > 1:
-        from ..figures.report import write_parent_index
-
-        print(f"report of all sweeps: {write_parent_index(out, reported)}")
-    return 0
+    return reported

@@ -89,14 +89,16 @@ def lifted_decay_rate(lin: LinearPart, table: pd.DataFrame) -> np.ndarray:
     """Slowest decay rate (1/s) of the reduced rotor with the pedestal lifted (k_b1, c_b1 +
     beta_s k_b1 in place of the base), per row: with a weak bolt its slowest mode is the
     pedestal's overdamped creep back, far slower than any mode of the healthy rotor."""
-    k1, c1 = table["k_b1"].to_numpy(float), table["c_b1"].to_numpy(float)
-    out = np.empty(len(table))
-    for k, c in set(zip(k1, c1, strict=True)):
+    pairs, where = np.unique(np.column_stack([table["k_b1"].to_numpy(float),
+                                              table["c_b1"].to_numpy(float)]),
+                             axis=0, return_inverse=True)
+    sigma = np.empty(len(pairs))
+    for i, (k, c) in enumerate(pairs):
         K, C = lin.K.copy(), lin.C.copy()
         K[L.Q_PED, L.Q_PED] += k
         C[L.Q_PED, L.Q_PED] += c + lin.beta_s * k
-        out[(k1 == k) & (c1 == c)] = slowest_decay_rate(lin.M, K, C)
-    return out
+        sigma[i] = slowest_decay_rate(lin.M, K, C)
+    return sigma[np.asarray(where).reshape(-1)]
 
 
 CACHE_LINE = 64  # bytes

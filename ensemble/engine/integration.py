@@ -197,8 +197,17 @@ def slowest_decay_rate(M, K, C, G=None, omega: float = 0.0) -> float:
     sigma ~ k_b1 / c_b1: 0.07 1/s at kappa = 0)."""
     n = M.shape[0]
     Cw = C if G is None else C + omega * G
-    A = np.block([[np.zeros((n, n)), np.eye(n)], [-K, -Cw]])
-    B = np.block([[np.eye(n), np.zeros((n, n))], [np.zeros((n, n)), M]])
-    s = sla.eig(A, B, right=False)
+    # [[0, I], [-K, -Cw]] and [[I, 0], [0, M]], filled in place (a plan computes this for
+    # thousands of bolt stiffnesses: np.block and the finiteness checks were a fifth of it)
+    A = np.zeros((2 * n, 2 * n))
+    A[:n, n:] = np.eye(n)
+    A[n:, :n] = -K
+    A[n:, n:] = -Cw
+    B = np.zeros((2 * n, 2 * n))
+    B[:n, :n] = np.eye(n)
+    B[n:, n:] = M
+    if not (np.isfinite(A).all() and np.isfinite(B).all()):
+        raise ValueError("slowest_decay_rate: the matrices hold inf or NaN")
+    s = sla.eig(A, B, right=False, check_finite=False)
     s = s[np.isfinite(s)]
     return float(np.min(-s.real))

@@ -59,6 +59,7 @@ def _key(rotor_text: str, settings: dict, threads: int | None) -> tuple:
 def _engine(rotor_text: str, settings: dict, threads: int | None) -> Ensemble:
     key = _key(rotor_text, settings, threads)
     if key not in _WORKER_ENGINES:
+        _WORKER_ENGINES.clear()  # a worker kept for the next sweep holds that one's only
         spec = parse_rotor(tomllib.loads(rotor_text), "rotor of the sweep", rotor_text)
         _WORKER_ENGINES[key] = Ensemble(spec, IntegrationSettings(**settings), threads=threads)
     return _WORKER_ENGINES[key]
@@ -132,6 +133,50 @@ def _one_blas_thread():
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
+
+
+_SHARED: dict = {}  # while shared_pool() is open: "on" and the pool, by (workers, threads)
+
+
+@contextmanager
+def shared_pool():
+    """Sweeps run inside share one pool of worker processes (a command that runs several
+    sweeps starts its workers once: about 3 s each, for the imports, Taichi and its kernel);
+    the pool ends with the block. Outside it each sweep starts and ends its own."""
+    _SHARED["on"] = True
+    try:
+        yield
+    finally:
+        _SHARED.pop("on", None)
+        pool = _SHARED.pop("pool", None)
+        if pool is not None:
+            pool[1].shutdown(cancel_futures=True)
+
+
+@contextmanager
+def _worker_pool(n_workers: int, threads: int):
+    """The pool for one sweep: the shared one (``shared_pool``) when open, else its own."""
+    def start() -> ProcessPoolExecutor:
+        return ProcessPoolExecutor(
+            max_workers=n_workers, mp_context=multiprocessing.get_context("spawn"),
+            initializer=_exit_with_parent, initargs=(os.getpid(),))
+
+    if not _SHARED.get("on"):
+        with start() as pool:
+            yield pool
+        return
+    key = (n_workers, threads)
+    held = _SHARED.get("pool")
+    if held is None or held[0] != key:
+        if held is not None:
+            held[1].shutdown()
+        _SHARED["pool"] = held = (key, start())
+    try:
+        yield held[1]
+    except BaseException:  # a broken or interrupted pool is not handed to the next sweep
+        _SHARED.pop("pool", None)
+        held[1].shutdown(wait=False, cancel_futures=True)
+        raise
 
 
 def _exit_with_parent(parent: int, every_s: float = 1.0) -> None:
@@ -337,9 +382,7 @@ def _run_parallel(job, run, sweep, tasks, bar, client, threads,  # noqa: PLR0913
                                                   threads, pure=False),
                    lambda fs: wait(fs, return_when="FIRST_COMPLETED").done, limit, on_part)
         return
-    with _one_blas_thread(), ProcessPoolExecutor(
-            max_workers=n_workers, mp_context=multiprocessing.get_context("spawn"),
-            initializer=_exit_with_parent, initargs=(os.getpid(),)) as pool:
+    with _one_blas_thread(), _worker_pool(n_workers, threads) as pool:
         _run_tasks(tasks, lambda t: pool.submit(run_chunk, rotor_text, settings, t.rows,
                                                 threads),
                    lambda fs: wait_futures(fs, return_when=FIRST_COMPLETED).done, limit,
