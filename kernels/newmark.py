@@ -42,12 +42,12 @@ from ensemble.faults import FAULTS, MULTIPLIER
 
 from . import layout as L
 from .operators import lanes
+from .rotor_angle import angle
 
 F64 = ti.f64
 ND2 = ti.types.ndarray(dtype=F64, ndim=2)
 ND3 = ti.types.ndarray(dtype=F64, ndim=3)
 IND2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
-TWO_PI = 6.283185307179586
 P, IP, S = L.PAR, L.IPAR, L.STATS
 
 
@@ -254,9 +254,7 @@ def advance(  # noqa: PLR0913
                 c1 = table[angles + s, 0]
                 s1 = table[angles + s, 1]
             else:
-                th1 = TWO_PI * (s + 1) / steps
-                c1 = ti.cos(th1)
-                s1 = ti.sin(th1)
+                c1, s1 = angle(s, steps)
             ub = predict(k, op, c0 + c1, s0 + s1, carried, fp, q, qd, P1c, P2c,
                          Hc, wc, ws, wg)
             xs = ti.Vector([ub[i] for i in ti.static(range(L.N_NL))], dt=F64)

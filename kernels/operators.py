@@ -53,7 +53,7 @@ def lanes(n: int) -> int:
     return LANES * -(-n // LANES)
 
 
-def padded(a: np.ndarray) -> np.ndarray:
+def padded_to_lanes(a: np.ndarray) -> np.ndarray:
     """a (..., n) with zero columns up to lanes(n), contiguous."""
     n = a.shape[-1]
     return np.ascontiguousarray(np.pad(a, [(0, 0)] * (a.ndim - 1) + [(0, lanes(n) - n)]))

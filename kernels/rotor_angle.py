@@ -8,7 +8,7 @@ Taichi (the same bits as computing them in the step), and read from the table.
 
 Table rows: for each distinct N of the batch, N rows (cos, sin) of th_1 ... th_N;
 ``IPAR.angles`` of a variant is the first row of its N, or -1 where the table would pass
-``MAX_ROWS`` (those compute their values in the step, the same numbers).
+``MAX_ROWS`` (those compute their values in the step with ``angle``, as the table does).
 """
 
 import numpy as np
@@ -36,27 +36,35 @@ def angle_rows(steps: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return distinct.astype(np.int32), first.astype(np.int32), row
 
 
-def angle_table(steps: np.ndarray, ipar: np.ndarray, out_array) -> object:
-    """Fill ``ipar[:, IPAR.angles]`` for the variants' steps and return the table, made by
-    ``out_array(shape)`` (a NumPy array, or a Taichi ndarray on the device) and filled by
-    the kernel ``_fill``."""
+def angle_table(steps: np.ndarray, ipar: np.ndarray, on_device: bool = False) -> object:
+    """Fill ``ipar[:, IPAR.angles]`` for the variants' steps and return the table (a Taichi
+    ndarray, in the device's memory on CUDA, with ``on_device``; else a NumPy array),
+    filled by the kernel ``_fill``."""
     distinct, first, row = angle_rows(steps)
     ipar[:, L.IPAR.angles] = row
-    table = out_array((max(int(distinct.sum()), 1), 2))
+    shape = (max(int(distinct.sum()), 1), 2)
+    table = ti.ndarray(ti.f64, shape) if on_device else np.zeros(shape)
     if len(distinct):
         _fill(distinct, first, table)
     return table
+
+
+@ti.func
+def angle(s, steps):
+    """(cos th_s+1, sin th_s+1), th_s+1 = 2 pi (s + 1) / N with N = steps: the one place
+    the rotor angle is computed, for the table and for the steps of a variant outside it."""
+    th1 = TWO_PI * (s + 1) / steps
+    return ti.cos(th1), ti.sin(th1)
 
 
 @ti.kernel
 def _fill(distinct: ti.types.ndarray(dtype=ti.i32, ndim=1),
           first: ti.types.ndarray(dtype=ti.i32, ndim=1),
           table: ti.types.ndarray(dtype=ti.f64, ndim=2)):
-    """table[first[r] + s] = (cos th_s+1, sin th_s+1), th_s+1 = 2 pi (s + 1) / N, N =
-    distinct[r]: the expression of ``kernels.newmark.advance``, for its bits."""
+    """table[first[r] + s] = angle(s, N) for s = 0 .. N - 1, N = distinct[r]."""
     for r in range(distinct.shape[0]):
         steps = distinct[r]
         for s in range(steps):
-            th1 = TWO_PI * (s + 1) / steps
-            table[first[r] + s, 0] = ti.cos(th1)
-            table[first[r] + s, 1] = ti.sin(th1)
+            c, sn = angle(s, steps)
+            table[first[r] + s, 0] = c
+            table[first[r] + s, 1] = sn

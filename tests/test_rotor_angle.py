@@ -25,7 +25,7 @@ def test_table_values_are_the_angles(taichi_cpu):
 
     steps = np.array([8, 12, 8], dtype=np.int32)
     ipar = np.zeros((3, L.IPAR.n), dtype=np.int32)
-    table = angle_table(steps, ipar, np.zeros)
+    table = angle_table(steps, ipar)
     for k, N in enumerate(steps):
         rows = table[ipar[k, L.IPAR.angles]:][:N]
         th = 2 * np.pi * np.arange(1, N + 1) / N

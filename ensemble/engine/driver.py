@@ -66,20 +66,16 @@ def launch(b, revs=1, on_device: bool = False) -> None:
     ``on_device``; else host arrays), the rotor angle's table (``kernels.rotor_angle``)
     and the number under which its operators, by columns, go into the operator fields
     (``kernels.operators``)."""
-    import taichi as ti
-
     from kernels.newmark import revolution
-    from kernels.operators import LAUNCH_LOCK, new_owner, operator_fields, padded
+    from kernels.operators import LAUNCH_LOCK, new_owner, operator_fields, padded_to_lanes
     from kernels.rotor_angle import angle_table
     from kernels.runtime import device_array
 
     if not b.resident:
-        kept = (b.par, *(padded(w) for w in (b.ops.wc, b.ops.ws, b.ops.wg)))
+        kept = (b.par, *(padded_to_lanes(w) for w in (b.ops.wc, b.ops.ws, b.ops.wg)))
         kept = (tuple(device_array(a, vector=a is not b.par) for a in kept) if on_device
                 else kept)
-        new_array = ((lambda shape: ti.ndarray(ti.f64, shape)) if on_device
-                     else (lambda shape: np.zeros(shape)))
-        table = angle_table(b.ipar[:, IP.steps], b.ipar, new_array)
+        table = angle_table(b.ipar[:, IP.steps], b.ipar, on_device)
         b.resident = (new_owner(), *kept, table)
     n = int(b.ops.P1.shape[1])
     b.ipar[:, IP.revs] = revs

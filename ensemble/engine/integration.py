@@ -198,7 +198,7 @@ def slowest_decay_rate(M, K, C, G=None, omega: float = 0.0) -> float:
     n = M.shape[0]
     Cw = C if G is None else C + omega * G
     # [[0, I], [-K, -Cw]] and [[I, 0], [0, M]], filled in place (a plan computes this for
-    # thousands of bolt stiffnesses: np.block and the finiteness checks were a fifth of it)
+    # thousands of bolt stiffnesses: np.block was a seventh of it)
     A = np.zeros((2 * n, 2 * n))
     A[:n, n:] = np.eye(n)
     A[n:, :n] = -K
@@ -206,8 +206,6 @@ def slowest_decay_rate(M, K, C, G=None, omega: float = 0.0) -> float:
     B = np.zeros((2 * n, 2 * n))
     B[:n, :n] = np.eye(n)
     B[n:, n:] = M
-    if not (np.isfinite(A).all() and np.isfinite(B).all()):
-        raise ValueError("slowest_decay_rate: the matrices hold inf or NaN")
-    s = sla.eig(A, B, right=False, check_finite=False)
+    s = sla.eig(A, B, right=False)
     s = s[np.isfinite(s)]
     return float(np.min(-s.real))
