@@ -95,6 +95,7 @@ def test_a_sweep_of_billions_of_variants_is_planned_and_refused_within_seconds(t
     rss_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert "3,992,507,001 variants in 15,595,731 chunks" in proc.stderr, proc.stderr
+    assert "scaled from 2,000 rows" in proc.stderr, proc.stderr  # plan.PLAN_SCALED
     assert "the tables need about" in proc.stderr and "TB" in proc.stderr
     assert not (tmp_path / "out").exists()
     assert wall < 10 and rss_kb < 1_000_000, (wall, rss_kb)

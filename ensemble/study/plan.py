@@ -45,7 +45,12 @@ WAVE_VARIANTS = 16_384
 # A run of at most this many variants gives back its assembled tables in memory (report,
 # sensitivity and attractor tables then follow); a larger one leaves them on disk.
 IN_MEMORY_VARIANTS = 200_000
-PLAN_SAMPLE = 20_000  # rows whose planned work is computed; a larger sweep is scaled
+PLAN_SAMPLE = 20_000  # a sweep of at most this many rows is planned from every row
+# A larger sweep's planned work is scaled from this many rows drawn at random: each row's
+# plan solves the eigenproblem of its lifted pedestal (about 0.5 ms a distinct bolt
+# stiffness), 4.2 s for 20,000 rows of a 4e9-variant gamma x kappa grid against 1.1 s
+# for 2,000 (the mean work per row moved by at most 3 % between seeds at either size)
+PLAN_SCALED = 2_000
 VARIANT_ROW_BYTES = 1200  # ~150 columns, compressed parquet is smaller: an upper estimate
 POINCARE_VALUES = 12  # variant_id, rev, 10 channels
 HISTORY_VALUES = 10  # variant_id, t_s, 5 displacements, F_N, F_T, state

@@ -35,7 +35,7 @@ from ..engine.integration import IntegrationSettings
 from ..engine.verify import COPIES, not_robust
 from ..model.modal import modes
 from ..model.rotor_file import load_rotor, parse_rotor
-from .plan import IN_MEMORY_VARIANTS, PLAN_SAMPLE, WAVE_VARIANTS, plan, variant_work
+from .plan import IN_MEMORY_VARIANTS, PLAN_SAMPLE, PLAN_SCALED, WAVE_VARIANTS, plan, variant_work
 from .store import RunDir, chunk_hash, load_run
 from .sweep import Sweep
 from .tables import Tables, analyse
@@ -288,7 +288,8 @@ def run_sweep(sweep: Sweep, out, dask: str | None = None, progress: bool = True,
     finished = chunks.finished()
     done_variants = sum(min(sweep.chunk_size, len(grid) - i * sweep.chunk_size)
                         for i in finished)
-    sample = ens.prepare(grid.take(grid.sample_index(PLAN_SAMPLE)))
+    sample = ens.prepare(grid.take(grid.sample_index(
+        PLAN_SAMPLE if len(grid) <= PLAN_SAMPLE else PLAN_SCALED)))
     cost = plan(ens, sample, sweep.chunk_size, chunks.n - len(finished), out,  # refuses
                 variants=len(grid))  # what cannot fit
     run.prepare(sweep.text)
