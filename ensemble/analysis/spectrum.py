@@ -37,7 +37,6 @@ from fractions import Fraction
 import numpy as np
 import pandas as pd
 from scipy.ndimage import median_filter
-from scipy.signal import find_peaks
 
 MAX_DENOMINATOR = 12  # largest q in the p/q labels
 TOL_BINS = 0.5  # label matching tolerance, in frequency bins df = 1 / (N dt)
@@ -162,6 +161,11 @@ def spectrum_peaks(  # noqa: PLR0913
     cols = ["freq_hz", "amplitude", "order", "label", "target_hz", "snr"]
     if amp.max() <= 0.0:
         return pd.DataFrame(columns=cols)
+    # Imported here: scipy.signal takes about a second to import, and a process that plans,
+    # refuses or only integrates (the run command's parent, a worker before its first
+    # labelling) never calls this.
+    from scipy.signal import find_peaks
+
     floor = local_floor(amp)
     idx, _ = find_peaks(amp, height=rel_height * amp.max(), distance=3)
     rows = []
