@@ -294,7 +294,7 @@ def renormalise_twin(k, t, ok_start, d0: F64, par: ti.template(), u: ti.template
     d = sqrt(sum (u_t - u_k)^2 + sum ((v_t - v_k) / Omega)^2) over the output DOFs, and
     u_t = u_k + (u_t - u_k) f, the same for v, the carried fault force and the faults'
     TWIN_SCALED history, with f = d0 / d where both ran (ok_start) and neither diverged,
-    else f = 1."""
+    else f = 1. Returns d (m)."""
     omega = par[k, P.omega]
     out = ti.Vector(L.Q_OUT, dt=ti.i32)  # the output DOFs, read at run-time indices
     s_u = 0.0
@@ -317,6 +317,7 @@ def renormalise_twin(k, t, ok_start, d0: F64, par: ti.template(), u: ti.template
         fnl[t, m] = fnl[k, m] + (fnl[t, m] - fnl[k, m]) * fac
     for c in ti.static(L.TWIN_SCALED):
         hist[t, c] = hist[k, c] + (hist[t, c] - hist[k, c]) * fac
+    return d
 
 
 @functools.cache

@@ -91,13 +91,44 @@ def test_worker_processes_write_the_same_tables_as_one_process(tmp_path):
         pd.testing.assert_frame_equal(getattr(one, name), getattr(two, name))
 
 
-def test_device_arrays_give_the_same_bits():
-    """The CUDA path (par and the load vectors in Taichi ndarrays, copied once per batch)
-    run on the CPU: the same numbers as from NumPy arrays."""
-    rows = pd.DataFrame({"case": ["coupled", "rub"], "gamma": [3.0, 5.5]})
+def test_device_arrays_give_the_same_bits_and_keep_the_state_there(monkeypatch):
+    """The CUDA path run on the CPU (par, the load vectors and the state in Taichi
+    ndarrays; ensemble.engine.device): the same numbers as from NumPy arrays, twins and
+    histories included, and u, v, the fault forces and history read back once, at the end,
+    not after every launch."""
+    from ensemble.engine import device
+
+    rows = pd.DataFrame({"case": ["coupled", "rub", "looseness"], "gamma": [3.0, 5.5, 1.2],
+                         "record": [True, False, True]})
     s = IntegrationSettings(transient_revs=10, record_revs=8, settle_factor=1.0, twin=True)
     plain = Ensemble(None, s).run(rows)
+    reads, launches, made = [], [], []
+    init, after = device.DeviceState.__init__, device.DeviceState.after_launch
+
+    def tracked_init(self, b):
+        init(self, b)
+        made.append(self)
+        to_numpy = type(self.u).to_numpy
+
+        def tracked(arr, *a, **k):
+            reads.extend(n for n in ("u", "v", "fnl", "hist") if getattr(self, n) is arr)
+            return to_numpy(arr, *a, **k)
+
+        monkeypatch.setattr(type(self.u), "to_numpy", tracked)
+
+    def counted_after(self, b):
+        launches.append(1)
+        return after(self, b)
+
+    monkeypatch.setattr(device.DeviceState, "__init__", tracked_init)
+    monkeypatch.setattr(device.DeviceState, "after_launch", counted_after)
     dev = Ensemble(None, s, device_arrays=True).run(rows)
+    assert len(made) == 1 and len(launches) > 3
+    assert sorted(reads) == ["fnl", "hist", "u", "v"]  # once each: the final fetch
     np.testing.assert_array_equal(plain.poincare, dev.poincare)
     np.testing.assert_array_equal(plain.final.u, dev.final.u)
+    np.testing.assert_array_equal(plain.final.hist, dev.final.hist)
     pd.testing.assert_frame_equal(plain.table, dev.table)
+    assert plain.histories.keys() == dev.histories.keys() and len(plain.histories) == 2
+    for key, h in plain.histories.items():
+        pd.testing.assert_frame_equal(h, dev.histories[key], check_exact=True)

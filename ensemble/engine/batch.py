@@ -142,6 +142,9 @@ class Batch:
     # on the device (``Ensemble(device_arrays=...)``, on by default with CUDA), else host
     # arrays.
     resident: tuple = ()
+    # With the engine's device arrays, the state's device copies between launches
+    # (``ensemble.engine.device.DeviceState``), else None: the kernel steps the arrays above.
+    device: object = None
 
 
 def steps_and_dt(table: pd.DataFrame, lin: LinearPart, omega: np.ndarray,

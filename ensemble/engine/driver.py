@@ -32,6 +32,7 @@ from ..model.craig_bampton import craig_bampton, default_retained
 from ..model.rotor_file import RotorSpec, load_rotor
 from . import settle, verify
 from .batch import build_batch, linear_part
+from .device import DeviceState
 from .integration import DECAY_E_FOLDS, IntegrationSettings, operator_columns, slowest_decay_rate
 from .results import N_POINCARE, Results
 from .starts import States
@@ -65,7 +66,9 @@ def launch(b, revs=1, on_device: bool = False) -> None:
     ``kernels.operators.lanes``; in Taichi ndarrays, on the device with CUDA, when
     ``on_device``; else host arrays), the rotor angle's table (``kernels.rotor_angle``)
     and the number under which its operators, by columns, go into the operator fields
-    (``kernels.operators``)."""
+    (``kernels.operators``). With ``on_device`` the state stays on the device too
+    (``b.device``, ``ensemble.engine.device``): after the launch b holds its statistics,
+    its rows' output DOFs and the launch's history records, the rest at ``fetch``."""
     from kernels.newmark import revolution
     from kernels.operators import LAUNCH_LOCK, new_owner, operator_fields, padded_to_lanes
     from kernels.rotor_angle import angle_table
@@ -77,13 +80,19 @@ def launch(b, revs=1, on_device: bool = False) -> None:
                 else kept)
         table = angle_table(b.ipar[:, IP.steps], b.ipar, on_device)
         b.resident = (new_owner(), *kept, table)
+        b.device = DeviceState(b) if on_device else None
     n = int(b.ops.P1.shape[1])
     b.ipar[:, IP.revs] = revs
     owner, par, wc, ws, wg, table = b.resident
+    state = (b.device.before_launch(b) if b.device is not None
+             else (b.ipar, b.u, b.v, b.fnl, b.hist, b.stats, b.rec))
+    ipar, u, v, fnl, hist, stats, rec = state
     with LAUNCH_LOCK:
         P1c, P2c, Hc = operator_fields(n).hold(owner, lambda: operator_columns(b.ops))
-        revolution(n)(par, b.ipar, P1c, P2c, Hc, wc, ws, wg, table, b.u, b.v, b.fnl, b.hist,
-                      b.stats, b.rec, b.twins, b.twin_d0)
+        revolution(n)(par, ipar, P1c, P2c, Hc, wc, ws, wg, table, u, v, fnl, hist, stats, rec,
+                      b.twins, b.twin_d0)
+    if b.device is not None:
+        b.device.after_launch(b)
 
 
 class Ensemble:
@@ -96,11 +105,13 @@ class Ensemble:
     arch : 'cpu', 'cuda' or 'auto' (Taichi); ignored by the NumPy backend
     threads : CPU threads of Taichi (default: all cores)
     backend : 'taichi' or 'numpy' (the vectorised NumPy implementation of the same step)
-    device_arrays : keep what the kernel only reads (par, P1, P2, H, the load vectors) and
-        its scratch in Taichi ndarrays, copied to the device once per batch instead of at
-        every launch (default: on with CUDA; on the CPU it gives the same bits, which the
-        tests check). The state the driver reads after each launch (u, v, statistics)
-        stays in NumPy arrays.
+    device_arrays : keep what the kernel only reads (par, the load vectors, the rotor
+        angle's table; the operators are in Taichi fields) and the state (u, v, fault
+        forces, fault history, statistics, history records) in Taichi ndarrays, copied to
+        the device once per batch and the state back once at the end, instead of at every
+        launch (``ensemble.engine.device``: a launch moves ipar and the statistics, the
+        output DOFs and the twins' separations). Default: on with CUDA; on the CPU it
+        gives the same bits, which the tests check.
     """
 
     # Many arguments on purpose: the engine's options, all keywords with defaults.
@@ -222,6 +233,8 @@ class Ensemble:
                     left = ~win.done
                     progress(int(r[left].min() if left.any() else r.max()),
                              int(np.max(np.where(win.done, r, win.end()))))
+        if batch.device is not None:
+            batch.device.fetch(batch)
         res = Results.from_batch(rows, batch, win, histories, self)
         if starts is not None or "cell" in rows:  # one of several runs of a grid cell
             self._start_columns(res.table, batch)
@@ -272,23 +285,29 @@ class Ensemble:
     @staticmethod
     def _renormalise_twins(batch, V, d0, idx, live) -> np.ndarray:
         """Separation of each twin (retained DOFs, velocities / Omega) rescaled to d0;
-        returns ln(d / d0) of rows idx (NaN where a variant or its twin stopped)."""
-        omega = batch.par[:V, L.PAR.omega][:, None]
-        du = batch.u[V:] - batch.u[:V]
-        dv = batch.v[V:] - batch.v[:V]
-        d = np.sqrt(np.sum(du[:, OUT_Q] ** 2, axis=1) + np.sum((dv[:, OUT_Q] / omega) ** 2,
-                                                                axis=1))
+        returns ln(d / d0) of rows idx (NaN where a variant or its twin stopped). With the
+        state on the device (``batch.device``) the same operations run there
+        (``kernels.newmark.renormalise_twin``)."""
         calm = batch.stats[:, S.diverged] == 0  # after this revolution's launch
+        if batch.device is not None:
+            d = batch.device.renormalise_twins(batch, live)
+        else:
+            omega = batch.par[:V, L.PAR.omega][:, None]
+            du = batch.u[V:] - batch.u[:V]
+            dv = batch.v[V:] - batch.v[:V]
+            d = np.sqrt(np.sum(du[:, OUT_Q] ** 2, axis=1)
+                        + np.sum((dv[:, OUT_Q] / omega) ** 2, axis=1))
         ok = live[:V] & live[V:] & calm[:V] & calm[V:] & (d > 0) & np.isfinite(d)
         logs = np.where(ok[idx], np.log(np.where(d[idx] > 0, d[idx], 1.0) / d0), np.nan)
-        fac = np.where(ok, d0 / np.where(ok, d, 1.0), 1.0)[:, None]
-        # The whole twin state is pulled back along its separation, its carried fault force
-        # and the faults' TWIN_SCALED history (the friction force) too, so that it stays
-        # consistent with its displacements.
-        batch.u[V:] = batch.u[:V] + du * fac
-        batch.v[V:] = batch.v[:V] + dv * fac
-        batch.fnl[V:] = batch.fnl[:V] + (batch.fnl[V:] - batch.fnl[:V]) * fac
-        for c in L.TWIN_SCALED:
-            h = batch.hist[:, c]
-            h[V:] = h[:V] + (h[V:] - h[:V]) * fac[:, 0]
+        if batch.device is None:
+            fac = np.where(ok, d0 / np.where(ok, d, 1.0), 1.0)[:, None]
+            # The whole twin state is pulled back along its separation, its carried fault
+            # force and the faults' TWIN_SCALED history (the friction force) too, so that it
+            # stays consistent with its displacements.
+            batch.u[V:] = batch.u[:V] + du * fac
+            batch.v[V:] = batch.v[:V] + dv * fac
+            batch.fnl[V:] = batch.fnl[:V] + (batch.fnl[V:] - batch.fnl[:V]) * fac
+            for c in L.TWIN_SCALED:
+                h = batch.hist[:, c]
+                h[V:] = h[:V] + (h[V:] - h[:V]) * fac[:, 0]
         return logs
