@@ -45,12 +45,65 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _write_report(target: Path, tables) -> Path:
+    """``write_report`` with BLAS on one thread (it runs beside the worker processes)."""
+    from threadpoolctl import threadpool_limits
+
+    from ..figures.report import write_report
+
+    with threadpool_limits(1):
+        return write_report(target, tables)
+
+
+class _Reports:
+    """The reports of a run's sweeps: every sweep's but the last is drawn in one
+    background process while the next sweeps integrate (the worker processes leave
+    the cores idle while this process draws); the last one here. ``close`` prints
+    their lines in the sweeps' order."""
+
+    def __init__(self):
+        self.pool = None
+        self.pending: list = []
+
+    def write(self, target: Path, tables, last: bool) -> None:
+        if last:
+            self.pending.append(_write_report(target, tables))
+            return
+        if self.pool is None:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            self.pool = ProcessPoolExecutor(
+                max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+        self.pending.append(self.pool.submit(_write_report, target, tables))
+
+    def close(self, failed: bool = False) -> None:
+        try:
+            if not failed:
+                for p in self.pending:
+                    print(f"  report: {p if isinstance(p, Path) else p.result()}")
+        finally:
+            if self.pool is not None:
+                self.pool.shutdown(cancel_futures=failed)
+
+
 def _run_all(args: argparse.Namespace, sweeps: list, out: Path) -> list[str]:
     """Run and report each sweep; the names of those with a report of their own."""
+    reports = _Reports()
+    try:
+        reported = _run_sweeps(args, sweeps, out, reports)
+    except BaseException:
+        reports.close(failed=True)
+        raise
+    reports.close()
+    return reported
+
+
+def _run_sweeps(args: argparse.Namespace, sweeps: list, out: Path, reports) -> list[str]:
     from ..study.runner import print_summary, run_sweep
 
     reported = []
-    for sw in sweeps:
+    for i, sw in enumerate(sweeps):
         if args.chunk_size:
             sw.chunk_size = args.chunk_size
         target = out / sw.name if len(sweeps) > 1 else out
@@ -81,9 +134,6 @@ def _run_all(args: argparse.Namespace, sweeps: list, out: Path) -> list[str]:
             print(f"  sensitivity indices ({sw.design.method}): {target / FILE}")
             print_ranking(table)
         if not args.no_report:
-            from ..figures.report import write_report
-
-            index = write_report(target, tables)
-            print(f"  report: {index}")
+            reports.write(target, tables, last=i == len(sweeps) - 1)
             reported.append(sw.name)
     return reported
