@@ -105,8 +105,8 @@ def test_device_arrays_give_the_same_bits_and_keep_the_state_there(monkeypatch):
     reads, launches, made = [], [], []
     init, after = device.DeviceState.__init__, device.DeviceState.after_launch
 
-    def tracked_init(self, b):
-        init(self, b)
+    def tracked_init(self, b, *args):
+        init(self, b, *args)
         made.append(self)
         to_numpy = type(self.u).to_numpy
 

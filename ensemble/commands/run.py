@@ -70,11 +70,9 @@ class _Reports:
             self.pending.append(_write_report(target, tables))
             return
         if self.pool is None:
-            import multiprocessing
-            from concurrent.futures import ProcessPoolExecutor
+            from ..study.runner import process_pool
 
-            self.pool = ProcessPoolExecutor(
-                max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+            self.pool = process_pool(1)
         self.pending.append(self.pool.submit(_write_report, target, tables))
 
     def close(self, failed: bool = False) -> None:

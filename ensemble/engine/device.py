@@ -23,15 +23,17 @@ OUT_Q = list(L.Q_OUT)
 
 
 class DeviceState:
-    """The device copies of batch b's state (``ensemble.engine.batch.Batch``)."""
+    """The device copies of batch b's state (``ensemble.engine.batch.Batch``); par: its
+    parameters as the kernel reads them (``b.resident``)."""
 
-    def __init__(self, b):
+    def __init__(self, b, par):
         import taichi as ti
 
         from kernels.runtime import device_array
 
         self.ipar, self.u, self.v, self.fnl, self.hist, self.stats, self.rec = (
             device_array(a) for a in (b.ipar, b.u, b.v, b.fnl, b.hist, b.stats, b.rec))
+        self.par = par
         self.sample = ti.ndarray(ti.f64, (b.u.shape[0], 2 * L.N_OUT))
         self.d = ti.ndarray(ti.f64, (max(b.twins, 1),))
 
@@ -62,7 +64,7 @@ class DeviceState:
         from kernels.resident import renormalise_twins
 
         n = int(b.ops.P1.shape[1])
-        renormalise_twins(b.resident[1], self.u, self.v, self.fnl, self.hist, self.stats,
+        renormalise_twins(self.par, self.u, self.v, self.fnl, self.hist, self.stats,
                           np.ascontiguousarray(live, dtype=np.int32), self.d, b.twin_d0, n)
         return self.d.to_numpy()[:b.twins]
 

@@ -80,13 +80,13 @@ def launch(b, revs=1, on_device: bool = False) -> None:
                 else kept)
         table = angle_table(b.ipar[:, IP.steps], b.ipar, on_device)
         b.resident = (new_owner(), *kept, table)
-        b.device = DeviceState(b) if on_device else None
+        b.device = DeviceState(b, kept[0]) if on_device else None
     n = int(b.ops.P1.shape[1])
     b.ipar[:, IP.revs] = revs
     owner, par, wc, ws, wg, table = b.resident
-    state = (b.device.before_launch(b) if b.device is not None
-             else (b.ipar, b.u, b.v, b.fnl, b.hist, b.stats, b.rec))
-    ipar, u, v, fnl, hist, stats, rec = state
+    ipar, u, v, fnl, hist, stats, rec = (
+        b.device.before_launch(b) if b.device is not None
+        else (b.ipar, b.u, b.v, b.fnl, b.hist, b.stats, b.rec))
     with LAUNCH_LOCK:
         P1c, P2c, Hc = operator_fields(n).hold(owner, lambda: operator_columns(b.ops))
         revolution(n)(par, ipar, P1c, P2c, Hc, wc, ws, wg, table, u, v, fnl, hist, stats, rec,

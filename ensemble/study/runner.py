@@ -153,16 +153,19 @@ def shared_pool():
             pool[1].shutdown(cancel_futures=True)
 
 
+def process_pool(n_workers: int) -> ProcessPoolExecutor:
+    """Worker processes started fresh (spawn: no Taichi runtime inherited), each ending
+    itself when this process is gone (``_exit_with_parent``)."""
+    return ProcessPoolExecutor(
+        max_workers=n_workers, mp_context=multiprocessing.get_context("spawn"),
+        initializer=_exit_with_parent, initargs=(os.getpid(),))
+
+
 @contextmanager
 def _worker_pool(n_workers: int, threads: int):
     """The pool for one sweep: the shared one (``shared_pool``) when open, else its own."""
-    def start() -> ProcessPoolExecutor:
-        return ProcessPoolExecutor(
-            max_workers=n_workers, mp_context=multiprocessing.get_context("spawn"),
-            initializer=_exit_with_parent, initargs=(os.getpid(),))
-
     if not _SHARED.get("on"):
-        with start() as pool:
+        with process_pool(n_workers) as pool:
             yield pool
         return
     key = (n_workers, threads)
@@ -170,7 +173,7 @@ def _worker_pool(n_workers: int, threads: int):
     if held is None or held[0] != key:
         if held is not None:
             held[1].shutdown()
-        _SHARED["pool"] = held = (key, start())
+        _SHARED["pool"] = held = (key, process_pool(n_workers))
     try:
         yield held[1]
     except BaseException:  # a broken or interrupted pool is not handed to the next sweep
