@@ -27,7 +27,8 @@ the rotor angle at step n of a revolution of N steps (no phase drift over long r
 Taichi 1.7 may serve a load with a constant index (u[k, 0]) from before a store with a
 run-time index (u[k, i]) to the same ndarray: u, v and fnl are therefore read and written
 at run-time indices only, once per revolution run, and the state travels in locals in
-between.
+between. The scratch rows ``work`` (``advance``) are written at constant indices and read
+at run-time ones, never the other way round.
 
 The rows of the arrays a step writes (u, v, hist, stats) are padded to whole cache
 lines (``ensemble.engine.batch.padded``): two threads stepping neighbouring variants would otherwise
@@ -72,13 +73,14 @@ def fault_forces(x, xo, vo, k, par: ti.template(), ipar: ti.template(),  # noqa:
 @ti.func
 # Many arguments on purpose: Taichi functions and kernels take their arrays one by one.
 def predict(  # noqa: PLR0913
-        k, op, cs: F64, sn: F64, carried: F64, fp, q, qd, P1c: ti.template(),
+        k, op, cs: F64, sn: F64, carried: F64, fp, q, qd, xo, vo, P1c: ti.template(),
         P2c: ti.template(), Hc: ti.template(), wc: ti.template(), ws: ti.template(),
         wg: ti.template()):
     """u_b of the module doc from the state q = u_n, qd = v_n (vectors of lanes(n), zero
-    past n, as the operators' columns: ``kernels.operators``); cs, sn: cos th_n + cos
-    th_n+1 and sin th_n + sin th_n+1; carried: 1 with the endpoint treatment (f_n = fp
-    acts), else 0.
+    past n, as the operators' columns: ``kernels.operators``), whose fault DOFs are read
+    from xo = u_n[0:3], vo = v_n[0:3] (the same numbers, carried beside them: see
+    ``advance``); cs, sn: cos th_n + cos th_n+1 and sin th_n + sin th_n+1; carried: 1 with
+    the endpoint treatment (f_n = fp acts), else 0.
 
     The operators come by columns (``P1c[op, j]`` is column j of P1, a vector of n), so the
     product is a sum of n column vectors: its n rows advance side by side in SIMD lanes,
@@ -86,9 +88,13 @@ def predict(  # noqa: PLR0913
     product, so the result is the same bit for bit."""
     ub = cs * wc[k] - sn * ws[k] + wg[k]
     for j in ti.static(range(P1c.shape[1])):  # the n columns
-        ub += P1c[op, j] * q[j] + P2c[op, j] * qd[j]
-    for m in ti.static(range(L.N_NL)):
-        ub -= carried * Hc[op, m] * fp[m]
+        if ti.static(j < L.N_NL):
+            ub += P1c[op, j] * xo[j] + P2c[op, j] * vo[j]
+        else:
+            ub += P1c[op, j] * q[j] + P2c[op, j] * qd[j]
+    if carried != 0.0:  # (the default, located treatment skips 0 x H f_n: the same u_b)
+        for m in ti.static(range(L.N_NL)):
+            ub -= carried * Hc[op, m] * fp[m]
     return ub
 
 
@@ -162,6 +168,29 @@ def correct(op, ub, g, q, qd, dvdx: F64, Hc: ti.template()):
 
 
 @ti.func
+def fault_rows_through(work: ti.template(), k, ub):
+    """u_b[0:3], by way of variant k's scratch row: u_b stored whole, its fault rows read
+    back at run-time indices (why: ``advance``)."""
+    for i in ti.static(range(ub.n)):
+        work[k][i] = ub[i]
+    xs = ti.Vector([0.0, 0.0, 0.0], dt=F64)
+    for m in range(L.N_NL):
+        xs[m] = work[k][m]
+    return xs
+
+
+@ti.func
+def fault_rows(xs, g, HNN):
+    """u_n+1[0:3] = u_b[0:3] - H[0:3] g: ``correct``'s fault rows, term by term in its order
+    (so the same numbers), from xs = u_b[0:3] and HNN = H[0:3]."""
+    xn = xs
+    for m in ti.static(range(L.N_NL)):
+        for a in ti.static(range(L.N_NL)):
+            xn[a] -= HNN[a, m] * g[m]
+    return xn
+
+
+@ti.func
 def accumulate(k, extra, iters, converged, uout, stats: ti.template(), hist: ti.template(),
                acc):
     """The engine's counts (Newton: always) and, over the recorded window (acc = 1), the
@@ -213,10 +242,22 @@ def advance(  # noqa: PLR0913
         P2c: ti.template(), Hc: ti.template(), wc: ti.template(), ws: ti.template(),
         wg: ti.template(), table: ti.template(), u: ti.template(), v: ti.template(),
         fnl: ti.template(), hist: ti.template(), stats: ti.template(), rec: ti.template(),
-        n: ti.template()):
+        work: ti.template(), n: ti.template()):
     """Variant k, ``revs`` revolutions of its own IPAR.steps steps: predict, solve the fault
     DOFs, correct, count, carry the faults' history, record; a diverged variant is stopped
-    (IPAR.active = 0) and flagged."""
+    (IPAR.active = 0) and flagged.
+
+    The fault DOFs u_n[0:3], v_n[0:3] travel twice: in the state vectors q, qd, and as
+    their own 3-vectors xo, vo (updated with the same operations, so the same numbers),
+    which the Newton solve, the counts and the predictor's first columns read; u_b's fault
+    rows are read back through ``work[k]`` (memory, at run-time indices). No lane of q, qd
+    or u_b is then taken out of its vector on its own, and LLVM's SLP vectoriser, which
+    builds the vector code from Taichi's scalars, keeps every column of the predictor in
+    whole AVX2 registers (5 multiplies and 5 adds per column at n = 19): taking lanes 0-2
+    out, as the solve did, made it split the first register into 1 + 2 + 1 lanes, 7
+    multiplies and 7 adds a column. On this machine (2 cores, 1000 coupled variants, gamma
+    0.5 ... 6) the step ran 1.10-1.14x faster for it (medians of 20 alternating launches in
+    one process, by wall and by CPU time), the same bits."""
     steps = ipar[k, IP.steps]
     dvdx = 2.0 / par[k, P.dt]
     acc = ipar[k, IP.acc]
@@ -239,6 +280,11 @@ def advance(  # noqa: PLR0913
     for i in range(n):
         q[i] = u[k, i]
         qd[i] = v[k, i]
+    xo = ti.Vector([0.0, 0.0, 0.0], dt=F64)
+    vo = ti.Vector([0.0, 0.0, 0.0], dt=F64)
+    for m in range(L.N_NL):
+        xo[m] = u[k, m]
+        vo[m] = v[k, m]
     rev = 0
     while rev < revs:
         s = 0
@@ -255,17 +301,18 @@ def advance(  # noqa: PLR0913
                 s1 = table[angles + s, 1]
             else:
                 c1, s1 = angle(s, steps)
-            ub = predict(k, op, c0 + c1, s0 + s1, carried, fp, q, qd, P1c, P2c,
+            ub = predict(k, op, c0 + c1, s0 + s1, carried, fp, q, qd, xo, vo, P1c, P2c,
                          Hc, wc, ws, wg)
-            xs = ti.Vector([ub[i] for i in ti.static(range(L.N_NL))], dt=F64)
-            uo = ti.Vector([q[i] for i in ti.static(range(L.N_NL))], dt=F64)
-            vo = ti.Vector([qd[i] for i in ti.static(range(L.N_NL))], dt=F64)
+            xs = fault_rows_through(work, k, ub)
             c0 = c1
             s0 = s1
             x, g, extra, lam, converged, iters = solve_fault_dofs(
-                k, xs, uo, vo, fp, HNN, par, ipar, hist)
+                k, xs, xo, vo, fp, HNN, par, ipar, hist)
             q, qd = correct(op, ub, g, q, qd, dvdx, Hc)
-            uout = ti.Vector([q[i] for i in ti.static(range(5))], dt=F64)
+            xn = fault_rows(xs, g, HNN)  # = q[0:3], the same operations
+            vo = dvdx * (xn - xo) - vo  # = qd[0:3]
+            xo = xn
+            uout = ti.Vector([xn[0], xn[1], xn[2], q[3], q[4]], dt=F64)
             fp = g
             accumulate(k, extra, iters, converged, uout, stats, hist, acc)
             carry(k, extra, lam, hist)
@@ -320,23 +367,31 @@ def renormalise_twin(k, t, ok_start, d0: F64, par: ti.template(), u: ti.template
     return d
 
 
+def work_width(n: int) -> int:
+    """Float64 columns of the kernel's scratch rows for n DOFs: u_b's lanes(n), rounded up
+    to whole 64-byte cache lines, so two threads never write to one line."""
+    return 8 * -(-lanes(n) // 8)
+
+
 @functools.cache
 def revolution(n: int):
     """The kernel ``revolution`` for a reduced model of n DOFs (compiled once per size and
     operator fields: its operators and load vectors are vectors of lanes(n))."""
     vec = ti.types.ndarray(dtype=ti.types.vector(lanes(n), F64), ndim=1)  # (V,) per variant
+    row = ti.types.ndarray(dtype=ti.types.vector(work_width(n), F64), ndim=1)  # (V,) scratch
 
     @ti.kernel
     # Many arguments on purpose: Taichi kernels take their arrays one by one.
     def revolution(  # noqa: PLR0913
             par: ND2, ipar: IND2, P1c: ti.template(), P2c: ti.template(), Hc: ti.template(),
             wc: vec, ws: vec, wg: vec, table: ND2,
-            u: ND2, v: ND2, fnl: ND2, hist: ND2, stats: ND2, rec: ND3,
+            u: ND2, v: ND2, fnl: ND2, hist: ND2, stats: ND2, rec: ND3, work: row,
             twins: ti.i32, d0: F64):
         """Advance every active variant by its IPAR.revs revolutions (``advance``). P1c,
         P2c, Hc: the shared operators by columns, in fields (``kernels.operators``); wc,
         ws, wg: each variant's load vectors (padded as the columns); table: the rotor
-        angle's cos and sin (``kernels.rotor_angle``). The driver asks a
+        angle's cos and sin (``kernels.rotor_angle``); work: a scratch row per variant
+        (``work_width``), written and read within a step. The driver asks a
         variant for more than one revolution only where nothing of it is recorded or
         sampled in between (its transient), so a variant need not wait on Python for
         each of those revolutions while others sample theirs.
@@ -362,7 +417,7 @@ def revolution(n: int):
                     on = main_on if j == 0 else twin_on
                     if on == 1:
                         advance(k + j * twins, per_call, par, ipar, P1c, P2c, Hc, wc, ws, wg,
-                                table, u, v, fnl, hist, stats, rec, n)
+                                table, u, v, fnl, hist, stats, rec, work, n)
                 if twins > 0 and rev < revs - 1:
                     renormalise_twin(k, t, twin_on, d0, par, u, v, fnl, hist, stats, n)
                 rev += per_call

@@ -138,9 +138,9 @@ class Batch:
     extra: dict = field(default_factory=dict)
     # What the kernel only reads, made on the batch's first launch (``ensemble.engine.
     # driver.launch``): the number of its operators in the operator fields, then par, the
-    # load vectors and the rotor angle's table: device copies when the engine keeps them
-    # on the device (``Ensemble(device_arrays=...)``, on by default with CUDA), else host
-    # arrays.
+    # load vectors, the rotor angle's table and the kernel's scratch rows: device arrays
+    # when the engine keeps them on the device (``Ensemble(device_arrays=...)``, on by
+    # default with CUDA), else host arrays.
     resident: tuple = ()
     # With the engine's device arrays, the state's device copies between launches
     # (``ensemble.engine.device.DeviceState``), else None: the kernel steps the arrays above.

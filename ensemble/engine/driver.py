@@ -31,7 +31,7 @@ from ..model.channels import Channels
 from ..model.craig_bampton import craig_bampton, default_retained
 from ..model.rotor_file import RotorSpec, load_rotor
 from . import settle, verify
-from .batch import build_batch, linear_part
+from .batch import build_batch, linear_part, padded
 from .device import DeviceState
 from .integration import DECAY_E_FOLDS, IntegrationSettings, operator_columns, slowest_decay_rate
 from .results import N_POINCARE, Results
@@ -66,10 +66,12 @@ def launch(b, revs=1, on_device: bool = False) -> None:
     ``kernels.operators.lanes``; in Taichi ndarrays, on the device with CUDA, when
     ``on_device``; else host arrays), the rotor angle's table (``kernels.rotor_angle``)
     and the number under which its operators, by columns, go into the operator fields
-    (``kernels.operators``). With ``on_device`` the state stays on the device too
-    (``b.device``, ``ensemble.engine.device``): after the launch b holds its statistics,
-    its rows' output DOFs and the launch's history records, the rest at ``fetch``."""
-    from kernels.newmark import revolution
+    (``kernels.operators``); with them the kernel's scratch rows, which it writes and reads
+    within a step (``kernels.newmark.work_width``). With ``on_device`` the state stays on
+    the device too (``b.device``, ``ensemble.engine.device``): after the launch b holds its
+    statistics, its rows' output DOFs and the launch's history records, the rest at
+    ``fetch``."""
+    from kernels.newmark import revolution, work_width
     from kernels.operators import LAUNCH_LOCK, new_owner, operator_fields, padded_to_lanes
     from kernels.rotor_angle import angle_table
     from kernels.runtime import device_array
@@ -79,18 +81,21 @@ def launch(b, revs=1, on_device: bool = False) -> None:
         kept = (tuple(device_array(a, vector=a is not b.par) for a in kept) if on_device
                 else kept)
         table = angle_table(b.ipar[:, IP.steps], b.ipar, on_device)
-        b.resident = (new_owner(), *kept, table)
+        rows, width = b.u.shape[0], work_width(int(b.ops.P1.shape[1]))
+        work = (device_array(padded(rows, width), vector=True) if on_device
+                else padded(rows, width))
+        b.resident = (new_owner(), *kept, table, work)
         b.device = DeviceState(b, kept[0]) if on_device else None
     n = int(b.ops.P1.shape[1])
     b.ipar[:, IP.revs] = revs
-    owner, par, wc, ws, wg, table = b.resident
+    owner, par, wc, ws, wg, table, work = b.resident
     ipar, u, v, fnl, hist, stats, rec = (
         b.device.before_launch(b) if b.device is not None
         else (b.ipar, b.u, b.v, b.fnl, b.hist, b.stats, b.rec))
     with LAUNCH_LOCK:
         P1c, P2c, Hc = operator_fields(n).hold(owner, lambda: operator_columns(b.ops))
         revolution(n)(par, ipar, P1c, P2c, Hc, wc, ws, wg, table, u, v, fnl, hist, stats, rec,
-                      b.twins, b.twin_d0)
+                      work, b.twins, b.twin_d0)
     if b.device is not None:
         b.device.after_launch(b)
 

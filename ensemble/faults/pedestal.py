@@ -199,6 +199,20 @@ def pedestal_force_ti(y: ti.f64, v: ti.f64, y_prev: ti.f64, law: ti.i32, k_b: ti
 
 @ti.func
 # Many arguments on purpose: a ti.func takes its scalars one by one.
+def _spring_on_path(p: ti.f64, lo: ti.f64, hi: ti.f64, f_lo: ti.f64, f_hi: ti.f64,  # noqa: PLR0913
+                    law: ti.i32, k_b: ti.f64, k_b1: ti.f64, k_b2: ti.f64, delta_1: ti.f64):
+    """F_k(p) for lo <= p <= hi, given F_k(lo) and F_k(hi): evaluated only where p is
+    neither end (a switch inside the step, rare)."""
+    f = f_lo
+    if p == hi:
+        f = f_hi
+    elif p != lo:
+        f = spring_ti(p, law, k_b, k_b1, k_b2, delta_1)[0]
+    return f
+
+
+@ti.func
+# Many arguments on purpose: a ti.func takes its scalars one by one.
 def pedestal_step_force_ti(  # noqa: PLR0913
         y0: ti.f64, y1: ti.f64, dt: ti.f64, law: ti.i32, k_b: ti.f64,
         c_b: ti.f64, k_b1: ti.f64, c_b1: ti.f64, k_b2: ti.f64,
@@ -212,11 +226,15 @@ def pedestal_step_force_ti(  # noqa: PLR0913
     if law != HEALTHY:
         p1 = ti.min(ti.max(0.0, lo), hi)
         p2 = ti.min(ti.max(delta_1, lo), hi)
-    f_lo = spring_ti(lo, law, k_b, k_b1, k_b2, delta_1)[0]
-    f_p1 = spring_ti(p1, law, k_b, k_b1, k_b2, delta_1)[0]
-    f_p2 = spring_ti(p2, law, k_b, k_b1, k_b2, delta_1)[0]
-    f_hi = spring_ti(hi, law, k_b, k_b1, k_b2, delta_1)[0]
-    end = spring_ti(y1, law, k_b, k_b1, k_b2, delta_1)
+    # The spring at the ends; at p1 and p2 only where they lie inside the path (else they
+    # are an end, and its value is taken: the same function of the same number)
+    s_lo = spring_ti(lo, law, k_b, k_b1, k_b2, delta_1)
+    s_hi = spring_ti(hi, law, k_b, k_b1, k_b2, delta_1)
+    f_lo = s_lo[0]
+    f_hi = s_hi[0]
+    f_p1 = _spring_on_path(p1, lo, hi, f_lo, f_hi, law, k_b, k_b1, k_b2, delta_1)
+    f_p2 = _spring_on_path(p2, lo, hi, f_lo, f_hi, law, k_b, k_b1, k_b2, delta_1)
+    end = s_hi if y1 >= y0 else s_lo  # the spring at y1
     length = hi - lo
     fk = end[0]
     if length > 0.0:
@@ -232,7 +250,7 @@ def pedestal_step_force_ti(  # noqa: PLR0913
     dfk = 0.5 * end[1]
     if b0 != b1 and length > 1e-12 * (ti.abs(y0) + ti.abs(y1) + 1e-12):
         dfk = (end[0] - fk) / (y1 - y0)
-    c_end = damping_ti(b1, law, k_b, c_b, k_b1, c_b1, k_b2, beta_s)
+    c_end = c1 if b1 == 1 else (c2 if b1 == 2 else c0)  # damping_ti(b1, ...)
     lifted = 1.0 if (y1 > 0.0 and law != HEALTHY) else 0.0
     event = 1.0 if b0 != b1 else 0.0
     return ti.Vector([fk + dd / dt, dfk + c_end / dt, lifted, event], dt=ti.f64)

@@ -348,6 +348,33 @@ def start_history(hist, u, lay) -> None:
 
 
 @ti.func
+def _pick(on_z, x) -> ti.f64:
+    """x[1] (z) if on_z else x[0] (y): a choice between two constant indices, so the
+    kernel's small vectors stay in registers (an index known only at run time puts a local
+    vector in memory, written and read back a lane at a time)."""
+    return x[1] if on_z else x[0]
+
+
+@ti.func
+# Many arguments on purpose: a ti.func takes its scalars one by one.
+def _add_rub(on_z, gn, gt, jnn, jtn, jtt, g: ti.template(), J: ti.template()):  # noqa: PLR0913
+    """g[n] += gn, g[t] -= gt, J[n, n] += jnn, J[t, n] -= jtn, J[t, t] -= jtt (in place) with
+    (n, t) = (1, 0) if on_z else (0, 1), written at constant indices (see ``_pick``)."""
+    if on_z:
+        g[1] += gn
+        g[0] -= gt
+        J[1, 1] += jnn
+        J[0, 1] -= jtn
+        J[0, 0] -= jtt
+    else:
+        g[0] += gn
+        g[1] -= gt
+        J[0, 0] += jnn
+        J[1, 0] -= jtn
+        J[1, 1] -= jtt
+
+
+@ti.func
 def _step_means_ti(xn0: ti.f64, xn1: ti.f64, slip: ti.f64, k, lam: ti.f64, par: ti.template(),
                    hist: ti.template(), lay: ti.template()):
     return rub_step_force_ti(xn0, xn1, slip, hist[k, lay.HIST.f_t], lam,
@@ -365,12 +392,11 @@ def located_ti(k, x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # no
     inside the step, else by forward differences (the mean is continuous and piecewise
     smooth in x); the extras are the forces and state at the step's end."""
     if ipar[k, lay.IPAR.rub] == 1:
-        ni = ipar[k, lay.IPAR.n_idx]
-        t = ipar[k, lay.IPAR.t_idx]
+        on_z = ipar[k, lay.IPAR.n_idx] == 1  # the normal is z (else y); the tangent the other
         sg = ti.cast(ipar[k, lay.IPAR.n_sign], ti.f64)
-        xn0 = sg * xo[ni]
-        xn1 = sg * x[ni]
-        slip = x[t] - xo[t] + par[k, lay.PAR.surf]
+        xn0 = sg * _pick(on_z, xo)
+        xn1 = sg * _pick(on_z, x)
+        slip = _pick(not on_z, x) - _pick(not on_z, xo) + par[k, lay.PAR.surf]
         r = _step_means_ti(xn0, xn1, slip, k, lam, par, hist, lay)
         dfn = r[6]
         dft_n = r[7]
@@ -382,11 +408,8 @@ def located_ti(k, x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # no
             dfn = (rn[0] - r[0]) / h
             dft_n = (rn[1] - r[1]) / h
             dft_t = (rt[1] - r[1]) / h
-        g[ni] += 2.0 * sg * r[0]
-        g[t] -= 2.0 * r[1]
-        J[ni, ni] += 2.0 * dfn
-        J[t, ni] -= 2.0 * sg * dft_n
-        J[t, t] -= 2.0 * dft_t
+        _add_rub(on_z, 2.0 * sg * r[0], 2.0 * r[1], 2.0 * dfn, 2.0 * sg * dft_n,
+                 2.0 * dft_t, g, J)
         extra[lay.EXTRA.f_n] = r[2]
         extra[lay.EXTRA.f_t] = r[3]
         extra[lay.EXTRA.state] = r[4]
@@ -402,19 +425,15 @@ def endpoint_ti(k, x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # n
     if ipar[k, lay.IPAR.rub] == 1:
         dvdx = 2.0 / par[k, lay.PAR.dt]
         xd = dvdx * (x - xo) - vo
-        ni = ipar[k, lay.IPAR.n_idx]
-        t = ipar[k, lay.IPAR.t_idx]
+        on_z = ipar[k, lay.IPAR.n_idx] == 1
         sg = ti.cast(ipar[k, lay.IPAR.n_sign], ti.f64)
-        slip = x[t] - xo[t] + par[k, lay.PAR.surf]
-        r = rub_force_ti(sg * x[ni], sg * xd[ni], slip, hist[k, lay.HIST.f_t], lam,
+        slip = _pick(not on_z, x) - _pick(not on_z, xo) + par[k, lay.PAR.surf]
+        r = rub_force_ti(sg * _pick(on_z, x), sg * _pick(on_z, xd), slip,
+                         hist[k, lay.HIST.f_t], lam,
                          par[k, lay.PAR.stop], par[k, lay.PAR.eps_n],
                          par[k, lay.PAR.eps_t], par[k, lay.PAR.c_rub], par[k, lay.PAR.mu],
                          dvdx)
-        g[ni] += sg * r[0]
-        g[t] -= r[1]
-        J[ni, ni] += r[3]
-        J[t, ni] -= sg * r[4]
-        J[t, t] -= r[5]
+        _add_rub(on_z, sg * r[0], r[1], r[3], sg * r[4], r[5], g, J)
         extra[lay.EXTRA.f_n] = r[0]
         extra[lay.EXTRA.f_t] = r[1]
         extra[lay.EXTRA.state] = r[2]
@@ -440,16 +459,17 @@ def augment_ti(k, x, extra, lam: ti.f64, aug, HNN, par: ti.template(),  # noqa: 
     with the coupling. The located step's mean force holds lambda_N over the whole step, so
     there the correction is halved. Both ways: a multiplier carried from the last step that
     pushes the rotor off the stop (pen < 0 with F_N > 0) is lowered again."""
-    ni = ipar[k, lay.IPAR.n_idx]
-    pen = ti.cast(ipar[k, lay.IPAR.n_sign], ti.f64) * x[ni] - par[k, lay.PAR.stop]
+    on_z = ipar[k, lay.IPAR.n_idx] == 1
+    pen = ti.cast(ipar[k, lay.IPAR.n_sign], ti.f64) * _pick(on_z, x) - par[k, lay.PAR.stop]
+    h_nn = HNN[1, 1] if on_z else HNN[0, 0]
     f_n = extra[lay.EXTRA.f_n]
     new = lam
     again = 0
     if f_n > 0.0 and ti.abs(pen) > par[k, lay.PAR.aug_tol] and aug < ipar[k, lay.IPAR.aug]:
         if ipar[k, lay.IPAR.switch] == lay.SWITCH_LOCATED:
-            new = ti.max(0.0, 0.5 * (lam + f_n) + 0.5 * pen / HNN[ni, ni])
+            new = ti.max(0.0, 0.5 * (lam + f_n) + 0.5 * pen / h_nn)
         else:
-            new = ti.max(0.0, f_n + pen / HNN[ni, ni])
+            new = ti.max(0.0, f_n + pen / h_nn)
         again = 1
     return new, again
 
