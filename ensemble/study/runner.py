@@ -20,6 +20,7 @@ import multiprocessing
 import os
 import time
 import tomllib
+import weakref
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor
 from concurrent.futures import wait as wait_futures
@@ -47,9 +48,17 @@ IN_FLIGHT_PER_SLOT = 4  # tasks submitted ahead per worker slot (the rest wait h
 
 
 def natural_frequencies(ens: Ensemble, n: int = 3) -> tuple[float, ...]:
-    """fn1..fnn (Hz) of the healthy rotor at rest, one per y/z pair, for peak names."""
-    f = modes(ens.model.matrices(), 0.0, damped=False).freq_hz
-    return tuple(float(x) for x in f[::2][:n])
+    """fn1..fnn (Hz) of the healthy rotor at rest, one per y/z pair, for peak names: one
+    eigen-solve of the full model per engine (about 70 ms here; a worker labels many
+    tasks with one engine)."""
+    held = _NATURAL.setdefault(ens, {})
+    if n not in held:
+        f = modes(ens.model.matrices(), 0.0, damped=False).freq_hz
+        held[n] = tuple(float(x) for x in f[::2][:n])
+    return held[n]
+
+
+_NATURAL: weakref.WeakKeyDictionary[Ensemble, dict] = weakref.WeakKeyDictionary()
 
 
 def _key(rotor_text: str, settings: dict, threads: int | None) -> tuple:
@@ -165,8 +174,15 @@ def process_pool(n_workers: int) -> ProcessPoolExecutor:
 def _worker_pool(n_workers: int, threads: int):
     """The pool for one sweep: the shared one (``shared_pool``) when open, else its own."""
     if not _SHARED.get("on"):
-        with process_pool(n_workers) as pool:
+        pool = process_pool(n_workers)
+        try:
             yield pool
+        except BaseException:
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        # Every task is back: the workers end on their own (about 0.3 s for two) while
+        # this process assembles the run's tables.
+        pool.shutdown(wait=False)
         return
     key = (n_workers, threads)
     held = _SHARED.get("pool")
