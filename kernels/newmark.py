@@ -54,19 +54,20 @@ P, IP, S = L.PAR, L.IPAR, L.STATS
 
 @ti.func
 # Many arguments on purpose: Taichi functions take their arrays one by one.
-def fault_forces(x, xo, vo, k, par: ti.template(), ipar: ti.template(),  # noqa: PLR0913
+def fault_forces(x, xo, vo, k, par_k: ti.template(), ipar_k: ti.template(),  # noqa: PLR0913
                  hist: ti.template(), lam: F64):
     """g(x) of the module doc on q[0:3] (every fault of ``ensemble.faults.FAULTS`` adds its
-    own, in registry order), dg/dx, and the faults' extras at the step's end (L.EXTRA)."""
+    own, in registry order), dg/dx, and the faults' extras at the step's end (L.EXTRA).
+    par_k, ipar_k: variant k's rows of par and ipar, local vectors (``advance``)."""
     g = ti.Vector([0.0, 0.0, 0.0], dt=F64)
     J = ti.Matrix.zero(F64, 3, 3)
     extra = ti.Vector(L.EXTRA_START, dt=F64)
-    if ipar[k, IP.switch] == L.SWITCH_LOCATED:
+    if ipar_k[IP.switch] == L.SWITCH_LOCATED:
         for f in ti.static(FAULTS):
-            g, J, extra = f.located_ti(k, x, xo, vo, lam, g, J, extra, par, ipar, hist, L)
+            g, J, extra = f.located_ti(k, x, xo, vo, lam, g, J, extra, par_k, ipar_k, hist, L)
     else:
         for f in ti.static(FAULTS):
-            g, J, extra = f.endpoint_ti(k, x, xo, vo, lam, g, J, extra, par, ipar, hist, L)
+            g, J, extra = f.endpoint_ti(k, x, xo, vo, lam, g, J, extra, par_k, ipar_k, hist, L)
     return g, J, extra
 
 
@@ -101,17 +102,17 @@ def predict(  # noqa: PLR0913
 @ti.func
 # Many arguments on purpose: Taichi functions and kernels take their arrays one by one.
 def solve_fault_dofs(  # noqa: PLR0913
-        k, xs, uo, vo, fp, HNN, par: ti.template(), ipar: ti.template(),
+        k, xs, uo, vo, fp, HNN, par_k: ti.template(), ipar_k: ti.template(),
         hist: ti.template()):
     """Newton with backtracking on r(x) = x - xs + HNN g(x), repeated for the
     augmented-Lagrangian passes of ``ensemble.faults.MULTIPLIER``. Returns x, g, the
     extras, lambda_N, converged, iterations."""
-    tol = par[k, P.newton_tol]
+    tol = par_k[P.newton_tol]
     x = xs - HNN @ fp
     g = fp
     extra = ti.Vector(L.EXTRA_START, dt=F64)
     lam = hist[k, L.HIST.lam]
-    passes = MULTIPLIER.passes_ti(k, ipar, L)
+    passes = MULTIPLIER.passes_ti(k, ipar_k, L)
     converged = 0
     iters = 0
     aug = 0
@@ -124,9 +125,9 @@ def solve_fault_dofs(  # noqa: PLR0913
         x_prev = x
         dx = ti.Vector([0.0, 0.0, 0.0], dt=F64)
         lam_step = 1.0
-        while it < ipar[k, IP.max_it]:
+        while it < ipar_k[IP.max_it]:
             # (assign element-wise: tuple unpacking would make new locals)
-            gg, J, ex = fault_forces(x, uo, vo, k, par, ipar, hist, lam)
+            gg, J, ex = fault_forces(x, uo, vo, k, par_k, ipar_k, hist, lam)
             for c in ti.static(range(L.N_NL)):
                 g[c] = gg[c]
             for c in ti.static(range(L.EXTRA.n)):
@@ -148,7 +149,7 @@ def solve_fault_dofs(  # noqa: PLR0913
                 lam_step = 1.0
                 x = x - dx
         iters += it
-        new_lam, again = MULTIPLIER.augment_ti(k, x, extra, lam, aug, HNN, par, ipar, L)
+        new_lam, again = MULTIPLIER.augment_ti(k, x, extra, lam, aug, HNN, par_k, ipar_k, L)
         lam = new_lam
         if again == 1:
             aug += 1
@@ -165,6 +166,24 @@ def correct(op, ub, g, q, qd, dvdx: F64, Hc: ti.template()):
     for m in ti.static(range(L.N_NL)):
         unew -= Hc[op, m] * g[m]
     return unew, dvdx * (unew - q) - qd
+
+
+@ti.func
+def load_state(k, u: ti.template(), v: ti.template(), n: ti.template(), width: ti.template()):
+    """Variant k's u_n, v_n as vectors of ``width`` (lanes(n), zero past n), and its fault
+    DOFs' xo = u_n[0:3], vo = v_n[0:3]: the state travels in locals through a launch
+    (whole-vector arithmetic), read from and written back to u, v at run-time indices."""
+    q = ti.Vector.zero(F64, width)
+    qd = ti.Vector.zero(F64, width)
+    for i in range(n):
+        q[i] = u[k, i]
+        qd[i] = v[k, i]
+    xo = ti.Vector([0.0, 0.0, 0.0], dt=F64)
+    vo = ti.Vector([0.0, 0.0, 0.0], dt=F64)
+    for m in range(L.N_NL):
+        xo[m] = u[k, m]
+        vo[m] = v[k, m]
+    return q, qd, xo, vo
 
 
 @ti.func
@@ -273,18 +292,11 @@ def advance(  # noqa: PLR0913
     for m in range(L.N_NL):  # at run-time indices, as every access to u, v and fnl here
         fp[m] = fnl[k, m]
     carried = 1.0 if ipar[k, IP.switch] == L.SWITCH_ENDPOINT else 0.0
-    # The state travels in locals through the launch (vectors of n: whole-vector
-    # arithmetic, zero past n), read from and written back to u, v at run-time indices
-    q = ti.Vector.zero(F64, P1c.n)
-    qd = ti.Vector.zero(F64, P1c.n)
-    for i in range(n):
-        q[i] = u[k, i]
-        qd[i] = v[k, i]
-    xo = ti.Vector([0.0, 0.0, 0.0], dt=F64)
-    vo = ti.Vector([0.0, 0.0, 0.0], dt=F64)
-    for m in range(L.N_NL):
-        xo[m] = u[k, m]
-        vo[m] = v[k, m]
+    q, qd, xo, vo = load_state(k, u, v, n, P1c.n)
+    # Its rows of par and ipar in locals, for the Newton solve and the fault laws (read
+    # there at every iteration: from registers and the stack, not through the arrays)
+    par_k = ti.Vector([par[k, c] for c in ti.static(range(P.n))], dt=F64)
+    ipar_k = ti.Vector([ipar[k, c] for c in ti.static(range(IP.n))], dt=ti.i32)
     rev = 0
     while rev < revs:
         s = 0
@@ -307,7 +319,7 @@ def advance(  # noqa: PLR0913
             c0 = c1
             s0 = s1
             x, g, extra, lam, converged, iters = solve_fault_dofs(
-                k, xs, xo, vo, fp, HNN, par, ipar, hist)
+                k, xs, xo, vo, fp, HNN, par_k, ipar_k, hist)
             q, qd = correct(op, ub, g, q, qd, dvdx, Hc)
             xn = fault_rows(xs, g, HNN)  # = q[0:3], the same operations
             vo = dvdx * (xn - xo) - vo  # = qd[0:3]
@@ -318,7 +330,7 @@ def advance(  # noqa: PLR0913
             carry(k, extra, lam, hist)
             if slot >= 0 and (s + 1) % decim == 0:
                 record((s + 1) // decim - 1, uout, extra, rec, slot)
-            if diverged(x, par[k, P.div_limit]) == 1:
+            if diverged(x, par_k[P.div_limit]) == 1:
                 stats[k, S.diverged] = 1.0
                 ipar[k, IP.active] = 0
                 s = steps

@@ -294,10 +294,10 @@ def located_ti(k, x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # no
     """Adds 2 x the step's mean base force along y_p(xo) -> y_p(x) (``pedestal_step_force``)
     to g and its derivative to J."""
     q = lay.Q_PED
-    p = pedestal_step_force_ti(xo[q], x[q], par[k, lay.PAR.dt], ipar[k, lay.IPAR.law],
-                               par[k, lay.PAR.k_b], par[k, lay.PAR.c_b], par[k, lay.PAR.k_b1],
-                               par[k, lay.PAR.c_b1], par[k, lay.PAR.k_b2],
-                               par[k, lay.PAR.delta_1], par[k, lay.PAR.beta_s])
+    p = pedestal_step_force_ti(xo[q], x[q], par[lay.PAR.dt], ipar[lay.IPAR.law],
+                               par[lay.PAR.k_b], par[lay.PAR.c_b], par[lay.PAR.k_b1],
+                               par[lay.PAR.c_b1], par[lay.PAR.k_b2],
+                               par[lay.PAR.delta_1], par[lay.PAR.beta_s])
     g[q] += 2.0 * p[0]
     J[q, q] += 2.0 * p[1]
     extra[lay.EXTRA.lifted] = p[2]
@@ -310,12 +310,12 @@ def endpoint_ti(k, x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # n
                 ipar: ti.template(), hist: ti.template(), lay: ti.template()):
     """Adds the base force at the step's end (damping branch of the step's start) to g and
     its derivative, the damping's included, to J."""
-    dvdx = 2.0 / par[k, lay.PAR.dt]
+    dvdx = 2.0 / par[lay.PAR.dt]
     xd = dvdx * (x - xo) - vo
     q = lay.Q_PED
-    p = pedestal_force_ti(x[q], xd[q], xo[q], ipar[k, lay.IPAR.law], par[k, lay.PAR.k_b],
-                          par[k, lay.PAR.c_b], par[k, lay.PAR.k_b1], par[k, lay.PAR.c_b1],
-                          par[k, lay.PAR.k_b2], par[k, lay.PAR.delta_1], par[k, lay.PAR.beta_s])
+    p = pedestal_force_ti(x[q], xd[q], xo[q], ipar[lay.IPAR.law], par[lay.PAR.k_b],
+                          par[lay.PAR.c_b], par[lay.PAR.k_b1], par[lay.PAR.c_b1],
+                          par[lay.PAR.k_b2], par[lay.PAR.delta_1], par[lay.PAR.beta_s])
     g[q] += p[0]
     J[q, q] += p[1] + p[2] * dvdx
     extra[lay.EXTRA.lifted] = p[3]

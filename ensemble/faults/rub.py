@@ -378,9 +378,9 @@ def _add_rub(on_z, gn, gt, jnn, jtn, jtt, g: ti.template(), J: ti.template()):  
 def _step_means_ti(xn0: ti.f64, xn1: ti.f64, slip: ti.f64, k, lam: ti.f64, par: ti.template(),
                    hist: ti.template(), lay: ti.template()):
     return rub_step_force_ti(xn0, xn1, slip, hist[k, lay.HIST.f_t], lam,
-                             par[k, lay.PAR.stop], par[k, lay.PAR.eps_n],
-                             par[k, lay.PAR.eps_t], par[k, lay.PAR.c_rub],
-                             par[k, lay.PAR.mu], par[k, lay.PAR.dt])
+                             par[lay.PAR.stop], par[lay.PAR.eps_n],
+                             par[lay.PAR.eps_t], par[lay.PAR.c_rub],
+                             par[lay.PAR.mu], par[lay.PAR.dt])
 
 
 @ti.func
@@ -391,12 +391,12 @@ def located_ti(k, x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # no
     -F_T on the tangential one) and its derivative to J: analytic where no switch falls
     inside the step, else by forward differences (the mean is continuous and piecewise
     smooth in x); the extras are the forces and state at the step's end."""
-    if ipar[k, lay.IPAR.rub] == 1:
-        on_z = ipar[k, lay.IPAR.n_idx] == 1  # the normal is z (else y); the tangent the other
-        sg = ti.cast(ipar[k, lay.IPAR.n_sign], ti.f64)
+    if ipar[lay.IPAR.rub] == 1:
+        on_z = ipar[lay.IPAR.n_idx] == 1  # the normal is z (else y); the tangent the other
+        sg = ti.cast(ipar[lay.IPAR.n_sign], ti.f64)
         xn0 = sg * _pick(on_z, xo)
         xn1 = sg * _pick(on_z, x)
-        slip = _pick(not on_z, x) - _pick(not on_z, xo) + par[k, lay.PAR.surf]
+        slip = _pick(not on_z, x) - _pick(not on_z, xo) + par[lay.PAR.surf]
         r = _step_means_ti(xn0, xn1, slip, k, lam, par, hist, lay)
         dfn = r[6]
         dft_n = r[7]
@@ -422,16 +422,16 @@ def endpoint_ti(k, x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # n
                 ipar: ti.template(), hist: ti.template(), lay: ti.template()):
     """Adds the rub force at the step's end (x, velocity 2 / dt (x - xo) - vo) to g and its
     derivative, the damping's included, to J."""
-    if ipar[k, lay.IPAR.rub] == 1:
-        dvdx = 2.0 / par[k, lay.PAR.dt]
+    if ipar[lay.IPAR.rub] == 1:
+        dvdx = 2.0 / par[lay.PAR.dt]
         xd = dvdx * (x - xo) - vo
-        on_z = ipar[k, lay.IPAR.n_idx] == 1
-        sg = ti.cast(ipar[k, lay.IPAR.n_sign], ti.f64)
-        slip = _pick(not on_z, x) - _pick(not on_z, xo) + par[k, lay.PAR.surf]
+        on_z = ipar[lay.IPAR.n_idx] == 1
+        sg = ti.cast(ipar[lay.IPAR.n_sign], ti.f64)
+        slip = _pick(not on_z, x) - _pick(not on_z, xo) + par[lay.PAR.surf]
         r = rub_force_ti(sg * _pick(on_z, x), sg * _pick(on_z, xd), slip,
                          hist[k, lay.HIST.f_t], lam,
-                         par[k, lay.PAR.stop], par[k, lay.PAR.eps_n],
-                         par[k, lay.PAR.eps_t], par[k, lay.PAR.c_rub], par[k, lay.PAR.mu],
+                         par[lay.PAR.stop], par[lay.PAR.eps_n],
+                         par[lay.PAR.eps_t], par[lay.PAR.c_rub], par[lay.PAR.mu],
                          dvdx)
         _add_rub(on_z, sg * r[0], r[1], r[3], sg * r[4], r[5], g, J)
         extra[lay.EXTRA.f_n] = r[0]
@@ -443,7 +443,7 @@ def endpoint_ti(k, x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # n
 @ti.func
 def passes_ti(k, ipar: ti.template(), lay: ti.template()):
     """Augmented-Lagrangian passes of variant k (0: the pure penalty law)."""
-    return ipar[k, lay.IPAR.aug]
+    return ipar[lay.IPAR.aug]
 
 
 @ti.func
@@ -459,14 +459,14 @@ def augment_ti(k, x, extra, lam: ti.f64, aug, HNN, par: ti.template(),  # noqa: 
     with the coupling. The located step's mean force holds lambda_N over the whole step, so
     there the correction is halved. Both ways: a multiplier carried from the last step that
     pushes the rotor off the stop (pen < 0 with F_N > 0) is lowered again."""
-    on_z = ipar[k, lay.IPAR.n_idx] == 1
-    pen = ti.cast(ipar[k, lay.IPAR.n_sign], ti.f64) * _pick(on_z, x) - par[k, lay.PAR.stop]
+    on_z = ipar[lay.IPAR.n_idx] == 1
+    pen = ti.cast(ipar[lay.IPAR.n_sign], ti.f64) * _pick(on_z, x) - par[lay.PAR.stop]
     h_nn = HNN[1, 1] if on_z else HNN[0, 0]
     f_n = extra[lay.EXTRA.f_n]
     new = lam
     again = 0
-    if f_n > 0.0 and ti.abs(pen) > par[k, lay.PAR.aug_tol] and aug < ipar[k, lay.IPAR.aug]:
-        if ipar[k, lay.IPAR.switch] == lay.SWITCH_LOCATED:
+    if f_n > 0.0 and ti.abs(pen) > par[lay.PAR.aug_tol] and aug < ipar[lay.IPAR.aug]:
+        if ipar[lay.IPAR.switch] == lay.SWITCH_LOCATED:
             new = ti.max(0.0, 0.5 * (lam + f_n) + 0.5 * pen / h_nn)
         else:
             new = ti.max(0.0, f_n + pen / h_nn)

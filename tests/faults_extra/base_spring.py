@@ -31,9 +31,9 @@ def located_ti(k, x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # no
                ipar: ti.template(), hist: ti.template(), lay: ti.template()):
     """2 x the mean force along the step: k_a (y0 + y1) + 2 c_a (y1 - y0) / dt."""
     q = lay.Q_PED
-    ka = par[k, lay.PAR.k_a]
-    ca = par[k, lay.PAR.c_a]
-    dt = par[k, lay.PAR.dt]
+    ka = par[lay.PAR.k_a]
+    ca = par[lay.PAR.c_a]
+    dt = par[lay.PAR.dt]
     g[q] += ka * (xo[q] + x[q]) + 2.0 * ca * (x[q] - xo[q]) / dt
     J[q, q] += ka + 2.0 * ca / dt
     return g, J, extra
@@ -43,9 +43,9 @@ def located_ti(k, x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # no
 def endpoint_ti(k, x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa: PLR0913
                 ipar: ti.template(), hist: ti.template(), lay: ti.template()):
     q = lay.Q_PED
-    dvdx = 2.0 / par[k, lay.PAR.dt]
-    g[q] += par[k, lay.PAR.k_a] * x[q] + par[k, lay.PAR.c_a] * (dvdx * (x[q] - xo[q]) - vo[q])
-    J[q, q] += par[k, lay.PAR.k_a] + par[k, lay.PAR.c_a] * dvdx
+    dvdx = 2.0 / par[lay.PAR.dt]
+    g[q] += par[lay.PAR.k_a] * x[q] + par[lay.PAR.c_a] * (dvdx * (x[q] - xo[q]) - vo[q])
+    J[q, q] += par[lay.PAR.k_a] + par[lay.PAR.c_a] * dvdx
     return g, J, extra
 
 
