@@ -28,7 +28,11 @@ Taichi 1.7 may serve a load with a constant index (u[k, 0]) from before a store 
 run-time index (u[k, i]) to the same ndarray: u, v and fnl are therefore read and written
 at run-time indices only, once per revolution run, and the state travels in locals in
 between. The scratch rows ``work`` (``advance``) are written at constant indices and read
-at run-time ones, never the other way round.
+at run-time ones, never the other way round. A variant's rows of par, ipar, hist and stats
+are read into locals at the start of ``advance`` (constant indices) and hist and stats
+written back at its end: the Newton solve and the fault laws read them at every iteration,
+and from locals that costs no address arithmetic (1.08x for par and ipar, 1.08x more for
+hist and stats on this machine, the same bits).
 
 The rows of the arrays a step writes (u, v, hist, stats) are padded to whole cache
 lines (``ensemble.engine.batch.padded``): two threads stepping neighbouring variants would otherwise
@@ -54,20 +58,21 @@ P, IP, S = L.PAR, L.IPAR, L.STATS
 
 @ti.func
 # Many arguments on purpose: Taichi functions take their arrays one by one.
-def fault_forces(x, xo, vo, k, par_k: ti.template(), ipar_k: ti.template(),  # noqa: PLR0913
-                 hist: ti.template(), lam: F64):
+def fault_forces(x, xo, vo, par_k: ti.template(), ipar_k: ti.template(),  # noqa: PLR0913
+                 hist_k: ti.template(), lam: F64):
     """g(x) of the module doc on q[0:3] (every fault of ``ensemble.faults.FAULTS`` adds its
     own, in registry order), dg/dx, and the faults' extras at the step's end (L.EXTRA).
-    par_k, ipar_k: variant k's rows of par and ipar, local vectors (``advance``)."""
+    par_k, ipar_k, hist_k: the variant's rows of par, ipar and hist, local vectors
+    (``advance``)."""
     g = ti.Vector([0.0, 0.0, 0.0], dt=F64)
     J = ti.Matrix.zero(F64, 3, 3)
     extra = ti.Vector(L.EXTRA_START, dt=F64)
     if ipar_k[IP.switch] == L.SWITCH_LOCATED:
         for f in ti.static(FAULTS):
-            g, J, extra = f.located_ti(k, x, xo, vo, lam, g, J, extra, par_k, ipar_k, hist, L)
+            g, J, extra = f.located_ti(x, xo, vo, lam, g, J, extra, par_k, ipar_k, hist_k, L)
     else:
         for f in ti.static(FAULTS):
-            g, J, extra = f.endpoint_ti(k, x, xo, vo, lam, g, J, extra, par_k, ipar_k, hist, L)
+            g, J, extra = f.endpoint_ti(x, xo, vo, lam, g, J, extra, par_k, ipar_k, hist_k, L)
     return g, J, extra
 
 
@@ -102,8 +107,8 @@ def predict(  # noqa: PLR0913
 @ti.func
 # Many arguments on purpose: Taichi functions and kernels take their arrays one by one.
 def solve_fault_dofs(  # noqa: PLR0913
-        k, xs, uo, vo, fp, HNN, par_k: ti.template(), ipar_k: ti.template(),
-        hist: ti.template()):
+        xs, uo, vo, fp, HNN, par_k: ti.template(), ipar_k: ti.template(),
+        hist_k: ti.template()):
     """Newton with backtracking on r(x) = x - xs + HNN g(x), repeated for the
     augmented-Lagrangian passes of ``ensemble.faults.MULTIPLIER``. Returns x, g, the
     extras, lambda_N, converged, iterations."""
@@ -111,8 +116,8 @@ def solve_fault_dofs(  # noqa: PLR0913
     x = xs - HNN @ fp
     g = fp
     extra = ti.Vector(L.EXTRA_START, dt=F64)
-    lam = hist[k, L.HIST.lam]
-    passes = MULTIPLIER.passes_ti(k, ipar_k, L)
+    lam = hist_k[L.HIST.lam]
+    passes = MULTIPLIER.passes_ti(ipar_k, L)
     converged = 0
     iters = 0
     aug = 0
@@ -127,7 +132,7 @@ def solve_fault_dofs(  # noqa: PLR0913
         lam_step = 1.0
         while it < ipar_k[IP.max_it]:
             # (assign element-wise: tuple unpacking would make new locals)
-            gg, J, ex = fault_forces(x, uo, vo, k, par_k, ipar_k, hist, lam)
+            gg, J, ex = fault_forces(x, uo, vo, par_k, ipar_k, hist_k, lam)
             for c in ti.static(range(L.N_NL)):
                 g[c] = gg[c]
             for c in ti.static(range(L.EXTRA.n)):
@@ -149,7 +154,7 @@ def solve_fault_dofs(  # noqa: PLR0913
                 lam_step = 1.0
                 x = x - dx
         iters += it
-        new_lam, again = MULTIPLIER.augment_ti(k, x, extra, lam, aug, HNN, par_k, ipar_k, L)
+        new_lam, again = MULTIPLIER.augment_ti(x, extra, lam, aug, HNN, par_k, ipar_k, L)
         lam = new_lam
         if again == 1:
             aug += 1
@@ -210,30 +215,29 @@ def fault_rows(xs, g, HNN):
 
 
 @ti.func
-def accumulate(k, extra, iters, converged, uout, stats: ti.template(), hist: ti.template(),
-               acc):
+def accumulate(extra, iters, converged, uout, stats: ti.template(), hist: ti.template(), acc):
     """The engine's counts (Newton: always) and, over the recorded window (acc = 1), the
-    output DOFs' range and every fault's counts."""
-    stats[k, S.all_steps] += 1.0
-    stats[k, S.newton_iters] += ti.cast(iters, F64)
+    output DOFs' range and every fault's counts; stats, hist: the variant's rows (locals)."""
+    stats[S.all_steps] += 1.0
+    stats[S.newton_iters] += ti.cast(iters, F64)
     if converged == 0:
-        stats[k, S.newton_fail] += 1.0
-    stats[k, S.newton_max_it] = ti.max(stats[k, S.newton_max_it], ti.cast(iters, F64))
+        stats[S.newton_fail] += 1.0
+    stats[S.newton_max_it] = ti.max(stats[S.newton_max_it], ti.cast(iters, F64))
     if acc == 1:
-        stats[k, S.steps] += 1.0
+        stats[S.steps] += 1.0
         for f in ti.static(FAULTS):
-            f.accumulate_ti(k, extra, stats, hist, L)
+            f.accumulate_ti(extra, stats, hist, L)
         for c in ti.static(range(L.N_OUT)):
             val = uout[L.Q_OUT[c]]
-            stats[k, S.min + c] = ti.min(stats[k, S.min + c], val)
-            stats[k, S.max + c] = ti.max(stats[k, S.max + c], val)
+            stats[S.min + c] = ti.min(stats[S.min + c], val)
+            stats[S.max + c] = ti.max(stats[S.max + c], val)
 
 
 @ti.func
-def carry(k, extra, lam: F64, hist: ti.template()):
-    """Each fault's history for the next step."""
+def carry(extra, lam: F64, hist: ti.template()):
+    """Each fault's history for the next step (hist: the variant's row)."""
     for f in ti.static(FAULTS):
-        f.carry_ti(k, extra, lam, hist, L)
+        f.carry_ti(extra, lam, hist, L)
 
 
 @ti.func
@@ -297,6 +301,10 @@ def advance(  # noqa: PLR0913
     # there at every iteration: from registers and the stack, not through the arrays)
     par_k = ti.Vector([par[k, c] for c in ti.static(range(P.n))], dt=F64)
     ipar_k = ti.Vector([ipar[k, c] for c in ti.static(range(IP.n))], dt=ti.i32)
+    # and its rows of hist and stats, which every step reads and writes, written back at
+    # the end (constant indices: nothing here writes them at run-time ones)
+    hist_k = ti.Vector([hist[k, c] for c in ti.static(range(L.HIST.n))], dt=F64)
+    stats_k = ti.Vector([stats[k, c] for c in ti.static(range(S.n))], dt=F64)
     rev = 0
     while rev < revs:
         s = 0
@@ -319,19 +327,19 @@ def advance(  # noqa: PLR0913
             c0 = c1
             s0 = s1
             x, g, extra, lam, converged, iters = solve_fault_dofs(
-                k, xs, xo, vo, fp, HNN, par_k, ipar_k, hist)
+                xs, xo, vo, fp, HNN, par_k, ipar_k, hist_k)
             q, qd = correct(op, ub, g, q, qd, dvdx, Hc)
             xn = fault_rows(xs, g, HNN)  # = q[0:3], the same operations
             vo = dvdx * (xn - xo) - vo  # = qd[0:3]
             xo = xn
             uout = ti.Vector([xn[0], xn[1], xn[2], q[3], q[4]], dt=F64)
             fp = g
-            accumulate(k, extra, iters, converged, uout, stats, hist, acc)
-            carry(k, extra, lam, hist)
+            accumulate(extra, iters, converged, uout, stats_k, hist_k, acc)
+            carry(extra, lam, hist_k)
             if slot >= 0 and (s + 1) % decim == 0:
                 record((s + 1) // decim - 1, uout, extra, rec, slot)
             if diverged(x, par_k[P.div_limit]) == 1:
-                stats[k, S.diverged] = 1.0
+                stats_k[S.diverged] = 1.0
                 ipar[k, IP.active] = 0
                 s = steps
                 rev = revs
@@ -342,6 +350,10 @@ def advance(  # noqa: PLR0913
         v[k, i] = qd[i]
     for m in range(L.N_NL):
         fnl[k, m] = fp[m]
+    for c in ti.static(range(L.HIST.n)):
+        hist[k, c] = hist_k[c]
+    for c in ti.static(range(S.n)):
+        stats[k, c] = stats_k[c]
 
 
 @ti.func

@@ -13,11 +13,12 @@ their Taichi twins, and what the engine needs to carry it:
   ``start_history(hist, u, lay)``: its history at the start;
 - the step's force on the fault DOFs q[0:3], added to g (the impulse term of
   ``kernels.newmark``) and its Jacobian J, with its extras: ``located_ti`` / ``endpoint_ti``
-  (Taichi, one variant k: its ``par`` and ``ipar`` are its rows, local vectors read once per
-  launch, so a parameter is ``par[lay.PAR.name]``; ``hist`` is the batch's array) and
-  ``located_np`` / ``endpoint_np`` (NumPy, a group of variants);
+  (Taichi, one variant) and ``located_np`` / ``endpoint_np`` (NumPy, a group of variants);
 - after the step: ``accumulate_ti`` / ``accumulate_np`` (its window counts) and
   ``carry_ti`` / ``carry_np`` (its history);
+- the Taichi functions see one variant: ``par``, ``ipar``, ``hist`` and ``stats`` are its
+  rows, local vectors that the kernel reads once per launch and writes back at its end, so
+  a parameter is ``par[lay.PAR.name]`` and a count ``stats[lay.STATS.name]``;
 - ``results(stats, batch, table, lay)``: its columns of the results table.
 
 ``lay`` is ``kernels.layout`` itself, passed in (so a fault module imports no layout and

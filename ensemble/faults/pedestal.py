@@ -289,7 +289,7 @@ def start_history(hist, u, lay) -> None:
 
 @ti.func
 # Many arguments on purpose: Taichi functions take their arrays one by one.
-def located_ti(k, x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa: PLR0913
+def located_ti(x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa: PLR0913
                ipar: ti.template(), hist: ti.template(), lay: ti.template()):
     """Adds 2 x the step's mean base force along y_p(xo) -> y_p(x) (``pedestal_step_force``)
     to g and its derivative to J."""
@@ -306,7 +306,7 @@ def located_ti(k, x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # no
 
 @ti.func
 # Many arguments on purpose: Taichi functions take their arrays one by one.
-def endpoint_ti(k, x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa: PLR0913
+def endpoint_ti(x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa: PLR0913
                 ipar: ti.template(), hist: ti.template(), lay: ti.template()):
     """Adds the base force at the step's end (damping branch of the step's start) to g and
     its derivative, the damping's included, to J."""
@@ -323,17 +323,17 @@ def endpoint_ti(k, x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # n
 
 
 @ti.func
-def accumulate_ti(k, extra, stats: ti.template(), hist: ti.template(), lay: ti.template()):
+def accumulate_ti(extra, stats: ti.template(), hist: ti.template(), lay: ti.template()):
     """Window counts: lifted steps, and landings (lifted before, pressed now)."""
     if extra[lay.EXTRA.lifted] > 0.5:
-        stats[k, lay.STATS.lift] += 1.0
-    elif hist[k, lay.HIST.lifted] > 0.5:
-        stats[k, lay.STATS.base_contacts] += 1.0
+        stats[lay.STATS.lift] += 1.0
+    elif hist[lay.HIST.lifted] > 0.5:
+        stats[lay.STATS.base_contacts] += 1.0
 
 
 @ti.func
-def carry_ti(k, extra, lam: ti.f64, hist: ti.template(), lay: ti.template()):
-    hist[k, lay.HIST.lifted] = extra[lay.EXTRA.lifted]
+def carry_ti(extra, lam: ti.f64, hist: ti.template(), lay: ti.template()):
+    hist[lay.HIST.lifted] = extra[lay.EXTRA.lifted]
 
 
 # Many arguments on purpose: the same inputs as located_ti, for a group of variants.

@@ -375,9 +375,9 @@ def _add_rub(on_z, gn, gt, jnn, jtn, jtt, g: ti.template(), J: ti.template()):  
 
 
 @ti.func
-def _step_means_ti(xn0: ti.f64, xn1: ti.f64, slip: ti.f64, k, lam: ti.f64, par: ti.template(),
+def _step_means_ti(xn0: ti.f64, xn1: ti.f64, slip: ti.f64, lam: ti.f64, par: ti.template(),
                    hist: ti.template(), lay: ti.template()):
-    return rub_step_force_ti(xn0, xn1, slip, hist[k, lay.HIST.f_t], lam,
+    return rub_step_force_ti(xn0, xn1, slip, hist[lay.HIST.f_t], lam,
                              par[lay.PAR.stop], par[lay.PAR.eps_n],
                              par[lay.PAR.eps_t], par[lay.PAR.c_rub],
                              par[lay.PAR.mu], par[lay.PAR.dt])
@@ -385,7 +385,7 @@ def _step_means_ti(xn0: ti.f64, xn1: ti.f64, slip: ti.f64, k, lam: ti.f64, par: 
 
 @ti.func
 # Many arguments on purpose: Taichi functions take their arrays one by one.
-def located_ti(k, x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa: PLR0913
+def located_ti(x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa: PLR0913
                ipar: ti.template(), hist: ti.template(), lay: ti.template()):
     """Adds 2 x the step's mean rub force along xo -> x to g (+sg F_N on the normal DOF,
     -F_T on the tangential one) and its derivative to J: analytic where no switch falls
@@ -397,14 +397,14 @@ def located_ti(k, x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # no
         xn0 = sg * _pick(on_z, xo)
         xn1 = sg * _pick(on_z, x)
         slip = _pick(not on_z, x) - _pick(not on_z, xo) + par[lay.PAR.surf]
-        r = _step_means_ti(xn0, xn1, slip, k, lam, par, hist, lay)
+        r = _step_means_ti(xn0, xn1, slip, lam, par, hist, lay)
         dfn = r[6]
         dft_n = r[7]
         dft_t = r[8]
         if r[5] > 0.5:  # a switch inside the step: forward differences
             h = 1e-8 * (ti.abs(xn1 - xn0) + ti.abs(slip)) + 1e-15
-            rn = _step_means_ti(xn0, xn1 + h, slip, k, lam, par, hist, lay)
-            rt = _step_means_ti(xn0, xn1, slip + h, k, lam, par, hist, lay)
+            rn = _step_means_ti(xn0, xn1 + h, slip, lam, par, hist, lay)
+            rt = _step_means_ti(xn0, xn1, slip + h, lam, par, hist, lay)
             dfn = (rn[0] - r[0]) / h
             dft_n = (rn[1] - r[1]) / h
             dft_t = (rt[1] - r[1]) / h
@@ -418,7 +418,7 @@ def located_ti(k, x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # no
 
 @ti.func
 # Many arguments on purpose: Taichi functions take their arrays one by one.
-def endpoint_ti(k, x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa: PLR0913
+def endpoint_ti(x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa: PLR0913
                 ipar: ti.template(), hist: ti.template(), lay: ti.template()):
     """Adds the rub force at the step's end (x, velocity 2 / dt (x - xo) - vo) to g and its
     derivative, the damping's included, to J."""
@@ -429,7 +429,7 @@ def endpoint_ti(k, x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # n
         sg = ti.cast(ipar[lay.IPAR.n_sign], ti.f64)
         slip = _pick(not on_z, x) - _pick(not on_z, xo) + par[lay.PAR.surf]
         r = rub_force_ti(sg * _pick(on_z, x), sg * _pick(on_z, xd), slip,
-                         hist[k, lay.HIST.f_t], lam,
+                         hist[lay.HIST.f_t], lam,
                          par[lay.PAR.stop], par[lay.PAR.eps_n],
                          par[lay.PAR.eps_t], par[lay.PAR.c_rub], par[lay.PAR.mu],
                          dvdx)
@@ -441,14 +441,14 @@ def endpoint_ti(k, x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # n
 
 
 @ti.func
-def passes_ti(k, ipar: ti.template(), lay: ti.template()):
-    """Augmented-Lagrangian passes of variant k (0: the pure penalty law)."""
+def passes_ti(ipar: ti.template(), lay: ti.template()):
+    """Augmented-Lagrangian passes of the variant (0: the pure penalty law)."""
     return ipar[lay.IPAR.aug]
 
 
 @ti.func
 # Many arguments on purpose: Taichi functions take their arrays one by one.
-def augment_ti(k, x, extra, lam: ti.f64, aug, HNN, par: ti.template(),  # noqa: PLR0913
+def augment_ti(x, extra, lam: ti.f64, aug, HNN, par: ti.template(),  # noqa: PLR0913
                ipar: ti.template(), lay: ti.template()):
     """After pass ``aug`` of the Newton solve: the next lambda_N and 1 if another pass is
     needed, else (lam, 0).
@@ -484,23 +484,23 @@ def release_ti(extra, lam: ti.f64, lay: ti.template()) -> ti.f64:
 
 
 @ti.func
-def accumulate_ti(k, extra, stats: ti.template(), hist: ti.template(), lay: ti.template()):
+def accumulate_ti(extra, stats: ti.template(), hist: ti.template(), lay: ti.template()):
     """Window counts: steps in contact, contact onsets (impacts), sticking steps, max F_N."""
     if extra[lay.EXTRA.state] > IN_CONTACT:
-        stats[k, lay.STATS.contact] += 1.0
-        if hist[k, lay.HIST.state] < IN_CONTACT:
-            stats[k, lay.STATS.impacts] += 1.0
+        stats[lay.STATS.contact] += 1.0
+        if hist[lay.HIST.state] < IN_CONTACT:
+            stats[lay.STATS.impacts] += 1.0
     if extra[lay.EXTRA.state] > STICK:
-        stats[k, lay.STATS.stick] += 1.0
-    stats[k, lay.STATS.f_n_max] = ti.max(stats[k, lay.STATS.f_n_max], extra[lay.EXTRA.f_n])
+        stats[lay.STATS.stick] += 1.0
+    stats[lay.STATS.f_n_max] = ti.max(stats[lay.STATS.f_n_max], extra[lay.EXTRA.f_n])
 
 
 @ti.func
-def carry_ti(k, extra, lam: ti.f64, hist: ti.template(), lay: ti.template()):
-    hist[k, lay.HIST.f_t] = extra[lay.EXTRA.f_t]
-    hist[k, lay.HIST.f_n] = extra[lay.EXTRA.f_n]
-    hist[k, lay.HIST.state] = extra[lay.EXTRA.state]
-    hist[k, lay.HIST.lam] = lam
+def carry_ti(extra, lam: ti.f64, hist: ti.template(), lay: ti.template()):
+    hist[lay.HIST.f_t] = extra[lay.EXTRA.f_t]
+    hist[lay.HIST.f_n] = extra[lay.EXTRA.f_n]
+    hist[lay.HIST.state] = extra[lay.EXTRA.state]
+    hist[lay.HIST.lam] = lam
 
 
 def _means_np(p, xn0, xn1, slip, f_t_prev, lam, P):

@@ -27,7 +27,7 @@ def start_history(hist, u, lay) -> None:
 
 
 @ti.func
-def located_ti(k, x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa: PLR0913
+def located_ti(x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa: PLR0913
                ipar: ti.template(), hist: ti.template(), lay: ti.template()):
     """2 x the mean force along the step: k_a (y0 + y1) + 2 c_a (y1 - y0) / dt."""
     q = lay.Q_PED
@@ -40,7 +40,7 @@ def located_ti(k, x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # no
 
 
 @ti.func
-def endpoint_ti(k, x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa: PLR0913
+def endpoint_ti(x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa: PLR0913
                 ipar: ti.template(), hist: ti.template(), lay: ti.template()):
     q = lay.Q_PED
     dvdx = 2.0 / par[lay.PAR.dt]
@@ -50,12 +50,12 @@ def endpoint_ti(k, x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # n
 
 
 @ti.func
-def accumulate_ti(k, extra, stats: ti.template(), hist: ti.template(), lay: ti.template()):
+def accumulate_ti(extra, stats: ti.template(), hist: ti.template(), lay: ti.template()):
     pass
 
 
 @ti.func
-def carry_ti(k, extra, lam: ti.f64, hist: ti.template(), lay: ti.template()):
+def carry_ti(extra, lam: ti.f64, hist: ti.template(), lay: ti.template()):
     pass
 
 
