@@ -26,7 +26,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from .. import __version__
-from .export import META_KEY, _atomic, _jsonable, read_parquet, write_parquet
+from .export import META_KEY, _atomic, _jsonable, dictionary_columns, read_parquet, write_parquet
 from .tables import TABLE_NAMES, Tables
 
 # Written in this order: the variants table last, as the chunk's done-marker.
@@ -127,7 +127,7 @@ def concat_parquet(paths: list[Path], out: Path, meta: dict) -> None:
     target = target.with_metadata(md)
 
     def write(tmp: Path) -> None:
-        with pq.ParquetWriter(tmp, target) as writer:
+        with pq.ParquetWriter(tmp, target, use_dictionary=dictionary_columns(target)) as writer:
             for p, n in zip(paths, rows, strict=True):
                 if not n:
                     continue
