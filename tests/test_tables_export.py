@@ -70,6 +70,12 @@ def test_parquet_round_trip_with_metadata(tables, tmp_path):
     # pyarrow alone sees the same schema and the metadata key.
     schema = pq.read_schema(path)
     assert b"rotor_ensemble" in schema.metadata and schema.field("period").type == "int64"
+    # Text columns dictionary-encoded, numbers plain (ensemble.study.export.dictionary_columns)
+    group = pq.ParquetFile(path).metadata.row_group(0)
+    encodings = {group.column(i).path_in_schema: group.column(i).encodings
+                 for i in range(group.num_columns)}
+    assert "RLE_DICTIONARY" in encodings["case"] and "RLE_DICTIONARY" in encodings["motion"]
+    assert not any("DICTIONARY" in e for e in encodings["gamma"] + encodings["pp_y23"])
 
 
 def test_csv_reads_without_type_surprises(tables, tmp_path):
