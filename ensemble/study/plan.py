@@ -32,13 +32,13 @@ from ..engine.verify import COPIES
 
 # Variant-steps per second end to end (integration, labelling, writing; every copy
 # counted) of the default settings on the 2 cores this project is measured on: the main job's
-# three studies ran at 6.7e6, 9.9e6 and 9.4e6 and atlas_gamma_kappa at 8.5e6 (2026-12-18,
-# AMD EPYC, the kernel's vectors padded to whole registers and the rotor angle tabulated;
-# 4.1e6, 6.3e6 and 6.0e6 before, on the same machine). The planned variant-steps come
-# before any settling and probe windows, so the estimate errs long for the bolt studies and
-# the atlas and short for the speed study. The estimate says which rate it used; the
-# progress bar's own rate takes over once chunks end.
-REFERENCE_RATE = 9e6
+# three studies ran at 9.6e6, 1.13e7 and 1.22e7 and atlas_gamma_kappa at 1.21e7 (2026-12-18,
+# AMD EPYC, after the kernel's registers and locals of that day; 6.7e6, 9.9e6, 9.4e6 and
+# 8.5e6 before). The planned variant-steps come before any settling and probe windows, so
+# the estimate errs long for the bolt studies and the atlas and short for the speed study.
+# The estimate says which rate it used; the progress bar's own rate takes over once chunks
+# end.
+REFERENCE_RATE = 1.1e7
 # Chunks planned and cut into tasks together (costliest first within a wave); the tables of
 # the chunks in flight are at most this many variants' worth, whatever the sweep's size.
 WAVE_VARIANTS = 16_384
