@@ -281,6 +281,8 @@ def advance(  # noqa: PLR0913
     multiplies and 7 adds a column. On this machine (2 cores, 1000 coupled variants, gamma
     0.5 ... 6) the step ran 1.10-1.14x faster for it (medians of 20 alternating launches in
     one process, by wall and by CPU time), the same bits."""
+    # (read from the arrays, not from the rows par_k, ipar_k below: the same numbers, but
+    # taking them from the rows measured 0.95x, the register allocation being what it is)
     steps = ipar[k, IP.steps]
     dvdx = 2.0 / par[k, P.dt]
     acc = ipar[k, IP.acc]

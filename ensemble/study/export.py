@@ -54,11 +54,11 @@ def _atomic(path: Path, write) -> None:
 
 
 def dictionary_columns(schema: pa.Schema) -> list[str]:
-    """The columns worth Parquet's dictionary encoding: the text ones (labels, cases). Float
+    """The columns worth Parquet's dictionary encoding: the text ones (labels, cases). Number
     columns (orbits, histories) are written plain: dictionary encoding is tried on them
-    and given up, which cost 0.31 s against 0.18 s to write the main job's 87 MB histories
-    and 0.14 s against 0.06 s to read them, for a file 4 % larger; the values read back
-    are the same."""
+    and given up. With it on every column the main job's 87 MB of speed-study histories
+    took 0.31 s to write and 0.14 s to read, against 0.18 s and 0.06 s plain, and the file
+    was 4 % larger; the values read back are the same."""
     return [f.name for f in schema
             if pa.types.is_string(f.type) or pa.types.is_large_string(f.type)
             or pa.types.is_dictionary(f.type)]

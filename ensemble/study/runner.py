@@ -47,6 +47,9 @@ TASKS_PER_WORKER = 8  # tasks per worker process, so the last ones are small
 IN_FLIGHT_PER_SLOT = 4  # tasks submitted ahead per worker slot (the rest wait here)
 
 
+_NATURAL: weakref.WeakKeyDictionary[Ensemble, dict] = weakref.WeakKeyDictionary()
+
+
 def natural_frequencies(ens: Ensemble, n: int = 3) -> tuple[float, ...]:
     """fn1..fnn (Hz) of the healthy rotor at rest, one per y/z pair, for peak names: one
     eigen-solve of the full model per engine (about 70 ms here; a worker labels many
@@ -57,8 +60,6 @@ def natural_frequencies(ens: Ensemble, n: int = 3) -> tuple[float, ...]:
         held[n] = tuple(float(x) for x in f[::2][:n])
     return held[n]
 
-
-_NATURAL: weakref.WeakKeyDictionary[Ensemble, dict] = weakref.WeakKeyDictionary()
 
 
 def _key(rotor_text: str, settings: dict, threads: int | None) -> tuple:
