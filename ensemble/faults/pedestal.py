@@ -119,21 +119,22 @@ def pedestal_step_force(y0, y1, dt, law, k_b, c_b, k_b1, c_b1, k_b2, delta_1,  #
     pieces = ((p1 - lo) * (F[0] + F[1]) + (p2 - p1) * (F[1] + F[2])
               + (hi - p2) * (F[2] + F[3]))
     F1, kt1 = _spring(y1, law, k_b, k_b1, k_b2, delta_1)
-    crossed = length > 0
-    Fk = np.where(crossed, 0.5 * pieces / np.where(crossed, length, 1.0), F1)
+    b0, b1 = _branch_index(y0, law, delta_1), _branch_index(y1, law, delta_1)
+    event = b0 != b1
+    # Within one branch the spring is linear along the path: its mean is that of the ends.
+    Fk = np.where(event, 0.5 * pieces / np.where(event, length, 1.0), 0.5 * (F[0] + F[3]))
     none = np.zeros_like(length, dtype=bool)
     c_below = _damping(none, none, law, c_b, c_b1, k_b, k_b1, k_b2, beta_s)
     c_gap = _damping(~none, none, law, c_b, c_b1, k_b, k_b1, k_b2, beta_s)
     c_above = _damping(none, ~none, law, c_b, c_b1, k_b, k_b1, k_b2, beta_s)
     dD = np.sign(y1 - y0) * ((p1 - lo) * c_below + (p2 - p1) * c_gap + (hi - p2) * c_above)
-    b0, b1 = _branch_index(y0, law, delta_1), _branch_index(y1, law, delta_1)
-    event = b0 != b1
     # d Fk_bar / d y1: k_t / 2 within a branch; (F_k(y1) - Fk_bar) / (y1 - y0) across edges.
     wide = event & (length > 1e-12 * (np.abs(y0) + np.abs(y1) + 1e-12))
     dFk = np.where(wide, (F1 - Fk) / np.where(wide, y1 - y0, 1.0), 0.5 * kt1)
     _, gap1, above1 = _branches(y1, law, delta_1)
     c1 = _damping(gap1, above1, law, c_b, c_b1, k_b, k_b1, k_b2, beta_s)
-    return PedestalStep(Fk + dD / dt, dFk + c1 / dt, loose & (y1 > 0), event)
+    rate = 1.0 / dt  # (multiplied by: a division would sit on the Newton solve's path)
+    return PedestalStep(Fk + dD * rate, dFk + c1 * rate, loose & (y1 > 0), event)
 
 
 def _branch_index(y, law, delta_1):
@@ -236,8 +237,10 @@ def pedestal_step_force_ti(  # noqa: PLR0913
     f_p2 = _spring_on_path(p2, lo, hi, f_lo, f_hi, law, k_b, k_b1, k_b2, delta_1)
     end = s_hi if y1 >= y0 else s_lo  # the spring at y1
     length = hi - lo
-    fk = end[0]
-    if length > 0.0:
+    b0 = branch_ti(y0, law, delta_1)
+    b1 = branch_ti(y1, law, delta_1)
+    fk = 0.5 * (f_lo + f_hi)  # within one branch: linear along the path
+    if b0 != b1:
         fk = 0.5 * ((p1 - lo) * (f_lo + f_p1) + (p2 - p1) * (f_p1 + f_p2)
                     + (hi - p2) * (f_p2 + f_hi)) / length
     c0 = damping_ti(0, law, k_b, c_b, k_b1, c_b1, k_b2, beta_s)
@@ -245,15 +248,14 @@ def pedestal_step_force_ti(  # noqa: PLR0913
     c2 = damping_ti(2, law, k_b, c_b, k_b1, c_b1, k_b2, beta_s)
     sgn = 1.0 if y1 > y0 else (-1.0 if y1 < y0 else 0.0)
     dd = sgn * ((p1 - lo) * c0 + (p2 - p1) * c1 + (hi - p2) * c2)
-    b0 = branch_ti(y0, law, delta_1)
-    b1 = branch_ti(y1, law, delta_1)
     dfk = 0.5 * end[1]
     if b0 != b1 and length > 1e-12 * (ti.abs(y0) + ti.abs(y1) + 1e-12):
         dfk = (end[0] - fk) / (y1 - y0)
     c_end = c1 if b1 == 1 else (c2 if b1 == 2 else c0)  # damping_ti(b1, ...)
     lifted = 1.0 if (y1 > 0.0 and law != HEALTHY) else 0.0
     event = 1.0 if b0 != b1 else 0.0
-    return ti.Vector([fk + dd / dt, dfk + c_end / dt, lifted, event], dt=ti.f64)
+    rate = 1.0 / dt
+    return ti.Vector([fk + dd * rate, dfk + c_end * rate, lifted, event], dt=ti.f64)
 
 
 # -- the pedestal in the engine (ensemble.faults) --------------------------------------------

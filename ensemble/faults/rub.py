@@ -128,7 +128,8 @@ def rub_step_force(x_n0, x_n1, slip, F_T_prev, lam, g0, eps_N, eps_T, c_rub, mu,
     the step (N; 0 unless in contact); lam: multiplier lambda_N (N); dt: step (s).
     """
     x_n0, x_n1, slip, F_T_prev = (np.asarray(a, float) for a in (x_n0, x_n1, slip, F_T_prev))
-    vbar = (x_n1 - x_n0) / dt
+    rate = 1.0 / dt  # (multiplied by: a division would sit on the Newton solve's path)
+    vbar = (x_n1 - x_n0) * rate
     e0 = lam + eps_N * (x_n0 - g0)
     e1 = lam + eps_N * (x_n1 - g0)
     de = e1 - e0
@@ -176,7 +177,7 @@ def rub_step_force(x_n0, x_n1, slip, F_T_prev, lam, g0, eps_N, eps_T, c_rub, mu,
     # a carried force clipped to it then depends on x_n1 too, beyond the analytic terms.
     event = (in0 != in1) | switch | (clipped & (c_rub != 0))
     both = in0 & in1 & ~event
-    dFN = np.where(both, 0.5 * eps_N + c_rub / dt, 0.0)
+    dFN = np.where(both, 0.5 * eps_N + c_rub * rate, 0.0)
     dFT_dxt = np.where(both & ~slide_through, -0.5 * eps_T, 0.0)
     dFT_dxn = np.where(both & slide_through, sig * mu * dFN, 0.0)
     return RubStep(F_N, F_T, np.where(contact_end, Nb, 0.0), F_T_end, state, event, dFN,
@@ -261,7 +262,8 @@ def rub_step_force_ti(  # noqa: PLR0913
         dt: ti.f64):
     """Twin of ``ensemble.faults.rub.rub_step_force`` (the located step). Returns
     [F_N_bar, F_T_bar, F_N_end, F_T_end, state, event, dFN/dxn, dFT/dxn, dFT/dxt]."""
-    vbar = (x_n1 - x_n0) / dt
+    rate = 1.0 / dt
+    vbar = (x_n1 - x_n0) * rate
     e0 = lam + eps_n * (x_n0 - g0)
     e1 = lam + eps_n * (x_n1 - g0)
     de = e1 - e0
@@ -302,7 +304,7 @@ def rub_step_force_ti(  # noqa: PLR0913
         if in0 != in1 or switch or (clipped and c_rub != 0.0):
             out[5] = 1.0
         elif in0 and in1:
-            out[6] = 0.5 * eps_n + c_rub / dt
+            out[6] = 0.5 * eps_n + c_rub * rate
             if slide_through:
                 out[7] = sig * mu * out[6]
             else:
