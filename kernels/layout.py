@@ -8,6 +8,9 @@ a Taichi function it is a compile-time constant like any Python integer.
 - ``par``: float64 (V, PAR.n), the scalars of each variant;
 - ``ipar``: int32 (V, IPAR.n), its switches and counts;
 - ``hist``: float64 (V, HIST.n), fault state carried from step to step;
+- ``fnl``: float64 (V, FNL.n), the fault forces g on q[0:3] of the last three steps
+  (``FNL.g`` the last, then ``g1``, ``g2``): the carried f_n of the endpoint treatment, and
+  the Newton solve's start (``kernels.newmark.solve_fault_dofs``);
 - ``stats``: float64 (V, STATS.n): the engine's Newton and divergence counts (always), the
   running minimum and maximum of the output DOFs and the faults' counts (over the recorded
   window, ``acc`` = 1; they restart with each window);
@@ -47,6 +50,7 @@ Q_RUB_Y, Q_RUB_Z, Q_PED, Q_BRG_Y, Q_BRG_Z = range(5)
 N_NL = 3  # the faults act on q[0:3]: the nonlinear DOFs
 Q_OUT = (Q_RUB_Y, Q_RUB_Z, Q_BRG_Y, Q_BRG_Z, Q_PED)  # output DOFs: rub, bearing, pedestal
 N_OUT = len(Q_OUT)
+FNL = Columns((("g", N_NL), ("g1", N_NL), ("g2", N_NL)))  # g_n, g_n-1, g_n-2 on q[0:3]
 
 # The engine's own columns.
 ENGINE_PAR = ("omega", "dt", "newton_tol", "div_limit")
@@ -78,3 +82,6 @@ SWITCH_ENDPOINT, SWITCH_LOCATED = 0, 1
 
 # Newton: smallest fraction of a step tried by the backtracking before a new full step
 BACKTRACK_MIN = 1e-3
+# Newton: the start (extrapolated forces) is accepted within FIRST_TOL x the tolerance only
+# (kernels.newmark.solve_fault_dofs)
+FIRST_TOL = 1e-2

@@ -21,7 +21,8 @@ fault forces' impulse over the step, written here as 2 x their mean f_bar. g is 
 Every fault of ``ensemble.faults.FAULTS`` adds its own part of g (``located_ti`` or
 ``endpoint_ti`` of its module), counts (``accumulate_ti``) and history (``carry_ti``); this
 module knows no fault by name. The fault forces act on q[0:3] only, so the implicit part is
-a 3-unknown Newton iteration on r(x) = x - u_b[0:3] + H[0:3] g(x) = 0. th_n = 2 pi n / N is
+a 3-unknown Newton iteration on r(x) = x - u_b[0:3] + H[0:3] g(x) = 0, started from g
+extrapolated from the last three steps' (``fnl``, ``solve_fault_dofs``). th_n = 2 pi n / N is
 the rotor angle at step n of a revolution of N steps (no phase drift over long runs).
 
 Taichi 1.7 may serve a load with a constant index (u[k, 0]) from before a store with a
@@ -107,14 +108,24 @@ def predict(  # noqa: PLR0913
 @ti.func
 # Many arguments on purpose: Taichi functions and kernels take their arrays one by one.
 def solve_fault_dofs(  # noqa: PLR0913
-        xs, uo, vo, fp, HNN, par_k: ti.template(), ipar_k: ti.template(),
+        xs, uo, vo, guess, HNN, par_k: ti.template(), ipar_k: ti.template(),
         hist_k: ti.template()):
     """Newton with backtracking on r(x) = x - xs + HNN g(x), repeated for the
-    augmented-Lagrangian passes of ``ensemble.faults.MULTIPLIER``. Returns x, g, the
-    extras, lambda_N, converged, iterations."""
+    augmented-Lagrangian passes of ``ensemble.faults.MULTIPLIER``, from x = xs - HNN guess.
+    Returns x, g, the extras, lambda_N, converged, iterations.
+
+    guess: g_n+1 extrapolated from the last three steps' (``advance``). The step's forces
+    vary smoothly between the laws' switches, and there the quadratic extrapolation is good
+    to O(dt^3): more steps meet the tolerance at the first evaluation (on 1000 coupled
+    variants, gamma 0.5 ... 6: 1.16 evaluations a step, against 1.61 from g_n alone).
+    The start is accepted only within FIRST_TOL x tol (``kernels.layout``): a root found
+    by a Newton step is good to rounding between the laws' switches (they are piecewise
+    linear), and a start taken within tol itself would leave up to tol (1e-12 m) of noise
+    in every step, enough that a P1 orbit's once-a-revolution points no longer repeat to
+    1e-6 of its size (``tests/test_probe_windows.py`` saw that)."""
     tol = par_k[P.newton_tol]
-    x = xs - HNN @ fp
-    g = fp
+    x = xs - HNN @ guess
+    g = guess
     extra = ti.Vector(L.EXTRA_START, dt=F64)
     lam = hist_k[L.HIST.lam]
     passes = MULTIPLIER.passes_ti(ipar_k, L)
@@ -140,7 +151,7 @@ def solve_fault_dofs(  # noqa: PLR0913
             r = x - xs + HNN @ gg
             it += 1
             rn = ti.max(ti.max(ti.abs(r[0]), ti.abs(r[1])), ti.abs(r[2]))
-            if rn <= tol:
+            if rn <= (tol if it > 1 else L.FIRST_TOL * tol):
                 converged = 1
                 break
             if rn >= rn_prev and lam_step > L.BACKTRACK_MIN:
@@ -189,6 +200,29 @@ def load_state(k, u: ti.template(), v: ti.template(), n: ti.template(), width: t
         xo[m] = u[k, m]
         vo[m] = v[k, m]
     return q, qd, xo, vo
+
+
+@ti.func
+def load_forces(k, fnl: ti.template()):
+    """Variant k's g of the last three steps (``L.FNL``: g_n, g_n-1, g_n-2), read at run-time
+    indices, as every access to u, v and fnl here."""
+    fp = ti.Vector([0.0, 0.0, 0.0], dt=F64)
+    fp1 = ti.Vector([0.0, 0.0, 0.0], dt=F64)
+    fp2 = ti.Vector([0.0, 0.0, 0.0], dt=F64)
+    for m in range(L.N_NL):
+        fp[m] = fnl[k, L.FNL.g + m]
+        fp1[m] = fnl[k, L.FNL.g1 + m]
+        fp2[m] = fnl[k, L.FNL.g2 + m]
+    return fp, fp1, fp2
+
+
+@ti.func
+def store_forces(k, fnl: ti.template(), fp, fp1, fp2):
+    """``load_forces``'s inverse, at the end of a launch."""
+    for m in range(L.N_NL):
+        fnl[k, L.FNL.g + m] = fp[m]
+        fnl[k, L.FNL.g1 + m] = fp1[m]
+        fnl[k, L.FNL.g2 + m] = fp2[m]
 
 
 @ti.func
@@ -294,9 +328,7 @@ def advance(  # noqa: PLR0913
     for a in ti.static(range(3)):
         for b in ti.static(range(3)):
             HNN[a, b] = Hc[op, b][a]
-    fp = ti.Vector([0.0, 0.0, 0.0], dt=F64)
-    for m in range(L.N_NL):  # at run-time indices, as every access to u, v and fnl here
-        fp[m] = fnl[k, m]
+    fp, fp1, fp2 = load_forces(k, fnl)
     carried = 1.0 if ipar[k, IP.switch] == L.SWITCH_ENDPOINT else 0.0
     q, qd, xo, vo = load_state(k, u, v, n, P1c.n)
     # Its rows of par and ipar in locals, for the Newton solve and the fault laws (read
@@ -329,12 +361,14 @@ def advance(  # noqa: PLR0913
             c0 = c1
             s0 = s1
             x, g, extra, lam, converged, iters = solve_fault_dofs(
-                xs, xo, vo, fp, HNN, par_k, ipar_k, hist_k)
+                xs, xo, vo, 3.0 * fp - 3.0 * fp1 + fp2, HNN, par_k, ipar_k, hist_k)
             q, qd = correct(op, ub, g, q, qd, dvdx, Hc)
             xn = fault_rows(xs, g, HNN)  # = q[0:3], the same operations
             vo = dvdx * (xn - xo) - vo  # = qd[0:3]
             xo = xn
             uout = ti.Vector([xn[0], xn[1], xn[2], q[3], q[4]], dt=F64)
+            fp2 = fp1
+            fp1 = fp
             fp = g
             accumulate(extra, iters, converged, uout, stats_k, hist_k, acc)
             carry(extra, lam, hist_k)
@@ -350,8 +384,7 @@ def advance(  # noqa: PLR0913
     for i in range(n):
         u[k, i] = q[i]
         v[k, i] = qd[i]
-    for m in range(L.N_NL):
-        fnl[k, m] = fp[m]
+    store_forces(k, fnl, fp, fp1, fp2)
     for c in ti.static(range(L.HIST.n)):
         hist[k, c] = hist_k[c]
     for c in ti.static(range(S.n)):
@@ -365,7 +398,7 @@ def renormalise_twin(k, t, ok_start, d0: F64, par: ti.template(), u: ti.template
     """Twin t of variant k pulled back to the separation d0 (``ensemble.engine.driver.
     Ensemble._renormalise_twins``, the same operations in the same order, so the same bits):
     d = sqrt(sum (u_t - u_k)^2 + sum ((v_t - v_k) / Omega)^2) over the output DOFs, and
-    u_t = u_k + (u_t - u_k) f, the same for v, the carried fault force and the faults'
+    u_t = u_k + (u_t - u_k) f, the same for v, the carried fault forces and the faults'
     TWIN_SCALED history, with f = d0 / d where both ran (ok_start) and neither diverged,
     else f = 1. Returns d (m)."""
     omega = par[k, P.omega]
@@ -386,7 +419,7 @@ def renormalise_twin(k, t, ok_start, d0: F64, par: ti.template(), u: ti.template
     for i in range(n):
         u[t, i] = u[k, i] + (u[t, i] - u[k, i]) * fac
         v[t, i] = v[k, i] + (v[t, i] - v[k, i]) * fac
-    for m in range(L.N_NL):
+    for m in range(L.FNL.n):
         fnl[t, m] = fnl[k, m] + (fnl[t, m] - fnl[k, m]) * fac
     for c in ti.static(L.TWIN_SCALED):
         hist[t, c] = hist[k, c] + (hist[t, c] - hist[k, c]) * fac

@@ -132,3 +132,23 @@ def test_device_arrays_give_the_same_bits_and_keep_the_state_there(monkeypatch):
     assert plain.histories.keys() == dev.histories.keys() and len(plain.histories) == 2
     for key, h in plain.histories.items():
         pd.testing.assert_frame_equal(h, dev.histories[key], check_exact=True)
+
+
+def test_a_state_of_the_last_force_alone_resumes_with_it_as_the_two_before(tmp_path):
+    """States written before the Newton solve started from the last three steps' forces
+    hold the last one only (N_NL columns): read back, it stands for the two before as
+    well, as a batch's start does; a state of all FNL columns reads back as written."""
+    from ensemble.engine.starts import States
+    from kernels import layout as L
+
+    rng = np.random.default_rng(3)
+    u, v, h = rng.normal(size=(2, 19)), rng.normal(size=(2, 19)), rng.normal(size=(2, 4))
+    old = rng.normal(size=(2, L.N_NL))
+    States(u, v, old, h).save(tmp_path / "old.npz")
+    back = States.load(tmp_path / "old.npz")
+    assert back.fnl.shape == (2, L.FNL.n)
+    for c in (L.FNL.g, L.FNL.g1, L.FNL.g2):
+        np.testing.assert_array_equal(back.fnl[:, c: c + L.N_NL], old)
+    full = rng.normal(size=(2, L.FNL.n))
+    States(u, v, full, h).save(tmp_path / "new.npz")
+    np.testing.assert_array_equal(States.load(tmp_path / "new.npz").fnl, full)

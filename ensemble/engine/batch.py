@@ -28,7 +28,7 @@ from .integration import (
     steps_per_revolution,
     transient_revolutions,
 )
-from .starts import random_states
+from .starts import full_forces, random_states
 from .variants import VariantError
 from .verify import start_offsets
 
@@ -213,10 +213,11 @@ def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction
     vel = np.zeros((V, n))
     fnl = np.zeros((V, L.N_NL))
     fnl[:, 2] = lin.k_base * lin.q_static[L.Q_PED]  # pressed by gravity (or zero)
+    fnl = full_forces(fnl)  # (and the same force the two steps before)
     h0 = None
     if initial is not None:
         u += initial.u - lin.q_static
-        vel, fnl, h0 = initial.v.copy(), initial.fnl.copy(), initial.hist
+        vel, fnl, h0 = initial.v.copy(), full_forces(initial.fnl), initial.hist
     rand = random_states(table, lin, omega)
     if rand is not None:
         u += rand[:, 0]
@@ -244,8 +245,8 @@ def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction
     else:
         for f in FAULTS:
             f.start_history(hist, u, L)
-    u_pad, v_pad, fnl_pad = padded(Vt, n), padded(Vt, n), padded(Vt, L.N_NL)
-    u_pad[:, :n], v_pad[:, :n], fnl_pad[:, :L.N_NL] = u, vel, fnl
+    u_pad, v_pad, fnl_pad = padded(Vt, n), padded(Vt, n), padded(Vt, L.FNL.n)
+    u_pad[:, :n], v_pad[:, :n], fnl_pad[:, :L.FNL.n] = u, vel, fnl
     n_rec = max(int(record.sum()), 1)
     return Batch(par=np.ascontiguousarray(par), ipar=np.ascontiguousarray(ipar), ops=ops,
                  u=u_pad, v=v_pad, fnl=fnl_pad, hist=hist,

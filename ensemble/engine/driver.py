@@ -245,7 +245,7 @@ class Ensemble:
             self._start_columns(res.table, batch)
         n, V = self.linear.M.shape[0], len(table)
         final = States(batch.u[:V, :n].copy(), batch.v[:V, :n].copy(),
-                       batch.fnl[:V, :L.N_NL].copy(), batch.hist[:V, :L.HIST.n].copy())
+                       batch.fnl[:V, :L.FNL.n].copy(), batch.hist[:V, :L.HIST.n].copy())
         res = verify.split(res) if s.verify else res
         res.final = final
         return res

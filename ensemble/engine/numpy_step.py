@@ -69,7 +69,7 @@ def _newton(forces, p, ip, h, lam, xs, uo, vo, HNN, x, f, live):  # noqa: PLR091
         r = x[t] - xs[t] + np.einsum("kab,kb->ka", HNN[t], ft)
         iters[t] += 1
         rn = np.max(np.abs(r), axis=1)
-        ok = rn <= tol[t]
+        ok = rn <= np.where(iters[t] > 1, 1.0, L.FIRST_TOL) * tol[t]  # (the kernel's)
         converged[t[ok]] = True
         back = ~ok & (rn >= rn_prev[t]) & (lam_step[t] > BACKTRACK_MIN)
         tb = t[back]
@@ -94,7 +94,8 @@ def _advance(b, idx, steps, located):
     dvdx = (2.0 / p[:, P.dt])[:, None]
     HNN = H[:, :3, :]
     n = P1.shape[1]
-    u, v, fp = b.u[idx, :n], b.v[idx, :n], b.fnl[idx, :L.N_NL]
+    u, v = b.u[idx, :n], b.v[idx, :n]
+    fp, fp1, fp2 = (b.fnl[idx, c: c + L.N_NL] for c in (L.FNL.g, L.FNL.g1, L.FNL.g2))
     live = np.ones(len(idx), dtype=bool)
     forces = _forces(located)
     for s in range(steps):
@@ -105,12 +106,15 @@ def _advance(b, idx, steps, located):
         if not located:  # the trapezoid f_n + f_n+1: f_n is known
             ustar = ustar - np.einsum("kim,km->ki", H, fp)
         xs = ustar[:, :3]
+        guess = 3.0 * fp - 3.0 * fp1 + fp2  # the kernel's start (solve_fault_dofs)
         x, f, extra, iters, converged = _newton(
             forces, p, ip, b.hist[idx], b.hist[idx, L.HIST.lam], xs, u[:, :3],
-            v[:, :3], HNN, xs - np.einsum("kab,kb->ka", HNN, fp), fp.copy(), live)
+            v[:, :3], HNN, xs - np.einsum("kab,kb->ka", HNN, guess), fp.copy(), live)
         unew = ustar - np.einsum("kim,km->ki", H, f)
         v = np.where(live[:, None], dvdx * (unew - u) - v, v)
         u = np.where(live[:, None], unew, u)
+        fp2 = np.where(live[:, None], fp1, fp2)
+        fp1 = np.where(live[:, None], fp, fp1)
         fp = np.where(live[:, None], f, fp)
         _bookkeeping(b, idx, live, extra, iters, converged, u, s)
         lim = p[:, P.div_limit]
@@ -119,7 +123,9 @@ def _advance(b, idx, steps, located):
             b.stats[idx[bad], S.diverged] = 1.0
             b.ipar[idx[bad], IP.active] = 0
             live &= ~bad
-    b.u[idx, :n], b.v[idx, :n], b.fnl[idx, :L.N_NL] = u, v, fp
+    b.u[idx, :n], b.v[idx, :n] = u, v
+    for c, f in zip((L.FNL.g, L.FNL.g1, L.FNL.g2), (fp, fp1, fp2), strict=True):
+        b.fnl[idx, c: c + L.N_NL] = f
 
 
 def _bookkeeping(b, idx, live, extra, iters, converged, u, s):

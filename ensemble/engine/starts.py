@@ -26,12 +26,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from kernels import layout as L
+
 DEFAULT_BOX = 1.0
 
 
 @dataclass
 class States:
-    """States of V rows: u, v (V, n); fnl (V, N_NL); hist (V, N_HIST)."""
+    """States of V rows: u, v (V, n); fnl (V, FNL.n: ``kernels.layout``); hist (V, N_HIST)."""
 
     u: np.ndarray
     v: np.ndarray
@@ -56,7 +58,14 @@ class States:
     @classmethod
     def load(cls, path) -> States:
         with np.load(path) as z:
-            return cls(z["u"], z["v"], z["fnl"], z["hist"])
+            return cls(z["u"], z["v"], full_forces(z["fnl"]), z["hist"])
+
+
+def full_forces(fnl: np.ndarray) -> np.ndarray:
+    """The carried fault forces with all of FNL's columns: a state of the last step's force
+    alone (N_NL columns, as states were written before the solve started from the last
+    three) takes it for the two before as well."""
+    return np.tile(fnl, (1, 3)) if fnl.shape[1] == L.N_NL else fnl
 
 
 def linear_amplitudes(lin, omega: np.ndarray, unbalance_scale: np.ndarray) -> np.ndarray:
