@@ -116,13 +116,14 @@ def solve_fault_dofs(  # noqa: PLR0913
 
     guess: g_n+1 extrapolated from the last three steps' (``advance``). The step's forces
     vary smoothly between the laws' switches, and there the quadratic extrapolation is good
-    to O(dt^3): more steps meet the tolerance at the first evaluation (on 1000 coupled
-    variants, gamma 0.5 ... 6: 1.16 evaluations a step, against 1.61 from g_n alone).
-    The start is accepted only within FIRST_TOL x tol (``kernels.layout``): a root found
-    by a Newton step is good to rounding between the laws' switches (they are piecewise
-    linear), and a start taken within tol itself would leave up to tol (1e-12 m) of noise
-    in every step, enough that a P1 orbit's once-a-revolution points no longer repeat to
-    1e-6 of its size (``tests/test_probe_windows.py`` saw that)."""
+    to O(dt^3): more steps end at the first evaluation (on 1000 coupled variants, gamma
+    0.5 ... 6: 1.26 evaluations a step, against 1.61 from g_n alone, 1.16 if the start
+    were taken within tol itself). The start is accepted only within FIRST_TOL x tol
+    (``kernels.layout``): a root found by a Newton step is good to rounding between the
+    laws' switches (they are piecewise linear), and a start taken within tol itself would
+    leave up to tol (1e-12 m) of noise in every step, enough that a P1 orbit's
+    once-a-revolution points no longer repeat to 1e-6 of its size
+    (``tests/test_probe_windows.py`` saw that)."""
     tol = par_k[P.newton_tol]
     x = xs - HNN @ guess
     g = guess
