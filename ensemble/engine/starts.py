@@ -65,7 +65,7 @@ def full_forces(fnl: np.ndarray) -> np.ndarray:
     """The carried fault forces with all of FNL's columns: a state of the last step's force
     alone (N_NL columns, as states were written before the solve started from the last
     three) takes it for the two before as well."""
-    return np.tile(fnl, (1, 3)) if fnl.shape[1] == L.N_NL else fnl
+    return np.tile(fnl, (1, L.FNL.n // L.N_NL)) if fnl.shape[1] == L.N_NL else fnl
 
 
 def linear_amplitudes(lin, omega: np.ndarray, unbalance_scale: np.ndarray) -> np.ndarray:

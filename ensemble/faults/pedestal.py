@@ -227,20 +227,21 @@ def pedestal_step_force_ti(  # noqa: PLR0913
     if law != HEALTHY:
         p1 = ti.min(ti.max(0.0, lo), hi)
         p2 = ti.min(ti.max(delta_1, lo), hi)
-    # The spring at the ends; at p1 and p2 only where they lie inside the path (else they
-    # are an end, and its value is taken: the same function of the same number)
+    # The spring at the ends; at p1 and p2 only where the step crosses an edge, and there
+    # only where they lie inside the path (else they are an end, and its value is taken:
+    # the same function of the same number)
     s_lo = spring_ti(lo, law, k_b, k_b1, k_b2, delta_1)
     s_hi = spring_ti(hi, law, k_b, k_b1, k_b2, delta_1)
     f_lo = s_lo[0]
     f_hi = s_hi[0]
-    f_p1 = _spring_on_path(p1, lo, hi, f_lo, f_hi, law, k_b, k_b1, k_b2, delta_1)
-    f_p2 = _spring_on_path(p2, lo, hi, f_lo, f_hi, law, k_b, k_b1, k_b2, delta_1)
     end = s_hi if y1 >= y0 else s_lo  # the spring at y1
     length = hi - lo
     b0 = branch_ti(y0, law, delta_1)
     b1 = branch_ti(y1, law, delta_1)
     fk = 0.5 * (f_lo + f_hi)  # within one branch: linear along the path
     if b0 != b1:
+        f_p1 = _spring_on_path(p1, lo, hi, f_lo, f_hi, law, k_b, k_b1, k_b2, delta_1)
+        f_p2 = _spring_on_path(p2, lo, hi, f_lo, f_hi, law, k_b, k_b1, k_b2, delta_1)
         fk = 0.5 * ((p1 - lo) * (f_lo + f_p1) + (p2 - p1) * (f_p1 + f_p2)
                     + (hi - p2) * (f_p2 + f_hi)) / length
     c0 = damping_ti(0, law, k_b, c_b, k_b1, c_b1, k_b2, beta_s)

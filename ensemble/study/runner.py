@@ -61,7 +61,6 @@ def natural_frequencies(ens: Ensemble, n: int = 3) -> tuple[float, ...]:
     return held[n]
 
 
-
 def _key(rotor_text: str, settings: dict, threads: int | None) -> tuple:
     return (rotor_text, tuple(sorted(settings.items())), threads)
 
