@@ -107,3 +107,29 @@ def test_fit_1x_amplitude_and_phase():
                                                                  abs=1e-10)
     with pytest.raises(ValueError):
         fit_1x(np.ones(10), DT, OMEGA)  # shorter than one revolution
+
+
+def test_local_maxima_are_scipys_find_peaks():
+    # The NumPy peak finder must pick exactly scipy.signal.find_peaks(height, distance)'s
+    # indices: on noise, on coarsely quantised records (plateaus, and ties that the distance
+    # rule breaks by np.argsort's order), with NaN, and on a real spectrum.
+    from scipy.signal import find_peaks
+
+    from ensemble.analysis.spectrum import local_maxima
+
+    rng = np.random.default_rng(7)
+    cases = [rng.normal(size=n) for n in (0, 1, 2, 3, 5, 50, 2049)]
+    cases += [np.round(rng.normal(size=400) * q) for q in (1.0, 2.0, 4.0)]
+    cases += [np.repeat(rng.integers(0, 3, 60), rng.integers(1, 4, 60)).astype(float)]
+    nan = rng.normal(size=300)
+    nan[rng.integers(0, 300, 20)] = np.nan
+    cases.append(nan)
+    _, x = harmonic_sum(40)
+    cases.append(amplitude_spectrum(x + 1e-3 * rng.normal(size=x.size), DT).amplitude)
+    for x in cases:
+        for height in (-np.inf, 0.0, 0.5, np.nanmax(x) * 1e-3 if x.size else 0.0):
+            for distance in (1, 2, 3, 5):
+                want, _ = find_peaks(x, height=height, distance=distance)
+                got = local_maxima(x, height, distance)
+                np.testing.assert_array_equal(got, want, err_msg=f"{x.size} {height} {distance}")
+

@@ -101,6 +101,50 @@ def refine_peak(amp: np.ndarray, k: int) -> tuple[float, float]:
     return k + s * delta, float(amp[k] * (1.0 - delta**2) / np.sinc(delta))
 
 
+def local_maxima(x: np.ndarray, height: float, distance: int) -> np.ndarray:
+    """Indices of the local maxima of x with x >= height, none within ``distance`` bins of
+    a higher one kept before it: scipy.signal.find_peaks(x, height=height,
+    distance=distance), the same indices (``tests/test_spectrum.py`` compares them), in
+    NumPy (scipy.signal takes about a second to import, in every worker process).
+
+    A maximum is a run of equal samples, neither the first nor the last run, above both
+    neighbouring runs, at the run's middle sample (the left one of two). The distance rule
+    keeps the highest first (ties in ``np.argsort``'s order, as scipy's) and drops every
+    other maximum closer than ``distance``; only maxima with a neighbour that close take
+    part in it."""
+    x = np.asarray(x, dtype=np.float64)
+    if x.size < 3:
+        return np.zeros(0, dtype=np.intp)
+    start = np.flatnonzero(np.concatenate(([True], x[1:] != x[:-1])))
+    end = np.concatenate((start[1:] - 1, [x.size - 1]))
+    v = x[start]
+    inner = np.flatnonzero((v[1:-1] > v[:-2]) & (v[1:-1] > v[2:])) + 1
+    peaks = (start[inner] + end[inner]) // 2
+    peaks = peaks[x[peaks] >= height]
+    if peaks.size < 2:
+        return peaks
+    close = np.diff(peaks) < distance
+    if not close.any():
+        return peaks
+    keep = np.ones(peaks.size, dtype=bool)
+    near = np.zeros(peaks.size, dtype=bool)
+    near[:-1] |= close
+    near[1:] |= close
+    order = np.argsort(x[peaks])[::-1]
+    for j in order[near[order]]:
+        if not keep[j]:
+            continue
+        k = j - 1
+        while k >= 0 and peaks[j] - peaks[k] < distance:
+            keep[k] = False
+            k -= 1
+        k = j + 1
+        while k < peaks.size and peaks[k] - peaks[j] < distance:
+            keep[k] = False
+            k += 1
+    return peaks[keep]
+
+
 def name_frequency(
     freq_hz: float,
     f_run: float,
@@ -161,13 +205,8 @@ def spectrum_peaks(  # noqa: PLR0913
     cols = ["freq_hz", "amplitude", "order", "label", "target_hz", "snr"]
     if amp.max() <= 0.0:
         return pd.DataFrame(columns=cols)
-    # Imported here: scipy.signal takes about a second to import, and a process that plans,
-    # refuses or only integrates (the run command's parent, a worker before its first
-    # labelling) never calls this.
-    from scipy.signal import find_peaks
-
     floor = local_floor(amp)
-    idx, _ = find_peaks(amp, height=rel_height * amp.max(), distance=3)
+    idx = local_maxima(amp, rel_height * amp.max(), 3)
     rows = []
     for k in idx:
         snr = amp[k] / floor[k] if floor[k] > 0 else np.inf
