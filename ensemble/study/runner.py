@@ -162,12 +162,48 @@ def shared_pool():
             pool[1].shutdown(cancel_futures=True)
 
 
+def start_method() -> str:
+    """How worker processes start: ``"fork"`` (a copy of this process, its imports and the
+    rotor's reduction already made: about 1.3 s less per worker here) on Linux while this
+    process has no Taichi runtime and no thread but the main one; else ``"spawn"`` (a
+    fresh interpreter). A Taichi runtime does not survive a fork (its threads stay behind),
+    nor does a lock another thread holds at that instant."""
+    import sys
+    import threading
+
+    if not sys.platform.startswith("linux") or threading.active_count() > 1:
+        return "spawn"
+    from kernels.runtime import current_arch
+
+    if current_arch() is not None or "taichi" in sys.modules and _taichi_running():
+        return "spawn"
+    return "fork"
+
+
+def _taichi_running() -> bool:
+    """A Taichi runtime made in this process other than by ``kernels.runtime``."""
+    from taichi.lang import impl
+
+    return impl.get_runtime().prog is not None
+
+
+def _worker_start(parent: int, forked: bool) -> None:
+    """In a worker process: end with the run that started it (``_exit_with_parent``) and,
+    if forked, put BLAS on one thread (a spawned worker reads that from the environment,
+    ``_one_blas_thread``; a forked one has its parent's BLAS loaded already)."""
+    if forked:
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(limits=1)
+    _exit_with_parent(parent)
+
+
 def process_pool(n_workers: int) -> ProcessPoolExecutor:
-    """Worker processes started fresh (spawn: no Taichi runtime inherited), each ending
-    itself when this process is gone (``_exit_with_parent``)."""
+    """Worker processes (``start_method``), each ending itself when this process is gone."""
+    method = start_method()
     return ProcessPoolExecutor(
-        max_workers=n_workers, mp_context=multiprocessing.get_context("spawn"),
-        initializer=_exit_with_parent, initargs=(os.getpid(),))
+        max_workers=n_workers, mp_context=multiprocessing.get_context(method),
+        initializer=_worker_start, initargs=(os.getpid(), method == "fork"))
 
 
 @contextmanager
@@ -444,9 +480,12 @@ class Progress:
                  variants_done: float, show: bool, name: str):
         from tqdm import tqdm
 
+        class Bar(tqdm):
+            monitor_interval = 0  # no monitor thread: worker processes may be forked after
+
         fmt = "{desc} variants: {percentage:3.0f}% of the work|{bar}| [{elapsed}<{remaining}]"
         self.name, self.variants, self.done = name, variants, float(variants_done)
-        self.bar = tqdm(total=max(work, 1.0), initial=work_done, disable=not show,
+        self.bar = Bar(total=max(work, 1.0), initial=work_done, disable=not show,
                         desc=f"{name}: {self.done:.0f}/{variants}",
                         smoothing=0.1, mininterval=1.0, bar_format=fmt)
         self.advance(0.0, 0.0)
