@@ -169,3 +169,39 @@ def test_sweeps_in_a_shared_pool_use_one_set_of_workers(tmp_path):
     for a, b in zip(alone, shared, strict=True):
         pd.testing.assert_frame_equal(a.variants, b.variants)
         pd.testing.assert_frame_equal(a.poincare, b.poincare)
+
+
+def _cmdline(pid: int) -> bytes:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return b""
+
+
+def test_forked_workers_give_the_tables_of_one_process(tmp_path):
+    """A run's process without a Taichi runtime forks its workers (with one, it spawns
+    them): the CLI's workers are copies of it, not fresh interpreters, and its tables are
+    those of the same sweep run in one process."""
+    from ensemble.study.runner import run_sweep
+    from ensemble.study.sweep import load_sweep
+
+    code = ("from ensemble.study.runner import start_method; print(start_method()); "
+            "from kernels.runtime import ensure_init; ensure_init('cpu', 1); "
+            "print(start_method())")
+    said = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120).stdout.split()
+    assert [w for w in said if w in ("fork", "spawn")] == ["fork", "spawn"]
+    sweep = _write(tmp_path)
+    proc = _cli("run", str(sweep), "--out", str(tmp_path / "cli"), "--quiet", "--no-report")
+    seen: dict[int, bytes] = {}
+    while proc.poll() is None:
+        for w in _children(proc.pid):
+            seen[w] = seen.get(w) or _cmdline(w)
+        time.sleep(0.05)
+    assert proc.returncode == 0, proc.stdout.read()
+    workers = [c for c in seen.values() if c]
+    assert workers and all(b"spawn_main" not in c and b"ensemble.cli" in c for c in workers)
+    alone, _ = run_sweep(load_sweep(str(sweep)), tmp_path / "alone", progress=False, workers=1)
+    forked = load_run(tmp_path / "cli")
+    for name in ("variants", "poincare", "peaks"):
+        pd.testing.assert_frame_equal(getattr(alone, name), getattr(forked, name))
