@@ -14,8 +14,8 @@ The last line reads ``RESULT variant_steps_per_s=<x> numpy_ratio=<y>
 study_variant_steps_per_s=<z>``: x and y for 1000 coupled variants with gamma spread over
 0.5 ... 6 (Taichi, the median of three revolutions, and Taichi against NumPy on the same
 batch), z for the source's speed
-study run end to end (``paper_speed``: twins and verification copies counted, labelling and
-writing included).
+study run end to end as ``rotor-ensemble run`` runs it, in a fresh process (``paper_speed``:
+twins and verification copies counted, labelling and writing included).
 """
 
 from __future__ import annotations
@@ -157,18 +157,31 @@ def spread_batch(ens: Ensemble, step, quick: bool, repeats: int = 3) -> tuple[fl
 
 def study_rate(threads) -> float:
     """The source's speed study (paper_speed: 36 variants, each with its twin and two
-    verification copies) run end to end in this process, labelling and writing included:
-    variant-steps of every integrated copy per second of wall time."""
+    verification copies) run end to end as ``rotor-ensemble run`` runs it, labelling and
+    writing included: ``run_sweep`` in a fresh process (this one holds a Taichi runtime, so
+    its worker processes would be spawned, not forked: ``ensemble.study.runner.
+    start_method``); variant-steps of every integrated copy per second of its wall time."""
+    import json
+    import subprocess
     import tempfile
 
-    from ensemble.study.runner import run_sweep
-    from ensemble.study.sweep import load_sweep
-
+    code = ("import json, sys\n"
+            "from ensemble.study.runner import run_sweep\n"
+            "from ensemble.study.sweep import load_sweep\n"
+            "_, s = run_sweep(load_sweep('paper_speed'), sys.argv[1], progress=False,\n"
+            "                 threads=json.loads(sys.argv[2]))\n"
+            "print('SUMMARY', json.dumps({k: s[k] for k in ('variant_steps', 'wall_s')}))\n")
+    root = os.path.join(os.path.dirname(__file__), "..")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        p for p in (os.path.abspath(root), os.environ.get("PYTHONPATH")) if p)}
     with tempfile.TemporaryDirectory() as out:
-        _, s = run_sweep(load_sweep("paper_speed"), out, progress=False, threads=threads)
+        run = subprocess.run([sys.executable, "-c", code, out, json.dumps(threads)],
+                             capture_output=True, text=True, env=env, check=True)
+    s = json.loads(run.stdout.rsplit("SUMMARY", 1)[1])
+    rate = s["variant_steps"] / s["wall_s"]
     print(f"speed study end to end: {s['variant_steps']:.3g} variant-steps in {s['wall_s']:.1f} s:"
-          f" {s['variant_steps_per_s']:.3e} variant-steps/s", flush=True)
-    return float(s["variant_steps_per_s"])
+          f" {rate:.3e} variant-steps/s", flush=True)
+    return float(rate)
 
 
 if __name__ == "__main__":
