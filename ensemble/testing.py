@@ -262,7 +262,7 @@ def step_oscillator(system, dt: float, t_end: float, switching: str = "located")
     else:  # lifted and at rest, in equilibrium with the lifted spring
         b.u[0, 2] = system.lift
         b.hist[0, L.HIST.lifted] = 1.0
-        for g in (L.FNL.g, L.FNL.g1, L.FNL.g2):  # the last steps' base force
+        for g in L.FNL_STEPS:  # the last steps' base force
             b.fnl[0, g + 2] = system.k_b1 * system.lift * (1.0 if switching == "endpoint"
                                                            else 2.0)
     b.ipar[:, L.IPAR.acc] = 1

@@ -51,6 +51,7 @@ N_NL = 3  # the faults act on q[0:3]: the nonlinear DOFs
 Q_OUT = (Q_RUB_Y, Q_RUB_Z, Q_BRG_Y, Q_BRG_Z, Q_PED)  # output DOFs: rub, bearing, pedestal
 N_OUT = len(Q_OUT)
 FNL = Columns((("g", N_NL), ("g1", N_NL), ("g2", N_NL)))  # g_n, g_n-1, g_n-2 on q[0:3]
+FNL_STEPS = (FNL.g, FNL.g1, FNL.g2)  # first columns of g_n, g_n-1, g_n-2
 
 # The engine's own columns.
 ENGINE_PAR = ("omega", "dt", "newton_tol", "div_limit")

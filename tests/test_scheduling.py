@@ -147,7 +147,7 @@ def test_a_state_of_the_last_force_alone_resumes_with_it_as_the_two_before(tmp_p
     States(u, v, old, h).save(tmp_path / "old.npz")
     back = States.load(tmp_path / "old.npz")
     assert back.fnl.shape == (2, L.FNL.n)
-    for c in (L.FNL.g, L.FNL.g1, L.FNL.g2):
+    for c in L.FNL_STEPS:
         np.testing.assert_array_equal(back.fnl[:, c: c + L.N_NL], old)
     full = rng.normal(size=(2, L.FNL.n))
     States(u, v, full, h).save(tmp_path / "new.npz")

@@ -95,7 +95,7 @@ def _advance(b, idx, steps, located):
     HNN = H[:, :3, :]
     n = P1.shape[1]
     u, v = b.u[idx, :n], b.v[idx, :n]
-    fp, fp1, fp2 = (b.fnl[idx, c: c + L.N_NL] for c in (L.FNL.g, L.FNL.g1, L.FNL.g2))
+    fp, fp1, fp2 = (b.fnl[idx, c: c + L.N_NL] for c in L.FNL_STEPS)
     live = np.ones(len(idx), dtype=bool)
     forces = _forces(located)
     for s in range(steps):
@@ -124,7 +124,7 @@ def _advance(b, idx, steps, located):
             b.ipar[idx[bad], IP.active] = 0
             live &= ~bad
     b.u[idx, :n], b.v[idx, :n] = u, v
-    for c, f in zip((L.FNL.g, L.FNL.g1, L.FNL.g2), (fp, fp1, fp2), strict=True):
+    for c, f in zip(L.FNL_STEPS, (fp, fp1, fp2), strict=True):
         b.fnl[idx, c: c + L.N_NL] = f
 
 
