@@ -18,6 +18,8 @@ import dataclasses
 import itertools
 import multiprocessing
 import os
+import sys
+import threading
 import time
 import tomllib
 import weakref
@@ -164,18 +166,15 @@ def shared_pool():
 
 def start_method() -> str:
     """How worker processes start: ``"fork"`` (a copy of this process, its imports and the
-    rotor's reduction already made: about 1.3 s less per worker here) on Linux while this
-    process has no Taichi runtime and no thread but the main one; else ``"spawn"`` (a
-    fresh interpreter). A Taichi runtime does not survive a fork (its threads stay behind),
-    nor does a lock another thread holds at that instant."""
-    import sys
-    import threading
-
+    rotor's reduction already made: two workers answered their first task about 1.7 s
+    sooner here) on Linux while this process has no Taichi runtime and no thread but the
+    main one; else ``"spawn"`` (a fresh interpreter). A Taichi runtime does not survive a
+    fork (its threads stay behind), nor does a lock another thread holds at that instant."""
     if not sys.platform.startswith("linux") or threading.active_count() > 1:
         return "spawn"
-    from kernels.runtime import current_arch
+    from kernels.runtime import current_arch  # (imports taichi)
 
-    if current_arch() is not None or "taichi" in sys.modules and _taichi_running():
+    if current_arch() is not None or _taichi_running():
         return "spawn"
     return "fork"
 
@@ -237,8 +236,6 @@ def _worker_pool(n_workers: int, threads: int):
 def _exit_with_parent(parent: int, every_s: float = 1.0) -> None:
     """In a worker process: end it when the run that started it is gone (a killed run
     must not leave its workers behind, idle and holding their memory)."""
-    import threading
-
     def watch() -> None:
         while os.getppid() == parent:
             time.sleep(every_s)
