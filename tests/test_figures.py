@@ -140,8 +140,43 @@ def test_pedestal_figure(run, tmp_path):
     assert "base" in labels and "lifted" in labels
     assert any(abs(line.get_ydata()[0]) == 0 for line in ax_p.lines)  # the base y_p = 0
     assert len(ax_p.patches) > 0  # the lifted intervals of the coupled case
+    # Each loose case's lifted intervals are a band along the top, above every curve, and
+    # they match y_p > 0 of its history.
+    fig.canvas.draw()
+    to_axes = ax_p.transAxes.inverted()
+    band_bottom = min(to_axes.transform(p.get_window_extent())[0, 1] for p in ax_p.patches)
+    top_of_curves = max(to_axes.transform(line.get_window_extent())[1, 1]
+                        for line in ax_p.lines)
+    assert top_of_curves < band_bottom + 1e-9 and band_bottom >= 1 - waveforms.BAND - 1e-9
+    curve = next(line for line in ax_p.lines if line.get_label().startswith("coupled"))
+    t, yp = np.asarray(curve.get_xdata()), np.asarray(curve.get_ydata())
+    inside = np.zeros(len(t), bool)
+    for patch in ax_p.patches:
+        x0, x1 = sorted(patch.get_x() + np.array([0.0, patch.get_width()]))
+        inside |= (t >= x0) & (t <= x1)
+    # (a band runs on to the sample where y_p returns to the base: one sample a band)
+    assert inside[yp > 0].all() and (inside & (yp <= 0)).sum() <= len(ax_p.patches)
     save(fig, tmp_path / "ped.png")
     _check_png(tmp_path / "ped.png")
+
+
+def test_campbell_legend_leaves_the_plot_clear(tmp_path):
+    """The Campbell diagram's legend sits outside the axes, so that no mode line of any rotor
+    runs behind it."""
+    from ensemble.figures.linear import campbell_figure
+    from ensemble.model.assembly import RotorModel
+    from ensemble.model.examples import uniform_beam
+    from ensemble.model.modal import campbell
+
+    model = RotorModel(uniform_beam(0.5, 0.02, 4))
+    table = campbell(model.matrices(), np.linspace(0, 30000, 7), n_modes=4)
+    fig = campbell_figure(table)
+    fig.canvas.draw()
+    ax = fig.axes[0]
+    legend = ax.get_legend().get_window_extent()
+    assert not legend.overlaps(ax.get_window_extent())
+    save(fig, tmp_path / "campbell.png")
+    _check_png(tmp_path / "campbell.png")
 
 
 def test_pick_variant_errors(run):

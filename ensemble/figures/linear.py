@@ -49,7 +49,8 @@ def campbell_figure(table: pd.DataFrame, critical=(), orders=(1.0,), fig=None):
         ax.set_xlim(v)
         ax.set_ylim(0, table["freq_hz"].max() * 1.05)
         ax.set_title("Campbell diagram")
-        ax.legend(loc="center left")
+        # Below the axes, not inside: the mode lines of any rotor may cross any inner corner.
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=2, frameon=False)
     return fig
 
 

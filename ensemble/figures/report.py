@@ -119,7 +119,8 @@ def write_report(out, tables: Tables) -> Path:
         for value in cfg["at"] if loose else []:
             add(waveforms.pedestal_figure(v, h, value, cases=tuple(loose), sweep=sweep),
                 f"pedestal_{sweep}_{value:g}.png", f"Pedestal, {sweep} = {value:g}",
-                "Pedestal displacement y_p (lifted intervals shaded) and the orbit at "
+                "Pedestal displacement y_p (lifted intervals as a band per case along the "
+                "top) and the orbit at "
                 f"node {ch.bearing_node}.")
     if len(p) and one_axis:
         for dof in cfg["cascade_dofs"]:

@@ -198,9 +198,9 @@ def pedestal_figure(variants: pd.DataFrame, histories: pd.DataFrame, value: floa
                     cases=("looseness", "coupled"), sweep: str = "gamma", revs: float = 4,
                     time_unit: str = "rev", fig=None):
     """(a) Pedestal displacement y_p (µm) against time, base y_p = 0 marked and the lifted
-    intervals (y_p > 0 on a loosened pedestal) shaded in the case colour; (b) orbit at the
-    node whose bearing sits on the pedestal (µm). Legend: share of time lifted and base
-    landings per revolution.
+    intervals (y_p > 0 on a loosened pedestal) as a band per case along the top, in the case
+    colour (``_lift_bands``); (b) orbit at the node whose bearing sits on the pedestal (µm).
+    Legend: share of time lifted and base landings per revolution.
     """
     ch = Channels.of_table(variants)
     by, bz = ch.bearing_y, ch.bearing_z
@@ -211,7 +211,7 @@ def pedestal_figure(variants: pd.DataFrame, histories: pd.DataFrame, value: floa
         else:
             axes = fig.axes[:2]
         ax_p, ax_o = axes
-        delta, spans, patches = [], [], []
+        delta, spans, patches, bands = [], [], [], []
         for j, case in enumerate(cases):
             row = pick_variant(variants, case, value, sweep)
             h, ts, tr = _window(histories, row, revs)
@@ -224,10 +224,9 @@ def pedestal_figure(variants: pd.DataFrame, histories: pd.DataFrame, value: floa
                 label += (f": lifted {100 * row.get('liftoff_fraction', lifted.mean()):.0f} %"
                           f", {row.get('base_contacts_per_rev', np.nan):.2g} landings/rev")
                 patches.append(len(ax_p.get_legend_handles_labels()[0]))
-                ax_p.fill_between([], [], color=col, alpha=0.25, lw=0,
+                ax_p.fill_between([], [], color=col, alpha=BAND_ALPHA, lw=0,
                                   label=f"lifted ($y_p > 0$), {case_name(case)}")
-                for a, b in _intervals(lifted):
-                    ax_p.axvspan(t[a], t[min(b, len(t) - 1)], color=col, alpha=0.13, lw=0)
+                bands.append((col, [(t[a], t[min(b, len(t) - 1)]) for a, b in _intervals(lifted)]))
                 d1 = float(row.get("delta_1", np.inf))
                 if np.isfinite(d1):
                     delta.append(d1)
@@ -240,6 +239,7 @@ def pedestal_figure(variants: pd.DataFrame, histories: pd.DataFrame, value: floa
             ax_p.axhline(d1 * UM, color="0.35", lw=0.8, ls=":")
             ax_p.annotate(r"$\delta_1$", (0.99, d1 * UM), xycoords=("axes fraction", "data"),
                           ha="right", va="bottom", fontsize=7.5)
+        _lift_bands(ax_p, bands)
         ax_p.set(xlabel=_time_label(time_unit), ylabel="Pedestal lift $y_p$ (µm)",
                  title="(a) Pedestal lift-off", xlim=(t[0], t[-1]))
         ax_o.set(xlabel=f"{dof_label(bz)} (µm)", ylabel=f"{dof_label(by)} (µm)",
@@ -250,6 +250,25 @@ def pedestal_figure(variants: pd.DataFrame, histories: pd.DataFrame, value: floa
         _top_legend(fig, ax_p, value_title(sweep, value, variants), ncol=2,
                     order=lines + patches)
     return fig
+
+
+BAND = 0.06  # height of one case's band of lifted intervals, axes fraction
+BAND_ALPHA = 0.45
+
+
+def _lift_bands(ax, bands) -> None:
+    """The lifted intervals of each case as its own band along the top of ``ax`` (one band a
+    case, stacked, so that cases lifted at once do not blend into a colour of neither), with
+    the y-limits raised so that no curve runs under a band. ``bands``: (colour, [(t0, t1),
+    ...]) per case."""
+    if not bands:
+        return
+    lo, hi = ax.get_ylim()
+    ax.set_ylim(lo, lo + (hi - lo) / (1 - BAND * len(bands)))
+    for j, (col, spans) in enumerate(bands):
+        top = 1 - BAND * j
+        for t0, t1 in spans:
+            ax.axvspan(t0, t1, ymin=top - BAND, ymax=top, color=col, alpha=BAND_ALPHA, lw=0)
 
 
 def _spans(z, y) -> tuple[float, float]:
