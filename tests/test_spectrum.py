@@ -4,9 +4,11 @@ import numpy as np
 import pytest
 
 from ensemble.analysis.spectrum import (
+    FLOOR_HALF_WIDTH,
     amplitude_spectrum,
     fit_1x,
     fit_harmonics,
+    local_floor,
     name_frequency,
     spectrum_peaks,
 )
@@ -133,3 +135,22 @@ def test_local_maxima_are_scipys_find_peaks():
                 got = local_maxima(x, height, distance)
                 np.testing.assert_array_equal(got, want, err_msg=f"{x.size} {height} {distance}")
 
+
+
+def test_local_floor_is_the_mirrored_running_median_at_every_length():
+    """local_floor against the running median written out (the record mirrored about its
+    ends, repeated as often as the window needs): short records (under the 33-bin window,
+    where scipy 1.17's median_filter returned unset memory for 2 and 4 samples) and long."""
+    rng = np.random.default_rng(3)
+    for n in [1, 2, 3, 4, 5, 8, 16, 32, 33, 34, 65, 200]:
+        for _ in range(5):
+            x = rng.random(n)
+            h = FLOOR_HALF_WIDTH
+            expected = []
+            for i in range(n):
+                window = []
+                for j in range(i - h, i + h + 1):
+                    j %= 2 * n
+                    window.append(x[j] if j < n else x[2 * n - 1 - j])
+                expected.append(np.median(window))
+            np.testing.assert_array_equal(local_floor(x), expected, err_msg=f"{n} samples")

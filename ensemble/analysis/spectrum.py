@@ -86,9 +86,19 @@ def amplitude_spectrum(x: np.ndarray, dt: float) -> Spectrum:
 
 
 def local_floor(values: np.ndarray, half_width: int = FLOOR_HALF_WIDTH) -> np.ndarray:
-    """Running median over 2 half_width + 1 bins: the broadband floor under the lines."""
-    return median_filter(np.asarray(values, dtype=np.float64), size=2 * half_width + 1,
-                         mode="reflect")
+    """Running median over 2 half_width + 1 bins: the broadband floor under the lines, the
+    record mirrored about its ends (scipy.ndimage's "reflect": d c b a | a b c d | d c b a).
+
+    Records shorter than the window take the same median in NumPy: scipy 1.17's
+    median_filter returned unset memory (values like 2e-322) for 2 or 4 samples with a
+    window of 33 (``tests/test_spectrum.py``)."""
+    x = np.asarray(values, dtype=np.float64)
+    size = 2 * half_width + 1
+    if x.size >= size or x.size == 0:
+        return median_filter(x, size=size, mode="reflect")
+    m = np.mod(np.arange(-half_width, x.size + half_width), 2 * x.size)
+    padded = x[np.where(m >= x.size, 2 * x.size - 1 - m, m)]
+    return np.median(np.lib.stride_tricks.sliding_window_view(padded, size), axis=1)
 
 
 def refine_peak(amp: np.ndarray, k: int) -> tuple[float, float]:
