@@ -253,6 +253,7 @@ def pedestal_figure(variants: pd.DataFrame, histories: pd.DataFrame, value: floa
 
 
 BAND = 0.06  # height of one case's band of lifted intervals, axes fraction
+BAND_GAP = 0.04  # between the curves and the bands (room for the delta_1 labels), axes fraction
 BAND_ALPHA = 0.45
 
 
@@ -264,7 +265,7 @@ def _lift_bands(ax, bands) -> None:
     if not bands:
         return
     lo, hi = ax.get_ylim()
-    ax.set_ylim(lo, lo + (hi - lo) / (1 - BAND * len(bands)))
+    ax.set_ylim(lo, lo + (hi - lo) / (1 - BAND * len(bands) - BAND_GAP))
     for j, (col, spans) in enumerate(bands):
         top = 1 - BAND * j
         for t0, t1 in spans:
