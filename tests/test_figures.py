@@ -378,3 +378,31 @@ def test_the_report_draws_small_multiples_when_the_regime_has_a_facet(tmp_path):
                     ["coupled"], add)
     assert names == ["regime_coupled_gamma_kappa_by_delta_1.png",
                      "regime_shares_coupled_delta_1.png"]
+
+
+def test_a_dense_regime_map_draws_runs_not_cells(tmp_path):
+    """A 400 x 300 atlas (120 000 cells): the contact hatching is one rectangle per run of
+    neighbouring cells in a row, the rub boundary one collection of its segments, and the
+    axes carry a tick at their labelled cells only; the cells drawn are those of the table
+    (a patch and a line per cell took minutes to draw at this size)."""
+    from matplotlib.collections import LineCollection, PatchCollection
+
+    nx, ny = 400, 300
+    g, k = np.meshgrid(np.linspace(0.5, 6.0, nx), np.linspace(0.0, 8.0, ny))
+    touch = (g > 3.0) | ((k > 6.0) & (g > 1.0))  # two runs in no row: one run a row
+    v = pd.DataFrame({"case": "coupled", "gamma": g.ravel(), "kappa": k.ravel(),
+                      "motion": np.where(g < 2.0, "P1", "P2").ravel(),
+                      "rub_contact": touch.ravel(), "label_robust": True})
+    fig = regime.regime_map(v, x="gamma", y="kappa", case="coupled")
+    ax = fig.axes[0]
+    hatched = [c for c in ax.collections if isinstance(c, PatchCollection)]
+    assert len(hatched) == 1 and len(hatched[0].get_paths()) == ny  # one run per row
+    covered = sum(p.get_extents().width for p in hatched[0].get_paths())
+    assert covered == pytest.approx(touch.sum())  # every touching cell, no other
+    (boundary,) = [c for c in ax.collections if isinstance(c, LineCollection)]
+    edges = (np.abs(np.diff(touch.astype(int), axis=1)).sum()
+             + np.abs(np.diff(touch.astype(int), axis=0)).sum())
+    assert len(boundary.get_segments()) == edges and not ax.lines
+    assert len(ax.get_xticks()) <= 13 and len(ax.get_yticks()) <= 11
+    save(fig, tmp_path / "dense.png")
+    _check_png(tmp_path / "dense.png")

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
-from matplotlib.collections import PatchCollection
+from matplotlib.collections import LineCollection, PatchCollection
 from matplotlib.colors import BoundaryNorm, ListedColormap, to_rgb
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
@@ -63,6 +63,7 @@ def category_order(group_high: bool = True) -> list[str]:
 
 
 DENSE = 15  # cells a side above which the cells carry no text and no white edges
+TICK_EVERY_CELL = 200  # cells a side up to which every cell has a tick mark
 
 
 def _ticks(vals: np.ndarray, col: str) -> list[str]:
@@ -95,9 +96,14 @@ def _grid(variants, x, y, case, motion_col, group_high, contact_col, robust_col)
     xs, ys = np.sort(v[x].unique()), np.sort(v[y].unique())
     ix, iy = pd.Index(xs).get_indexer(v[x]), pd.Index(ys).get_indexer(v[y])
     order = category_order(group_high)
-    cats = [motion_category(m, group_high) for m in v[motion_col]]
+    # (a category per distinct motion, not per row: a million-cell atlas has a few dozen)
+    motions = v[motion_col].astype(object)
+    distinct = pd.unique(motions)
+    cats = [motion_category(m, group_high) for m in distinct]
+    per_motion = pd.Series([order.index(c) if c is not None else -1 for c in cats],
+                           index=pd.Index(distinct, dtype=object))
     code = np.full((len(ys), len(xs)), -1)
-    code[iy, ix] = [order.index(c) if c is not None else -1 for c in cats]
+    code[iy, ix] = motions.map(per_motion).to_numpy(dtype=int)
     labels = np.full(code.shape, "", dtype=object)
     labels[iy, ix] = v[motion_col].to_numpy()
 
@@ -168,11 +174,18 @@ def _cells(ax, g: _Grid, dense: bool, labels: bool) -> None:
 
 
 def _overlay(ax, cells, **style) -> None:
-    """One hatched square per cell (j, i) of ``cells`` (np.nonzero's rows and columns), as
-    one collection: an atlas has thousands, and a patch each took seconds to add and draw."""
-    if len(cells[0]):
-        squares = [Rectangle((i - 0.5, j - 0.5), 1, 1) for j, i in zip(*cells, strict=True)]
-        ax.add_collection(PatchCollection(squares, lw=0, **style), autolim=False)
+    """The cells (j, i) of ``cells`` (np.nonzero's rows and columns, row by row) hatched, as
+    one collection of one rectangle per run of neighbouring cells in a row: an atlas has
+    thousands of cells to mark (a million-cell one, hundreds of thousands), and a patch
+    each took seconds to add and minutes to draw."""
+    j, i = (np.asarray(a) for a in cells)
+    if len(j):
+        start = np.r_[True, (j[1:] != j[:-1]) | (i[1:] != i[:-1] + 1)]
+        first = np.flatnonzero(start)
+        length = np.diff(np.r_[first, len(j)])
+        runs = [Rectangle((i[k] - 0.5, j[k] - 0.5), n, 1)
+                for k, n in zip(first, length, strict=True)]
+        ax.add_collection(PatchCollection(runs, lw=0, **style), autolim=False)
 
 
 def _marks(ax, g: _Grid, contact_mark, boundary: bool) -> None:
@@ -198,10 +211,14 @@ def _cell_text(ax, g: _Grid, contact_mark) -> None:
 
 
 def _axes(ax, g: _Grid, x: str, y: str) -> None:
-    ax.set_xticks(np.arange(len(g.xs)), _ticks(g.xs, x))
-    ax.set_yticks(np.arange(len(g.ys)), _ticks(g.ys, y))
-    _thin(ax.xaxis, len(g.xs))
-    _thin(ax.yaxis, len(g.ys), most=11)
+    for axis, vals, col, most in ((ax.xaxis, g.xs, x, 13), (ax.yaxis, g.ys, y, 11)):
+        if len(vals) <= TICK_EVERY_CELL:
+            axis.set_ticks(np.arange(len(vals)), _ticks(vals, col))
+            _thin(axis, len(vals), most=most)
+        else:  # a tick at the labelled cells only (a mark a cell would be a solid bar)
+            step = int(np.ceil(len(vals) / (most - 4)))  # (their labels run longer)
+            at = np.arange(0, len(vals), step)
+            axis.set_ticks(at, _ticks(vals[at], col))
     ax.set_xlim(-0.5, len(g.xs) - 0.5)
     ax.set_ylim(-0.5, len(g.ys) - 0.5)
     ax.grid(False)
@@ -260,10 +277,11 @@ def _thin(axis, n: int, most: int = 13) -> None:
 
 def _boundary(ax, contact: np.ndarray, known: np.ndarray) -> None:
     """Thick segments between neighbouring computed cells that differ in ``contact``."""
-    ny, nx = contact.shape
     c = np.where(known, contact, np.nan)
-    kw = dict(color="k", lw=2.0, solid_capstyle="projecting")
-    for j, i in zip(*np.nonzero(np.abs(np.diff(c, axis=1)) == 1), strict=True):
-        ax.plot([i + 0.5, i + 0.5], [j - 0.5, j + 0.5], **kw)  # between (j, i) and (j, i+1)
-    for j, i in zip(*np.nonzero(np.abs(np.diff(c, axis=0)) == 1), strict=True):
-        ax.plot([i - 0.5, i + 0.5], [j + 0.5, j + 0.5], **kw)  # between (j, i) and (j+1, i)
+    j, i = np.nonzero(np.abs(np.diff(c, axis=1)) == 1)  # between (j, i) and (j, i + 1)
+    segs = [((a + 0.5, b - 0.5), (a + 0.5, b + 0.5)) for b, a in zip(j, i, strict=True)]
+    j, i = np.nonzero(np.abs(np.diff(c, axis=0)) == 1)  # between (j, i) and (j + 1, i)
+    segs += [((a - 0.5, b + 0.5), (a + 0.5, b + 0.5)) for b, a in zip(j, i, strict=True)]
+    if segs:  # one collection: a dense atlas's boundary has thousands of segments
+        ax.add_collection(LineCollection(segs, colors="k", linewidths=2.0,
+                                         capstyle="projecting"), autolim=False)
