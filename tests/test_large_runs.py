@@ -2,6 +2,8 @@
 of tasks in flight, the tables assembled a chunk at a time and left on disk. The files
 must be those of the same sweep run whole in one process."""
 
+import re
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -103,3 +105,71 @@ def test_only_chunks_of_the_sweep_as_it_is_count_as_finished(tmp_path):
         (run.chunks / f"{name}.variants.parquet").write_bytes(b"")
     assert run.finished() == {0, 1, 123456}
     assert chunks.finished() == [0]  # chunk 1's file is of another sweep, 123456 past the end
+
+
+GRID = """
+name = "grid"
+title = "A grid too large to hold, in miniature"
+cases = ["rub", "coupled"]
+[fixed]
+gap = 60e-6
+[axes]
+gamma = [5.0, 5.5, 6.0]
+kappa = [0.0, 4.0]
+[settings]
+transient_revs = 6
+record_revs = 8
+[report]
+regime = { x = "gamma", y = "kappa" }
+swept = "gamma"
+"""
+
+
+@pytest.mark.filterwarnings("ignore::DeprecationWarning", "ignore::ResourceWarning")
+def test_a_run_too_large_to_hold_gets_a_report_from_its_variants_table(tmp_path, monkeypatch,
+                                                                      capsys):
+    """Past IN_MEMORY_VARIANTS (12 variants here against 5) the run's tables stay on disk,
+    and its report is drawn from the variants table alone: the regime maps of the same
+    cells as the whole run's, the Campbell diagram, and an index with the counts by case
+    and motion type instead of a row per variant (past TABLE_ROWS). Past
+    REPORT_MAX_VARIANTS the run gets no report, and says why; ``rotor-ensemble report``
+    draws the same variants-only report."""
+    from ensemble.cli import main
+    from ensemble.figures import html, report
+    from ensemble.study import plan
+
+    p = tmp_path / "grid.toml"
+    p.write_text(GRID)
+    whole = tmp_path / "whole"
+    assert main(["run", str(p), "--out", str(whole), "--workers", "1", "--quiet"]) == 0
+    monkeypatch.setattr(runner, "IN_MEMORY_VARIANTS", 5)
+    monkeypatch.setattr(plan, "IN_MEMORY_VARIANTS", 5)
+    monkeypatch.setattr(html, "TABLE_ROWS", 5)
+    big = tmp_path / "big"
+    capsys.readouterr()
+    assert main(["run", str(p), "--out", str(big), "--workers", "1", "--quiet"]) == 0
+    printed = capsys.readouterr().out
+    assert "stay on disk" in printed and "from the variants table alone" in printed
+    assert f"report: {big / 'index.html'}" in printed
+    maps = {f"regime_{c}_gamma_kappa.png" for c in ("rub", "coupled")}
+    assert maps | {"campbell.png"} == {f.name for f in (big / "figures").glob("*.png")}
+    index = (big / "index.html").read_text()
+    assert 'id="counts"' in index and 'id="variants"' not in index
+    assert "12 variants" in index
+    v = load_run(whole).variants
+    assert html.counts_html(v) in index  # the whole run's counts, from the variants alone
+    counts = index.split('id="counts"', 1)[1]
+    assert sum(int(n) for n in re.findall(r"<td>(\d+)</td>", counts)) == 12
+    for case in ("rub", "coupled"):
+        assert f'<td class="text">{case}</td>' in counts
+    for name in maps:  # the same regime maps as the whole run's report, byte for byte
+        assert (big / "figures" / name).read_bytes() == (whole / "figures" / name).read_bytes()
+    small = report.report_tables(big)
+    assert small.meta["variants_only"] and len(small.histories) == 0
+    pd.testing.assert_frame_equal(small.variants, v[small.variants.columns])
+    monkeypatch.setattr(report, "REPORT_MAX_VARIANTS", 10)
+    capsys.readouterr()
+    assert main(["run", str(p), "--out", str(big), "--workers", "1", "--quiet"]) == 0
+    assert "no report: it is drawn for at most 10 variants" in capsys.readouterr().out
+    with pytest.raises(ValueError, match="12 variants; a report is drawn for at most 10"):
+        main(["report", str(big)])

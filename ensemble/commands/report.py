@@ -12,8 +12,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..figures.report import write_report
-    from ..study.store import load_run
+    from ..figures.report import report_tables, write_report
 
-    print(write_report(args.run_dir, load_run(args.run_dir)))
+    print(write_report(args.run_dir, report_tables(args.run_dir)))
     return 0

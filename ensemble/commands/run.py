@@ -120,9 +120,19 @@ def _run_sweeps(args: argparse.Namespace, sweeps: list, out: Path, reports) -> l
                                         threads=args.threads, workers=args.workers)
             print_summary(summary, target)
         if tables is None:  # a run too large to hold: its tables stay on disk
+            from ..figures.report import REPORT_MAX_VARIANTS, report_tables
+
             print(f"  the tables ({summary['variants']:,} variants) stay on disk and are "
-                  f"read in parts (pyarrow.parquet.ParquetFile.iter_batches); no report, "
+                  f"read in parts (pyarrow.parquet.ParquetFile.iter_batches); no "
                   f"sensitivity or attractor table is made from them here")
+            if args.no_report:
+                continue
+            if summary["variants"] > REPORT_MAX_VARIANTS:
+                print(f"  no report: it is drawn for at most {REPORT_MAX_VARIANTS:,} variants")
+                continue
+            print("  its report: regime maps and counts, from the variants table alone")
+            reports.write(target, report_tables(target), last=i == len(sweeps) - 1)
+            reported.append(sw.name)
             continue
         if sw.design is not None:
             from ..study.sensitivity import FILE, write_sensitivity

@@ -59,6 +59,24 @@ def default_columns(variants: pd.DataFrame) -> list[str]:
     return cols + [c for c in TAIL if c in variants]
 
 
+TABLE_ROWS = 20_000  # the most variants the index lists one by one (else: counts by case)
+
+
+def counts_html(variants: pd.DataFrame) -> str:
+    """Variants per case (rows) and motion type (columns), with the motion colours: the
+    index's table of a run too large to list one by one."""
+    cases = variants["case"] if "case" in variants else pd.Series("", index=variants.index)
+    counts = pd.crosstab(cases.astype(str), variants["motion"].astype(str))
+    head = "<th>case</th>" + "".join(
+        _cell("motion", m).replace("<td", "<th", 1).replace("</td>", "</th>")
+        for m in counts.columns)
+    rows = [f'<tr><td class="text">{html.escape(c)}</td>'
+            + "".join(f"<td>{n}</td>" for n in counts.loc[c]) + "</tr>"
+            for c in counts.index]
+    return (f'<table id="counts">\n<thead><tr>{head}</tr></thead>\n<tbody>\n'
+            + "\n".join(rows) + "\n</tbody>\n</table>")
+
+
 def _cell(col: str, value) -> str:
     if value is None or value is pd.NA or (isinstance(value, float) and math.isnan(value)):
         return "<td>–</td>"
@@ -103,7 +121,8 @@ def write_index(out_dir, figures, variants: pd.DataFrame, columns=None,
                 title: str = "Rub-looseness ensemble: figures and motion types") -> Path:
     """Write ``out_dir/index.html``: each (title, png_filename, caption) of ``figures`` as a
     captioned figure, then the table of ``variants`` (``columns``: default
-    :func:`default_columns`). Returns the path of the index."""
+    :func:`default_columns`; past ``TABLE_ROWS`` variants their counts by case and motion
+    type, :func:`counts_html`). Returns the path of the index."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     parts = [f"<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
@@ -117,10 +136,17 @@ def write_index(out_dir, figures, variants: pd.DataFrame, columns=None,
                      f'alt="{html.escape(name, quote=True)}"></a>\n<figcaption><b>Figure {k}. '
                      f"{html.escape(name)}.</b> {html.escape(caption)}</figcaption>\n</figure>")
     counts = variants["motion"].value_counts() if "motion" in variants else pd.Series()
-    summary = ", ".join(f"{html.escape(str(m))}: {n}" for m, n in counts.items())
+    summary = ", ".join(f"{html.escape(str(m))}: {n}" for m, n in counts.items() if n)
+    listed = len(variants) <= TABLE_ROWS or "motion" not in variants
     parts += ['<h2 id="table">Motion types</h2>',
-              f"<p>{len(variants)} variants{'; ' + summary if summary else ''}.</p>",
-              table_html(variants, columns), "</body>\n</html>\n"]
+              f"<p>{len(variants)} variants{'; ' + summary if summary else ''}.</p>"]
+    if listed:
+        parts.append(table_html(variants, columns))
+    else:
+        parts += [f"<p>Variants by case and motion type (more than {TABLE_ROWS:,} variants: "
+                  "each one is a row of <code>variants.parquet</code>).</p>",
+                  counts_html(variants)]
+    parts.append("</body>\n</html>\n")
     path = out / "index.html"
     path.write_text("\n".join(parts), encoding="utf-8")
     return path

@@ -21,6 +21,29 @@ from ..study.tables import Tables
 from .style import save
 
 FIG_DIR = "figures"
+# The largest run whose report is drawn: one past IN_MEMORY_VARIANTS reads its variants
+# table only, REPORT_COLUMNS of it (~100 bytes a variant), for the regime maps and counts.
+REPORT_MAX_VARIANTS = 5_000_000
+REPORT_COLUMNS = ("variant_id", "case", "motion", "period", "label_robust", "rub_contact",
+                  "diverged")
+
+
+def report_tables(out) -> Tables:
+    """What the report of run folder ``out`` reads: every table of a run of at most
+    ``IN_MEMORY_VARIANTS`` variants; of a larger one up to ``REPORT_MAX_VARIANTS``, the
+    variants table's ``REPORT_COLUMNS`` and swept axes only (regime maps, the index's
+    counts; ``ensemble.study.store.load_variants``). Larger: ValueError."""
+    from ..study.plan import IN_MEMORY_VARIANTS
+    from ..study.store import load_run, load_variants, run_rows
+
+    n = run_rows(out)
+    if n <= IN_MEMORY_VARIANTS:
+        return load_run(out)
+    if n > REPORT_MAX_VARIANTS:
+        raise ValueError(f"{out}: {n:,} variants; a report is drawn for at most "
+                         f"{REPORT_MAX_VARIANTS:,} (the tables stay readable in parts: "
+                         "pyarrow.parquet.ParquetFile.iter_batches)")
+    return load_variants(out, REPORT_COLUMNS)
 
 
 def _config(tables: Tables) -> dict:
@@ -67,7 +90,10 @@ def _campbell(tables: Tables, path: Path) -> str | None:
 
 
 def write_report(out, tables: Tables) -> Path:
-    """Write every figure the run supports under ``out/figures`` and ``out/index.html``."""
+    """Write every figure the run supports under ``out/figures`` and ``out/index.html``.
+    Of the variants table alone (``report_tables`` of a run too large to hold): the regime
+    maps, the Campbell diagram and the index (with counts, not a row per variant); no
+    multi-start, continuation or sensitivity figures, which read the whole tables."""
     from . import bifurcation, cascade, waveforms
     from . import html as html_index
 
@@ -127,18 +153,28 @@ def write_report(out, tables: Tables) -> Path:
             add(bifurcation.bifurcation_figure(v, p, dof=dof, sweep=sweep),
                 f"bifurcation_{dof}_{sweep}.png", f"Bifurcation diagram: {dof} against {sweep}",
                 "Poincare samples (once per revolution) of the recorded window.")
-    if (meta.get("starts") or 1) > 1:
-        _multistart(out, tables, cfg, cases, add)
-    else:
-        _regimes(v, cfg.get("regime"), cases, add)
-    if meta.get("continue_axis"):
-        _continuation(out, tables, cfg, add)
-    _sensitivity(out, tables, add)
+    _run_figures(out, tables, cfg, cases, add)
     caption = _campbell(tables, figdir / "campbell.png")
     if caption:
         figs.append(("Campbell diagram", f"{FIG_DIR}/campbell.png", caption))
     return html_index.write_index(out, figs, v, title=tables.meta.get("sweep_title",
                                                                       "rotor-ensemble run"))
+
+
+def _run_figures(out: Path, tables: Tables, cfg: dict, cases: list[str], add) -> None:
+    """The figures of the run as a whole: regime maps (or a multi-start run's multistable
+    cells and basins), a continuation's hysteresis, a sampled design's sensitivity. Of the
+    variants table alone (a run too large to hold): the regime maps only."""
+    meta = tables.meta
+    whole = not meta.get("variants_only")
+    if (meta.get("starts") or 1) == 1:
+        _regimes(tables.variants, cfg.get("regime"), cases, add)
+    elif whole:
+        _multistart(out, tables, cfg, cases, add)
+    if whole and meta.get("continue_axis"):
+        _continuation(out, tables, cfg, add)
+    if whole:
+        _sensitivity(out, tables, add)
 
 
 def _regimes(v, reg: dict | None, cases: list[str], add) -> None:

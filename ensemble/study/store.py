@@ -141,6 +141,29 @@ def concat_parquet(paths: list[Path], out: Path, meta: dict) -> None:
     _atomic(out, write)
 
 
+def run_rows(out) -> int:
+    """Variants in the assembled table of a finished run folder (from the file's footer)."""
+    path = Path(out) / "variants.parquet"
+    if not path.exists():
+        raise FileNotFoundError(f"{out}: no variants.parquet (not a finished run folder)")
+    return pq.ParquetFile(path).metadata.num_rows
+
+
+def load_variants(out, columns) -> Tables:
+    """The variants table of a finished run folder, its ``columns`` and swept axes only
+    (those it has), with empty Poincare, peak and history tables and
+    ``meta["variants_only"]`` set: what the report of a run too large to hold reads
+    (``ensemble.figures.report.report_tables``)."""
+    run_rows(out)  # a finished run folder
+    f = pq.ParquetFile(Path(out) / "variants.parquet")
+    meta = json.loads((f.schema_arrow.metadata or {}).get(META_KEY, b"{}"))
+    wanted = dict.fromkeys([*columns, *(meta.get("axes") or {})])
+    cols = [c for c in wanted if c in f.schema_arrow.names]
+    empty = {name: pd.DataFrame() for name in TABLE_NAMES if name != "variants"}
+    return Tables(variants=f.read(columns=cols).to_pandas(), **empty,
+                  meta={**meta, "variants_only": True})
+
+
 def load_run(out) -> Tables:
     """The assembled tables of a finished run folder."""
     out = Path(out)
