@@ -22,7 +22,8 @@ from .style import save
 
 FIG_DIR = "figures"
 # The largest run whose report is drawn: one past IN_MEMORY_VARIANTS reads its variants
-# table only, REPORT_COLUMNS of it (~100 bytes a variant), for the regime maps and counts.
+# table only, REPORT_COLUMNS and the axes of it (60 bytes a variant for a two-axis grid,
+# measured on 1e6 variants), for the regime maps and counts.
 REPORT_MAX_VARIANTS = 5_000_000
 REPORT_COLUMNS = ("variant_id", "case", "motion", "period", "label_robust", "rub_contact",
                   "diverged")

@@ -76,11 +76,15 @@ def write_parquet(df: pd.DataFrame, path, meta: dict) -> Path:
     return path
 
 
+def provenance(schema: pa.Schema) -> dict:
+    """The provenance object in a table's schema metadata (:func:`write_parquet`)."""
+    return json.loads((schema.metadata or {}).get(META_KEY, b"{}"))
+
+
 def read_parquet(path) -> tuple[pd.DataFrame, dict]:
     """The table and the provenance object written by :func:`write_parquet`."""
     table = pq.read_table(path)
-    meta = json.loads((table.schema.metadata or {}).get(META_KEY, b"{}"))
-    return table.to_pandas(), meta
+    return table.to_pandas(), provenance(table.schema)
 
 
 def write_csv(df: pd.DataFrame, path, meta: dict) -> Path:

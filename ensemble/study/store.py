@@ -26,7 +26,15 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from .. import __version__
-from .export import META_KEY, _atomic, _jsonable, dictionary_columns, read_parquet, write_parquet
+from .export import (
+    META_KEY,
+    _atomic,
+    _jsonable,
+    dictionary_columns,
+    provenance,
+    read_parquet,
+    write_parquet,
+)
 from .tables import TABLE_NAMES, Tables
 
 # Written in this order: the variants table last, as the chunk's done-marker.
@@ -104,12 +112,11 @@ class RunDir:
         """Concatenate the chunks ``keys`` into the run's tables (in their order), with the
         chunks' provenance updated by ``meta`` (the sweep as run now: title, report...),
         a chunk at a time."""
-        first = json.loads(pq.read_schema(self._path(*keys[0], "variants")).metadata
-                           .get(META_KEY, b"{}"))
-        provenance = {**first, **(meta or {})}
+        first = provenance(pq.read_schema(self._path(*keys[0], "variants")))
+        run_meta = {**first, **(meta or {})}
         for name in TABLES:  # the variants table last: the run's done-marker
             concat_parquet([self._path(i, h, name) for i, h in keys],
-                           self.out / f"{name}.parquet", provenance)
+                           self.out / f"{name}.parquet", run_meta)
 
 
 def concat_parquet(paths: list[Path], out: Path, meta: dict) -> None:
@@ -141,12 +148,18 @@ def concat_parquet(paths: list[Path], out: Path, meta: dict) -> None:
     _atomic(out, write)
 
 
-def run_rows(out) -> int:
-    """Variants in the assembled table of a finished run folder (from the file's footer)."""
+def _variants_file(out) -> Path:
+    """The assembled variants table of run folder ``out``, written last: its presence marks
+    a finished run."""
     path = Path(out) / "variants.parquet"
     if not path.exists():
         raise FileNotFoundError(f"{out}: no variants.parquet (not a finished run folder)")
-    return pq.ParquetFile(path).metadata.num_rows
+    return path
+
+
+def run_rows(out) -> int:
+    """Variants in the assembled table of a finished run folder (from the file's footer)."""
+    return pq.ParquetFile(_variants_file(out)).metadata.num_rows
 
 
 def load_variants(out, columns) -> Tables:
@@ -154,9 +167,8 @@ def load_variants(out, columns) -> Tables:
     (those it has), with empty Poincare, peak and history tables and
     ``meta["variants_only"]`` set: what the report of a run too large to hold reads
     (``ensemble.figures.report.report_tables``)."""
-    run_rows(out)  # a finished run folder
-    f = pq.ParquetFile(Path(out) / "variants.parquet")
-    meta = json.loads((f.schema_arrow.metadata or {}).get(META_KEY, b"{}"))
+    f = pq.ParquetFile(_variants_file(out))
+    meta = provenance(f.schema_arrow)
     wanted = dict.fromkeys([*columns, *(meta.get("axes") or {})])
     cols = [c for c in wanted if c in f.schema_arrow.names]
     empty = {name: pd.DataFrame() for name in TABLE_NAMES if name != "variants"}
@@ -166,9 +178,7 @@ def load_variants(out, columns) -> Tables:
 
 def load_run(out) -> Tables:
     """The assembled tables of a finished run folder."""
-    out = Path(out)
-    if not (out / "variants.parquet").exists():
-        raise FileNotFoundError(f"{out}: no variants.parquet (not a finished run folder)")
+    out = _variants_file(out).parent
     parts, meta = {}, {}
     for name in TABLES:
         parts[name], meta = read_parquet(out / f"{name}.parquet")
