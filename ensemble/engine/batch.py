@@ -193,11 +193,26 @@ def planned_transient(table: pd.DataFrame, lin: LinearPart, f_run: np.ndarray,
     return transient_revolutions(f_run, sigma, settings)
 
 
-def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction: str,  # noqa: PLR0913
-                decay_rate: float, settings: IntegrationSettings, initial=None) -> Batch:
-    """The batch of ``table``; ``initial`` (``ensemble.engine.starts.States``, one per row):
-    the rows start there instead of at rest (continuation), random starts (a ``start``
-    column) are added on top of either (``ensemble.engine.starts``)."""
+@dataclass
+class _Rows:
+    """One rotor's rows of a batch, before the twins and the padding."""
+
+    par: np.ndarray
+    ipar: np.ndarray
+    ops: StepOperators
+    u: np.ndarray
+    vel: np.ndarray
+    fnl: np.ndarray
+    hist: np.ndarray | None
+    steps: np.ndarray
+    transient: np.ndarray
+    f_res: np.ndarray
+    dt: np.ndarray
+
+
+def _rows(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction: str,  # noqa: PLR0913
+          decay_rate: float, settings: IntegrationSettings, initial=None) -> _Rows:
+    """The rows of ``table``, all on the rotor of ``lin``."""
     V = len(table)
     omega = table["gamma"].to_numpy(float) * omega_n1
     steps, dt, f_res = steps_and_dt(table, lin, omega, settings)
@@ -205,9 +220,6 @@ def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction
     par, ipar = _parameters(table, lin, omega, dt, steps, direction, settings)
     ops = step_operators(lin.M, lin.K, lin.C, lin.G, lin.f_u, lin.F_g, omega, dt,
                          table["unbalance_scale"].to_numpy(float))
-    ipar[:, L.IPAR.op] = ops.index
-    record = table["record"].to_numpy(bool)
-    rec_slots = np.where(record, np.cumsum(record) - 1, -1)
     n = lin.M.shape[0]
     u = np.tile(lin.q_static, (V, 1)) + start_offsets(table, n)
     vel = np.zeros((V, n))
@@ -216,12 +228,83 @@ def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction
     fnl = full_forces(fnl)  # (and the same force the two steps before)
     h0 = None
     if initial is not None:
-        u += initial.u - lin.q_static
-        vel, fnl, h0 = initial.v.copy(), full_forces(initial.fnl), initial.hist
+        u += initial.u[:, :n] - lin.q_static
+        vel, fnl, h0 = initial.v[:, :n].copy(), full_forces(initial.fnl), initial.hist
     rand = random_states(table, lin, omega)
     if rand is not None:
         u += rand[:, 0]
         vel += rand[:, 1]
+    return _Rows(par, ipar, ops, u, vel, fnl, h0, steps, transient, f_res, dt)
+
+
+def _pad_columns(a: np.ndarray, n: int) -> np.ndarray:
+    """a (..., m) with zero columns up to n."""
+    return np.pad(a, [(0, 0)] * (a.ndim - 1) + [(0, n - a.shape[-1])])
+
+
+def _merge(parts: list[_Rows], where: list[np.ndarray], V: int) -> _Rows:
+    """The rows of several rotors, each put back at its positions ``where`` in the table.
+    The reduced models may differ in size: the smaller are padded with inert coordinates
+    (zero rows and columns in every operator, zero state), which stay zero, and each real
+    row of a product adds the same terms in the same order, so a variant steps the same
+    bits as in a batch of its own rotor (``tests/test_rotor_columns.py``)."""
+    if len(parts) == 1:
+        return parts[0]
+    n = max(p.u.shape[1] for p in parts)
+
+    def rows(name, width=None):
+        first = getattr(parts[0], name)
+        shape = (V,) + ((width,) if width is not None else first.shape[1:])
+        out = np.zeros(shape, dtype=first.dtype)
+        for p, w in zip(parts, where, strict=True):
+            a = getattr(p, name)
+            out[w] = _pad_columns(a, width) if width is not None else a
+        return out
+
+    groups = np.cumsum([0] + [p.ops.P1.shape[0] for p in parts[:-1]])
+    index = np.zeros(V, dtype=np.int32)
+    loads = {k: np.zeros((V, n)) for k in ("wc", "ws", "wg")}
+    for p, w, g0 in zip(parts, where, groups, strict=True):
+        index[w] = p.ops.index + g0
+        for k in loads:
+            loads[k][w] = _pad_columns(getattr(p.ops, k), n)
+
+    def square(a):
+        return np.pad(a, [(0, 0), (0, n - a.shape[1]), (0, n - a.shape[2])])
+
+    ops = StepOperators(np.concatenate([square(p.ops.P1) for p in parts]),
+                        np.concatenate([square(p.ops.P2) for p in parts]),
+                        np.concatenate([np.pad(p.ops.H, [(0, 0), (0, n - p.ops.H.shape[1]),
+                                                         (0, 0)]) for p in parts]),
+                        loads["wc"], loads["ws"], loads["wg"], index)
+    hist = None if parts[0].hist is None else rows("hist")
+    return _Rows(rows("par"), rows("ipar"), ops, rows("u", n), rows("vel", n), rows("fnl"),
+                 hist, rows("steps"), rows("transient"), rows("f_res"), rows("dt"))
+
+
+def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction: str,  # noqa: PLR0913
+                decay_rate: float, settings: IntegrationSettings, initial=None,
+                rotors=None) -> Batch:
+    """The batch of ``table``; ``initial`` (``ensemble.engine.starts.States``, one per row):
+    the rows start there instead of at rest (continuation), random starts (a ``start``
+    column) are added on top of either (``ensemble.engine.starts``). ``rotors``: (parts,
+    index), the ``ensemble.engine.rotors.RotorPart`` of every row (``RotorFamily.groups``),
+    when the rows are on rotors of their own; else all are on ``lin``."""
+    V = len(table)
+    if rotors is None:
+        rows = _rows(table, lin, omega_n1, direction, decay_rate, settings, initial)
+    else:
+        parts, index = rotors
+        where = [np.flatnonzero(index == g) for g in range(len(parts))]
+        rows = _merge([_rows(table.iloc[w], p.linear, omega_n1, direction, p.decay_rate,
+                             settings, None if initial is None else initial.take(w))
+                       for p, w in zip(parts, where, strict=True)], where, V)
+    par, ipar, ops, steps, transient = rows.par, rows.ipar, rows.ops, rows.steps, rows.transient
+    u, vel, fnl, h0 = rows.u, rows.vel, rows.fnl, rows.hist
+    ipar[:, L.IPAR.op] = ops.index
+    record = table["record"].to_numpy(bool)
+    rec_slots = np.where(record, np.cumsum(record) - 1, -1)
+    n = u.shape[1]
     if settings.twin:
         par, ipar, steps, transient = (np.concatenate([a, a]) for a in (par, ipar, steps,
                                                                          transient))
@@ -254,7 +337,8 @@ def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction
                  rec=np.zeros((n_rec, settings.samples_per_rev, L.REC.n)), steps=steps,
                  transient=transient, rec_slots=rec_slots, n_variants=V,
                  twins=V if settings.twin else 0, twin_d0=settings.twin_perturbation,
-                 extra={"f_res_hz": f_res, "dt": dt, "u0": u[:V].copy(), "v0": vel[:V].copy()})
+                 extra={"f_res_hz": rows.f_res, "dt": rows.dt, "u0": u[:V].copy(),
+                        "v0": vel[:V].copy()})
 
 
 @dataclass(frozen=True)

@@ -28,13 +28,13 @@ from kernels import layout as L
 
 from ..model.assembly import RotorModel
 from ..model.channels import Channels
-from ..model.craig_bampton import craig_bampton, default_retained
 from ..model.rotor_file import RotorSpec, load_rotor
 from . import settle, verify
-from .batch import build_batch, linear_part, padded
+from .batch import build_batch, padded
 from .device import DeviceState
-from .integration import DECAY_E_FOLDS, IntegrationSettings, operator_columns, slowest_decay_rate
+from .integration import DECAY_E_FOLDS, IntegrationSettings, operator_columns
 from .results import N_POINCARE, Results
+from .rotors import RotorFamily, build_part, own_rotors
 from .starts import States
 from .variants import prepare
 
@@ -133,12 +133,10 @@ class Ensemble:
         if spec.rub is None or len(spec.pedestals) != 1:
             raise ValueError("the engine needs a rotor with a [rub] table and one pedestal")
         self.settings = settings or IntegrationSettings()
-        self.reduced = craig_bampton(self.model, retained=default_retained(self.model))
-        if self.reduced.n_retained != 5:
-            raise ValueError("the engine needs the rub node and a bearing on the pedestal")
-        self.linear = linear_part(self.model, self.reduced, self.settings.gravity)
-        healthy = self.reduced.matrices()
-        self.decay_rate = slowest_decay_rate(healthy.M, healthy.K, healthy.C)
+        base = build_part(self.model, self.settings.gravity)
+        self.reduced, self.linear, self.decay_rate = base.reduced, base.linear, base.decay_rate
+        # rows with rotor.<key> columns run on rotors of their own (ensemble.engine.rotors)
+        self.family = RotorFamily(base, self.settings.gravity)
         if backend not in ("taichi", "numpy"):
             raise ValueError(f"backend {backend!r}; allowed 'taichi' or 'numpy'")
         if backend == "numpy" and self.settings.augmented:
@@ -173,7 +171,10 @@ class Ensemble:
     def prepare(self, variants: pd.DataFrame) -> pd.DataFrame:
         """The validated, filled-in variant table (raises VariantError before any kernel)."""
         s = self.settings
-        return prepare(variants, self.model, s.pedestal_law, s.slip)
+        table = prepare(variants, self.model, s.pedestal_law, s.slip)
+        if own_rotors(table):
+            self.family.groups(table)  # every row's rotor built and checked here
+        return table
 
     def run(self, variants: pd.DataFrame, progress: Callable[[int, int], None] | None = None,
             starts: States | None = None) -> Results:
@@ -191,8 +192,9 @@ class Ensemble:
         rows = verify.expand(table, s.verify_perturbation) if s.verify else table
         if starts is not None and s.verify:
             starts = States.concat([starts] * (1 + len(verify.COPIES)))
+        rotors = self.family.groups(rows) if own_rotors(rows) else None
         batch = build_batch(rows, self.linear, self.model.omega_n1,
-                            self.model.spec.rub.direction, self.decay_rate, s, starts)
+                            self.model.spec.rub.direction, self.decay_rate, s, starts, rotors)
         step = self._stepper()
         V = batch.n_variants
         # sigma / f_run of each variant, from its planned transient of DECAY_E_FOLDS e-folds
@@ -243,7 +245,7 @@ class Ensemble:
         res = Results.from_batch(rows, batch, win, histories, self)
         if starts is not None or "cell" in rows:  # one of several runs of a grid cell
             self._start_columns(res.table, batch)
-        n, V = self.linear.M.shape[0], len(table)
+        n, V = batch.ops.P1.shape[1], len(table)  # (the largest rotor's, with rotor columns)
         final = States(batch.u[:V, :n].copy(), batch.v[:V, :n].copy(),
                        batch.fnl[:V, :L.FNL.n].copy(), batch.hist[:V, :L.HIST.n].copy())
         res = verify.split(res) if s.verify else res

@@ -50,6 +50,18 @@ def _taichi_version() -> str:
     return ".".join(str(v) for v in ti.__version__)
 
 
+def _reading(gravity: bool, table: pd.DataFrame) -> str:
+    """The load reading of a run, for its metadata: gravity or not, or per row."""
+    on = ("gravity on: rub gap measured from the static equilibrium, the pedestal starts "
+          "pressed on its base")
+    off = ("no gravity (the source's reading): the load is the unbalance alone; a loosened "
+           "pedestal floats")
+    if "gravity" in table and table["gravity"].notna().any():
+        return (f"per variant (column gravity; where it is missing: "
+                f"{'on' if gravity else 'off'}): on = {on}; off = {off}")
+    return on if gravity else off
+
+
 @dataclass
 class Results:
     table: pd.DataFrame
@@ -126,10 +138,7 @@ class Results:
             "backend": engine.backend,
             "arch": engine.arch,
             "taichi_version": _taichi_version(),
-            "reading": ("gravity on: rub gap measured from the static equilibrium, the "
-                        "pedestal starts pressed on its base" if s.gravity else
-                        "no gravity (the source's reading): the load is the unbalance alone; "
-                        "a loosened pedestal floats"),
+            "reading": _reading(s.gravity, table),
         }
         return cls(out, poincare, hist, twin_log, meta, long_poincare=long,
                    long_twin=dict(win.long_twin))

@@ -43,6 +43,10 @@ class States:
     def __len__(self) -> int:
         return len(self.u)
 
+    def take(self, rows: np.ndarray) -> States:
+        """The states of ``rows``."""
+        return States(self.u[rows], self.v[rows], self.fnl[rows], self.hist[rows])
+
     @classmethod
     def concat(cls, parts: list[States]) -> States:
         return cls(*(np.concatenate([getattr(p, f) for p in parts])

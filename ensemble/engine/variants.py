@@ -20,7 +20,9 @@ Columns (SI; any not given takes the rotor file's value or the default below):
 | ``slip`` | ``nodal`` (the source's delta z_23) or ``surface`` (+ R Omega dt) | |
 | ``unbalance_scale`` | factor on the rotor file's unbalance | [0, 1000] |
 | ``record`` | keep the time history of this variant (bool) | |
+| ``gravity`` | gravity on for this row (bool); default ``IntegrationSettings.gravity`` | |
 | ``variant_id`` | integer id, unique (default 0, 1, ...) | |
+| ``rotor.<key>`` | a rotor-file value for this row (``ensemble.engine.rotors``) | the file's |
 
 Columns named ``study``, ``label``, ``design_row``, ``start``, ``cell``, ``start_seed``,
 ``start_box``, ``direction``, ``step`` or starting with ``tag_`` are carried through untouched;
@@ -35,6 +37,8 @@ import numpy as np
 import pandas as pd
 
 from ..model.assembly import RotorModel
+
+ROTOR_PREFIX = "rotor."  # rotor-file values per row (ensemble.engine.rotors)
 
 CASES = {"rub": (True, False), "looseness": (False, True), "coupled": (True, True),
          "healthy": (False, False)}
@@ -58,7 +62,7 @@ RANGES = {
 CHOICES = {"pedestal_law": ("exact", "simplified"), "slip": ("nodal", "surface"),
            "case": tuple(CASES)}
 FLAGS = ("rub", "looseness", "record")
-KNOWN = set(RANGES) | set(CHOICES) | set(FLAGS) | {"speed_rpm", "variant_id"}
+KNOWN = set(RANGES) | set(CHOICES) | set(FLAGS) | {"speed_rpm", "variant_id", "gravity"}
 # design_row: ensemble.study.design; start, cell, start_seed, start_box: ensemble.engine.starts;
 # direction, step: ensemble.study.continuation
 PASSTHROUGH = ("study", "label", "design_row", "start", "cell", "start_seed", "start_box",
@@ -110,11 +114,12 @@ def prepare(variants: pd.DataFrame, model: RotorModel, pedestal_law: str = "exac
         raise VariantError("variants must be a non-empty pandas DataFrame, one row a variant")
     df = variants.reset_index(drop=True).copy()
     unknown = [c for c in df.columns
-               if c not in KNOWN and c not in PASSTHROUGH and not str(c).startswith("tag_")]
+               if c not in KNOWN and c not in PASSTHROUGH
+               and not str(c).startswith(("tag_", ROTOR_PREFIX))]
     if unknown:
         raise VariantError(f"variants column {unknown[0]!r} is not a parameter; allowed: "
                            f"{', '.join(sorted(KNOWN))} (and {', '.join(PASSTHROUGH)}, "
-                           f"tag_*)")
+                           f"tag_*, {ROTOR_PREFIX}<rotor-file key>)")
     if "variant_id" not in df:
         df.insert(0, "variant_id", np.arange(len(df)))
     ids = pd.to_numeric(df["variant_id"], errors="coerce")
@@ -179,6 +184,13 @@ def _fill_faults(df: pd.DataFrame) -> None:
                                f"{case.iloc[r]!r}")
         df[col] = given.where(given.notna(), from_case).fillna(False).astype(bool)
     df["record"] = df["record"].fillna(False).astype(bool) if "record" in df else False
+    if "gravity" in df:  # missing values take the settings' (ensemble.engine.rotors)
+        bad = ~df["gravity"].map(lambda g: g is None or g is pd.NA or isinstance(
+            g, (bool, np.bool_)) or (isinstance(g, float) and math.isnan(g)))
+        if bad.any():
+            r = int(np.flatnonzero(bad)[0])
+            raise VariantError(f"{_where(df, r)}, column 'gravity': {df['gravity'].iloc[r]!r}; "
+                               f"allowed true or false")
     names = {v: k for k, v in CASES.items()}
     df["case"] = [names[(r, lo)] for r, lo in zip(df["rub"], df["looseness"], strict=True)]
 

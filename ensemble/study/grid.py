@@ -33,6 +33,14 @@ def _take(series: pd.Series, ix: np.ndarray) -> pd.Series:
     return series.iloc[ix].reset_index(drop=True)
 
 
+def sample_index(n: int, size: int, seed: int = 0) -> np.ndarray:
+    """``size`` row numbers of n spread at random (all of them if there are no more)."""
+    if n <= size:
+        return np.arange(n, dtype=np.int64)
+    rng = np.random.default_rng(seed)
+    return np.unique(rng.integers(0, n, size, dtype=np.int64))
+
+
 class Axis:
     """The values of one swept parameter: a list, or a range start + i step (i < n, each
     rounded to 12 decimals) kept as its three numbers."""
@@ -222,7 +230,33 @@ class VariantGrid:
     def sample_index(self, size: int, seed: int = 0) -> np.ndarray:
         """``size`` row numbers spread over the sweep (all of them if it has no more), for
         estimates of its cost."""
-        if self.n <= size:
-            return np.arange(self.n, dtype=np.int64)
-        rng = np.random.default_rng(seed)
-        return np.unique(rng.integers(0, self.n, size, dtype=np.int64))
+        return sample_index(self.n, size, seed)
+
+
+class TableGrid:
+    """The rows of a sweep given as a table (a calibration's candidates at every study point,
+    ``ensemble.calibration``), with :class:`VariantGrid`'s interface: rows by number, a probe
+    and samples for the plan. The table is held whole (a calibration wave is small)."""
+
+    def __init__(self, table: pd.DataFrame):
+        self.table = table.reset_index(drop=True)
+        if "variant_id" not in self.table:
+            self.table.insert(0, "variant_id", np.arange(len(self.table), dtype=np.int64))
+        self.n = len(self.table)
+        self.columns = list(self.table.columns)
+
+    def __len__(self) -> int:
+        return self.n
+
+    def rows(self, start: int, stop: int) -> pd.DataFrame:
+        return self.table.iloc[start:min(stop, self.n)].reset_index(drop=True)
+
+    def take(self, idx: np.ndarray) -> pd.DataFrame:
+        return self.table.iloc[np.asarray(idx, dtype=np.int64)].reset_index(drop=True)
+
+    def probe(self) -> pd.DataFrame:
+        """Every row: the checks of a table this size cost less than its first step."""
+        return self.table.copy()
+
+    def sample_index(self, size: int, seed: int = 0) -> np.ndarray:
+        return sample_index(self.n, size, seed)

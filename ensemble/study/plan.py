@@ -117,9 +117,16 @@ def variant_work(ens, table: pd.DataFrame) -> np.ndarray:
     transient + record), times its integrated copies (twin, verification copies)."""
     s = ens.settings
     omega = table["gamma"].to_numpy(float) * ens.model.omega_n1
-    steps, _, _ = steps_and_dt(table, ens.linear, omega, s)
-    transient = planned_transient(table, ens.linear, omega / (2 * np.pi), ens.decay_rate, s)
-    return (steps * (transient + s.record_revs)).astype(float) * integrated_copies(s)
+    parts, index = ens.family.groups(table)  # each row's rotor (ensemble.engine.rotors)
+    work = np.empty(len(table))
+    for g, part in enumerate(parts):
+        w = np.flatnonzero(index == g)
+        rows = table.iloc[w]
+        steps, _, _ = steps_and_dt(rows, part.linear, omega[w], s)
+        transient = planned_transient(rows, part.linear, omega[w] / (2 * np.pi),
+                                      part.decay_rate, s)
+        work[w] = steps * (transient + s.record_revs)
+    return work * integrated_copies(s)
 
 
 def integrated_copies(s) -> int:

@@ -90,20 +90,40 @@ class Sweep:
         return self.grid.rows(0, len(self.grid))
 
 
-def builtin_sweeps() -> dict[str, Path]:
-    """Sweep files shipped with the package (the ``sweeps`` folder), by name."""
+def _shipped() -> dict[str, Path]:
     root = resources.files("sweeps")
     return {Path(p.name).stem: Path(str(p)) for p in root.iterdir() if p.name.endswith(".toml")}
 
 
-def resolve(name_or_path: str) -> Path:
+def is_calibration(path: Path) -> bool:
+    """A calibration file (``ensemble.calibration.spec``) names the study it fits: a
+    top-level ``study`` key, which no sweep file has."""
+    try:
+        return "study" in tomllib.loads(path.read_text())
+    except (OSError, tomllib.TOMLDecodeError):
+        return False
+
+
+def builtin_sweeps() -> dict[str, Path]:
+    """Sweep files shipped with the package (the ``sweeps`` folder), by name."""
+    return {k: p for k, p in _shipped().items() if not is_calibration(p)}
+
+
+def builtin_calibrations() -> dict[str, Path]:
+    """Calibration files shipped with the package (the ``sweeps`` folder), by name."""
+    return {k: p for k, p in _shipped().items() if is_calibration(p)}
+
+
+def resolve(name_or_path: str, calibration: bool = False) -> Path:
+    """A file's path, or the shipped sweep (``calibration``: calibration) of that name."""
     p = Path(name_or_path)
     if p.is_file():
         return p
-    shipped = builtin_sweeps()
+    shipped = builtin_calibrations() if calibration else builtin_sweeps()
     if name_or_path in shipped:
         return shipped[name_or_path]
-    raise SweepError(f"sweep {name_or_path!r}: no such file, and not a built-in sweep "
+    what = "calibration" if calibration else "sweep"
+    raise SweepError(f"{what} {name_or_path!r}: no such file, and not a built-in {what} "
                      f"(built-in: {', '.join(sorted(shipped))})")
 
 

@@ -1,0 +1,326 @@
+"""The calibration loop: waves of candidates, each run as one ensemble, scored on the target.
+
+    OUT/candidates.parquet   one row a candidate: wave, parameter values, critical speeds and
+                             their residuals, feasible, agreement (in all and per case), its
+                             label at every target entry
+    OUT/labels.parquet       one row a (candidate, target entry): target, label, match
+    OUT/waves/wNN/           each wave's run folder (chunked, resumable: ensemble.study.store)
+    OUT/best_rotor.toml      the best candidate as a rotor file
+    OUT/best_study.toml      the study on it (its variant-column parameters in [fixed])
+    OUT/best/                that study rerun with the study's own settings (verification)
+
+Wave 0 is the space-filling design (Latin hypercube, Sobol or random over the unit cube of
+the fitted parameters, through ``ensemble.study.design``). Each refinement round samples
+``refine.n`` candidates in boxes around the ``refine.around`` best so far (a Latin
+hypercube in each box of half-width ``width x shrink^(round - 1)`` of every range, clipped
+to it). A candidate ranks by matched clear entries, then by fewer ``transient`` or
+``diverged`` labels, then by its number (the earlier first), so the ranking is the same in
+every run. Every step is a function of the file and of the waves before it, so a run
+stopped at any point and started again recomputes the same candidates, finds their chunks
+written and goes on where it stopped.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..engine.integration import IntegrationSettings
+from ..model.rotor_file import load_rotor
+from ..model.rotor_keys import dumps, rotor_table, with_values
+from ..study.design import Design, Range
+from ..study.export import write_parquet
+from ..study.grid import TableGrid
+from ..study.sweep import Sweep
+from .candidates import check, resolve
+from .spec import Calibration, CalibrationError
+from .target import agreement, entry_name, read_target, run_labels
+
+CANDIDATE = "tag_candidate"  # the variant column that names a row's candidate
+# A fitted parameter whose equally good candidates span more than this share of its range
+# (unit coordinates) is reported as not identifiable from the target.
+IDENTIFIABLE_SHARE = 0.5
+UNSETTLED = ("transient", "diverged")
+
+
+def swept_axis(cal: Calibration) -> str:
+    """The study axis the target is read along: the first axis the target table names."""
+    axes = list(cal.study.axes)
+    head = pd.read_csv(cal.target_path, comment="#", nrows=0, skipinitialspace=True)
+    named = [a for a in axes if a in head.columns]
+    if not named:
+        raise CalibrationError(f"[target].file: no column names an axis of the study "
+                               f"({', '.join(axes)})")
+    return named[0]
+
+
+def study_rows(cal: Calibration, target: pd.DataFrame, swept: str) -> pd.DataFrame:
+    """The study's rows that a target entry reads (without histories)."""
+    rows = cal.study.variants.drop(columns="variant_id")
+    key = set(zip(target["case"], np.round(target[swept].astype(float), 9), strict=True))
+    keep = [(c, round(float(x), 9)) in key for c, x in zip(rows["case"], rows[swept],
+                                                            strict=True)]
+    rows = rows[keep].reset_index(drop=True)
+    if not len(rows):
+        raise CalibrationError("[target]: no entry matches a row of the study")
+    rows["record"] = False
+    return rows
+
+
+def candidate_settings(cal: Calibration) -> IntegrationSettings:
+    return dataclasses.replace(cal.study.settings, **cal.settings)
+
+
+def _design_units(cal: Calibration) -> np.ndarray:
+    """Wave 0: the design over the unit cube of the fitted parameters."""
+    d = cal.design
+    ranges = tuple(Range(p.name, 0.0, 1.0) for p in cal.free)
+    x = Design(d["method"], d["n"], d["seed"], ranges).sample()
+    return x[[p.name for p in cal.free]].to_numpy(float)
+
+
+def _refine_units(cal: Calibration, best: np.ndarray, r: int) -> np.ndarray:
+    """Round r: a Latin hypercube in the box around each of the best (unit coordinates)."""
+    ref = cal.refine
+    half = ref.width * ref.shrink ** (r - 1)
+    per = np.full(len(best), ref.n // len(best))
+    per[: ref.n % len(best)] += 1
+    out = []
+    for k, (centre, m) in enumerate(zip(best, per, strict=True)):
+        if not m:
+            continue
+        lo, hi = np.clip(centre - half, 0, 1), np.clip(centre + half, 0, 1)
+        ranges = tuple(Range(p.name, float(a), float(b) if b > a else float(a) + 1e-12)
+                       for p, a, b in zip(cal.free, lo, hi, strict=True))
+        x = Design("lhs" if m > 1 else "random", int(m), cal.design["seed"] + 1000 * r + k,
+                   ranges).sample()
+        out.append(x[[p.name for p in cal.free]].to_numpy(float))
+    return np.vstack(out)
+
+
+class Calibrator:
+    """One calibration into ``out`` (module docstring)."""
+
+    def __init__(self, cal: Calibration, out, workers=None, dask=None, progress=True,
+                 threads=None):
+        self.cal, self.out = cal, Path(out)
+        self.run_kw = dict(workers=workers, dask=dask, progress=progress, threads=threads)
+        self.progress = progress
+        self.base = rotor_table(load_rotor(cal.rotor))
+        self.swept = swept_axis(cal)
+        self.target = read_target(cal.target_path, self.swept)
+        self.rows = study_rows(cal, self.target, self.swept)
+        self.settings = candidate_settings(cal)
+        self.candidates = pd.DataFrame()
+        self.labels = pd.DataFrame()
+
+    def say(self, text: str) -> None:
+        if self.progress:
+            print(text, flush=True)
+
+    # -- candidates -----------------------------------------------------------------------
+    def _new(self, units: np.ndarray, wave: int) -> pd.DataFrame:
+        """Candidates at unit coordinates ``units`` (of the fitted parameters), checked."""
+        first = len(self.candidates)
+        recs = []
+        for j, u in enumerate(units):
+            values = {p.name: p.from_unit(x) for p, x in zip(self.cal.free, u, strict=True)}
+            c = check(self.cal, self.base, values)
+            rec = {"candidate": first + j, "wave": wave}
+            rec.update({p.name: c.values.get(p.name) for p in self.cal.parameters})
+            for i, (rpm, res) in enumerate(zip(c.rpm, c.residuals, strict=True), start=1):
+                rec[f"critical_speed_{i}_rpm"] = rpm
+                rec[f"critical_speed_{i}_residual"] = res
+            rec.update(feasible=c.feasible, note=c.note)
+            recs.append(rec)
+        return pd.DataFrame(recs)
+
+    def _rows_of(self, cands: pd.DataFrame) -> pd.DataFrame:
+        """The study rows of every feasible candidate, with its rotor values and columns."""
+        parts = []
+        for _, c in cands[cands["feasible"]].iterrows():
+            res = resolve(self.cal, self.base, {p.name: c[p.name] for p in self.cal.parameters})
+            part = self.rows.copy()
+            for k, v in res.rotor.items():
+                part[f"rotor.{k}"] = v
+            for k, v in res.columns.items():
+                part[k] = v
+            part[CANDIDATE] = int(c["candidate"])
+            parts.append(part)
+        return pd.concat(parts, ignore_index=True)
+
+    def _wave_sweep(self, rows: pd.DataFrame, wave: int) -> Sweep:
+        st = self.cal.study
+        header = (f"# wave {wave} of the calibration {self.cal.name}: "
+                  f"{rows[CANDIDATE].nunique()} candidates x {len(self.rows)} study rows\n")
+        return Sweep(f"{self.cal.name}_w{wave:02d}", f"{self.cal.title}: wave {wave}",
+                     self.cal.rotor, self.settings, TableGrid(rows), st.axes,
+                     self.cal.chunk_size, {}, self.cal.source, header + self.cal.text)
+
+    def _run_wave(self, cands: pd.DataFrame, wave: int) -> None:
+        from ..study.runner import print_summary, run_sweep
+
+        feasible = cands[cands["feasible"]]
+        kind = "design" if wave == 0 else f"refinement round {wave}"
+        self.say(f"wave {wave} ({kind}): {len(cands)} candidates, {len(feasible)} meet the "
+                 f"constraints")
+        if len(feasible):
+            rows = self._rows_of(cands)
+            folder = self.out / "waves" / f"w{wave:02d}"
+            tables, summary = run_sweep(self._wave_sweep(rows, wave), folder, **self.run_kw)
+            if self.progress:
+                print_summary(summary, folder)
+            labels = run_labels(tables.variants, self.target, self.swept, by=[CANDIDATE])
+            labels = labels.rename(columns={CANDIDATE: "candidate"})
+            self.labels = pd.concat([self.labels, labels], ignore_index=True)
+        self.candidates = pd.concat([self.candidates, cands], ignore_index=True)
+        self._score()
+        self._write_tables()
+
+    def _score(self) -> None:
+        c = self.candidates.drop(columns=[x for x in self.candidates
+                                          if x.startswith(("matched", "entries", "agreement",
+                                                           "label_", "unsettled"))])
+        if len(self.labels):
+            a = agreement(self.labels, by=["candidate"])
+            lab = self.labels.assign(col=[entry_name(r.case, self.swept, r[self.swept])
+                                          for _, r in self.labels.iterrows()])
+            wide = lab.pivot(index="candidate", columns="col", values="label")
+            wide = wide[[entry_name(r.case, self.swept, r[self.swept])
+                         for _, r in self.target.iterrows()]]
+            unsettled = self.labels.groupby("candidate")["label"].agg(
+                lambda s: int(s.isin(UNSETTLED).sum())).rename("unsettled")
+            c = c.merge(a, on="candidate", how="left").merge(unsettled, on="candidate",
+                                                              how="left")
+            c = c.merge(wide.reset_index(), on="candidate", how="left")
+        self.candidates = c
+
+    def ranked(self) -> pd.DataFrame:
+        """The feasible, scored candidates, best first (module docstring)."""
+        c = self.candidates
+        if "matched" not in c:
+            return c.iloc[:0]
+        c = c[c["feasible"] & c["matched"].notna()]
+        return c.sort_values(["matched", "unsettled", "candidate"],
+                             ascending=[False, True, True])
+
+    def _write_tables(self) -> None:
+        meta = {"calibration": self.cal.name, "calibration_toml": self.cal.text,
+                "swept": self.swept, "parameters": [dataclasses.asdict(p)
+                                                    for p in self.cal.parameters]}
+        write_parquet(self.candidates, self.out / "candidates.parquet", meta)
+        if len(self.labels):
+            write_parquet(self.labels, self.out / "labels.parquet", meta)
+
+    # -- the loop -------------------------------------------------------------------------
+    def run(self) -> dict:
+        t0 = time.perf_counter()
+        self.out.mkdir(parents=True, exist_ok=True)
+        (self.out / "calibration.toml").write_text(self.cal.text)
+        self._run_wave(self._new(_design_units(self.cal), 0), 0)
+        for r in range(1, self.cal.refine.rounds + 1):
+            best = self.ranked().head(self.cal.refine.around)
+            if not len(best):
+                self.say(f"refinement round {r}: no feasible candidate to refine around")
+                break
+            units = np.array([[p.to_unit(row[p.name]) for p in self.cal.free]
+                              for _, row in best.iterrows()])
+            self._run_wave(self._new(_refine_units(self.cal, units, r), r), r)
+        return self.finish(time.perf_counter() - t0)
+
+    def finish(self, wall_s: float) -> dict:
+        ranked = self.ranked()
+        summary = {"candidates": len(self.candidates),
+                   "feasible": int(self.candidates["feasible"].sum()),
+                   "entries": int(self.target["clear"].sum()), "wall_s": wall_s}
+        if len(ranked):
+            best = ranked.iloc[0]
+            summary.update(best=int(best["candidate"]), matched=int(best["matched"]),
+                           agreement=float(best["agreement"]),
+                           values={p.name: _plain(best[p.name]) for p in self.cal.parameters})
+            summary["identifiability"] = identifiability(self.cal, ranked)
+        (self.out / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
+        return summary
+
+    # -- the best candidate ---------------------------------------------------------------
+    def write_best(self) -> tuple[Path, Path] | None:
+        """best_rotor.toml and best_study.toml of the best candidate (None if there is
+        none)."""
+        ranked = self.ranked()
+        if not len(ranked):
+            return None
+        best = ranked.iloc[0]
+        values = {p.name: best[p.name] for p in self.cal.parameters}
+        res = resolve(self.cal, self.base, values)
+        data = tomllib.loads(with_values(self.base, res.rotor).text)
+        header = (f"Rotor calibrated by rotor-ensemble calibrate ({self.cal.name}): candidate "
+                  f"{int(best['candidate'])}, {int(best['matched'])} of "
+                  f"{int(best['entries'])} clear target entries\n"
+                  + "\n".join(f"{p.name} = {_plain(values[p.name])!r}"
+                              for p in self.cal.parameters))
+        rotor_path = self.out / "best_rotor.toml"
+        rotor_path.write_text(dumps(data, header))
+        study_path = self.out / "best_study.toml"
+        study_path.write_text(_study_text(self.cal, res.columns, rotor_path.name))
+        return rotor_path, study_path
+
+
+def _plain(v):
+    if isinstance(v, (np.bool_,)):
+        return bool(v)
+    if isinstance(v, np.integer):
+        return int(v)
+    if isinstance(v, np.floating):
+        return float(v)
+    return v
+
+
+def _study_text(cal: Calibration, columns: dict, rotor_file: str) -> str:
+    """The study's sweep file on the best rotor: its own text with ``rotor`` pointing at it
+    and the candidate's variant-column values in [fixed]."""
+    data = tomllib.loads(cal.study.text)
+    data["name"] = f"{cal.study.name}_best"
+    data["title"] = f"{cal.study.title}, on the rotor calibrated by {cal.name}"
+    data["rotor"] = rotor_file
+    fixed = dict(data.get("fixed", {}))
+    fixed.update({k: _plain(v) for k, v in columns.items()})
+    if fixed:
+        data["fixed"] = fixed
+    header = (f"The study of the calibration {cal.name} on its best rotor "
+              f"(written by rotor-ensemble calibrate).")
+    return dumps(data, header)
+
+
+def identifiability(cal: Calibration, ranked: pd.DataFrame) -> dict:
+    """Per fitted parameter, the span of its values over the candidates that reach the best
+    agreement: their least and largest value, and that span as a share of its range (unit
+    coordinates). A share above IDENTIFIABLE_SHARE says the target does not pin the
+    parameter down (``identifiable`` false)."""
+    top = ranked[ranked["matched"] == ranked["matched"].iloc[0]]
+    out = {}
+    for p in cal.parameters:
+        vals = top[p.name]
+        if p.categorical:
+            share = (len(pd.unique(vals)) - 1) / (len(p.choices) - 1)
+            out[p.name] = {"values": sorted(map(str, pd.unique(vals))), "share": share,
+                           "identifiable": share <= IDENTIFIABLE_SHARE}
+            continue
+        u = np.array([p.to_unit(v) for v in vals])
+        share = float(u.max() - u.min()) if len(u) > 1 else 0.0
+        out[p.name] = {"low": float(vals.min()), "high": float(vals.max()), "share": share,
+                       "candidates": int(len(vals)),
+                       "identifiable": share <= IDENTIFIABLE_SHARE}
+    return out
+
+
+def run_calibration(cal: Calibration, out, **kw) -> tuple[Calibrator, dict]:
+    """Run ``cal`` into ``out`` (module docstring); the calibrator and its summary."""
+    c = Calibrator(cal, out, **kw)
+    summary = c.run()
+    return c, summary
