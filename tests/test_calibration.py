@@ -152,6 +152,14 @@ def test_labels_are_read_at_the_target_channel_and_no_contact_coded():
     a = agreement(lab).iloc[0]  # the unclear entry is not scored
     assert (a["matched"], a["entries"], a["matched_coupled"], a["entries_coupled"]) == (
         3, 4, 0, 1)
+    # By candidate, with the unclear entry not run (as a calibration's waves skip it):
+    # every candidate still gets every entry, the one not run without a label.
+    two = pd.concat([v.assign(cand=0), v.assign(cand=1)]).query("~(case == 'coupled' and "
+                                                                 "gamma == 1.0)")
+    lab = run_labels(two, target, "gamma", by=["cand"])
+    assert len(lab) == 10 and lab.groupby("cand").size().tolist() == [5, 5]
+    assert lab.loc[~lab["clear"], "label"].isna().all()
+    assert agreement(lab, by=["cand"])["matched"].tolist() == [3, 3]
 
 
 def test_the_constraint_solves_its_parameters_from_the_modal_model(tmp_path):
@@ -208,6 +216,11 @@ def test_the_calibration_recovers_a_hidden_unbalance(calibrated):
     assert ident["unbalance"]["low"] <= TRUE_UNBALANCE * 1.5
     assert ident["unbalance"]["high"] >= TRUE_UNBALANCE / 1.5
     assert not ident["eps_T"]["identifiable"]  # the labels do not see the friction penalty
+    # ... though every candidate's runs had its eps_T (the rotor key reaches the contact law)
+    cand = pd.read_parquet(out / "candidates.parquet").set_index("candidate")
+    runs = pd.read_parquet(out / "waves" / "w00" / "variants.parquet")
+    assert (runs["eps_T"].to_numpy() == cand.loc[runs["tag_candidate"], "eps_T"].to_numpy()
+            ).all()
 
 
 def test_the_calibration_writes_its_tables_rotor_and_report(calibrated):
@@ -231,9 +244,14 @@ def test_the_calibration_writes_its_tables_rotor_and_report(calibrated):
     assert "not identifiable from this target" in index and "best/index.html" in index
 
 
-def test_a_calibration_started_again_reuses_every_wave(calibrated, capsys):
+def test_a_calibration_started_again_reuses_every_wave(calibrated, capsys, monkeypatch):
+    from ensemble.calibration import search
     from ensemble.calibration.search import run_calibration
 
+    def no_solve(*a, **k):
+        raise AssertionError("a constraint was solved again")
+
+    monkeypatch.setattr(search, "check", no_solve)  # the checks come from checks.json
     folder, out, _ = calibrated
     first = json.loads((out / "summary.json").read_text())
     before = {p: p.stat().st_mtime_ns for p in (out / "waves").rglob("c*.variants.parquet")}
@@ -243,3 +261,19 @@ def test_a_calibration_started_again_reuses_every_wave(calibrated, capsys):
     assert before == after and len(after) == 3  # no chunk ran again (2 + 1)
     assert "0 run now" in capsys.readouterr().out
     assert summary["best"] == first["best"] and summary["values"] == first["values"]
+
+
+def test_the_best_against_target_figure_puts_the_source_label_on_top():
+    from ensemble.figures.calibration import best_against_target
+
+    v = pd.DataFrame(dict(variant_id=[0, 1], case="rub", gamma=[1.0, 2.0], rub_node=23,
+                          pedestal_bearing_node=26))
+    pts = pd.DataFrame(dict(variant_id=[0, 1], rev=[0, 0], y23=[1e-5, 2e-5]))
+    lab = pd.DataFrame(dict(case="rub", gamma=[1.0, 2.0], channel="rub node",
+                            motion=["P2", "quasi-periodic"], clear=True,
+                            label=["P2", "chaotic"], match=[True, False]))
+    fig = best_against_target(v, pts, lab, "gamma")
+    texts = {(t.get_text(), t.xy[0]): t.xyann[1] for t in fig.axes[0].texts
+             if hasattr(t, "xyann")}
+    assert texts[("QP", 2.0)] > texts[("CH", 2.0)]  # the source's QP above the model's CH
+    assert "1 of 2 clear entries match" in fig.axes[0].get_title(loc="left")

@@ -9,6 +9,7 @@ into a real coordinate would show.
 """
 
 import math
+import textwrap
 import tomllib
 
 import numpy as np
@@ -121,3 +122,43 @@ def test_a_rotor_row_that_cannot_be_built_is_refused_before_any_kernel():
         ens.prepare(rows)
     with pytest.raises(VariantError, match="column 'gravity'"):
         ens.prepare(pd.DataFrame(dict(case=["rub"], gamma=[1.0], gravity=["yes"])))
+
+
+def test_a_sweep_may_sweep_a_rotor_value(tmp_path):
+    from ensemble.study.sweep import SweepError, load_sweep
+
+    text = textwrap.dedent('''\
+        name = "rotor_axis"
+        cases = ["rub"]
+        [fixed]
+        gamma = 1.0
+        [axes]
+        "rotor.shaft.outer_diameter" = [0.014, 0.016]
+        ''')
+    (tmp_path / "s.toml").write_text(text)
+    rows = load_sweep(str(tmp_path / "s.toml")).variants
+    assert rows["rotor.shaft.outer_diameter"].tolist() == [0.014, 0.016]
+    (tmp_path / "t.toml").write_text(text.replace('"rotor.shaft', '"rotors.shaft'))
+    with pytest.raises(SweepError, match="rotors.shaft.outer_diameter.*not a variant"):
+        load_sweep(str(tmp_path / "t.toml"))
+
+
+def test_a_row_on_its_own_rotor_runs_as_that_rotor_does_as_the_engines_own(taichi_cpu, base):
+    """Its unset variant values (gap, eps_T, ...) come from its rotor, not the engine's: the
+    rotor's own engine gives the same bits."""
+    from ensemble.engine.driver import Ensemble
+
+    s = IntegrationSettings(transient_revs=6, record_revs=8, converged_tol=0)
+    values = {"rub.eps_T": 2.5e6, "rub.gap": 60e-6, "rub.mu": 0.2,
+              "pedestal.right.k_base": 1.5e8, "disc[1].unbalance": 3e-4}
+    rows = pd.DataFrame(dict(case=["coupled", "coupled"], gamma=[2.0, 2.0]))
+    rows = rows.assign(**{f"rotor.{k}": [np.nan, v] for k, v in values.items()})
+    ens = Ensemble(None, s)
+    table = ens.prepare(rows)
+    assert table.loc[1, ["eps_T", "gap", "mu", "k_b2"]].tolist() == [
+        2.5e6, 60e-6, 0.2, 1.5e8 - 2e4]
+    assert table.loc[0, ["eps_T", "gap", "mu"]].tolist() == [8e7, 80e-6, 0.3]
+    mixed = ens.run(rows)
+    own = Ensemble(with_values(base, values), s).run(rows.iloc[[1]][["case", "gamma"]])
+    assert np.array_equal(mixed.poincare[1], own.poincare[0])
+    assert mixed.table["max_normal_force_N"][1] == own.table["max_normal_force_N"][0]

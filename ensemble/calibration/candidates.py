@@ -149,8 +149,9 @@ def _solve(cal: Calibration, base: dict, values: dict, solved: tuple[Parameter, 
 
     u0 = np.array([start(p) for p in solved])
     try:
-        r = least_squares(residual, u0, bounds=(0.0, 1.0), x_scale=0.1, xtol=1e-10,
-                          ftol=1e-12, diff_step=1e-6)
+        # To 1e-4 of the speeds (the tolerance is a share of a per cent, typically 1e-2).
+        r = least_squares(residual, u0, bounds=(0.0, 1.0), x_scale=0.1, xtol=1e-8,
+                          ftol=1e-8, diff_step=1e-6)
     except ValueError as exc:
         return f"solving {', '.join(p.name for p in solved)}: {exc}"
     for p, x in zip(solved, r.x, strict=True):

@@ -5,6 +5,7 @@
                              label at every target entry
     OUT/labels.parquet       one row a (candidate, target entry): target, label, match
     OUT/waves/wNN/           each wave's run folder (chunked, resumable: ensemble.study.store)
+    OUT/checks.json          the candidates' constraint checks, reused by a resumed run
     OUT/best_rotor.toml      the best candidate as a rotor file
     OUT/best_study.toml      the study on it (its variant-column parameters in [fixed])
     OUT/best/                that study rerun with the study's own settings (verification)
@@ -38,7 +39,7 @@ from ..study.design import Design, Range
 from ..study.export import write_parquet
 from ..study.grid import TableGrid
 from ..study.sweep import Sweep
-from .candidates import check, resolve
+from .candidates import Check, check, resolve
 from .spec import Calibration, CalibrationError
 from .target import agreement, entry_name, read_target, run_labels
 
@@ -61,9 +62,11 @@ def swept_axis(cal: Calibration) -> str:
 
 
 def study_rows(cal: Calibration, target: pd.DataFrame, swept: str) -> pd.DataFrame:
-    """The study's rows that a target entry reads (without histories)."""
+    """The study's rows that a clear target entry reads (without histories): an unclear
+    entry is never scored, so the candidates skip it; the best's rerun has them all."""
     rows = cal.study.variants.drop(columns="variant_id")
-    key = set(zip(target["case"], np.round(target[swept].astype(float), 9), strict=True))
+    clear = target[target["clear"]]
+    key = set(zip(clear["case"], np.round(clear[swept].astype(float), 9), strict=True))
     keep = [(c, round(float(x), 9)) in key for c, x in zip(rows["case"], rows[swept],
                                                             strict=True)]
     rows = rows[keep].reset_index(drop=True)
@@ -119,19 +122,46 @@ class Calibrator:
         self.settings = candidate_settings(cal)
         self.candidates = pd.DataFrame()
         self.labels = pd.DataFrame()
+        self._checks_file = self.out / "checks.json"
+        self._checks = self._read_checks()
+
+    def _read_checks(self) -> dict:
+        """Constraint checks of an earlier run of the same calibration file and rotor."""
+        try:
+            held = json.loads(self._checks_file.read_text())
+        except (OSError, ValueError):
+            return {}
+        same = held.get("calibration") == self.cal.text and held.get("rotor") == self.base
+        return held.get("checks", {}) if same else {}
+
+    def _write_checks(self) -> None:
+        tmp = self._checks_file.with_name(f".{self._checks_file.name}.tmp")
+        tmp.write_text(json.dumps({"calibration": self.cal.text, "rotor": self.base,
+                                   "checks": self._checks}, default=_plain))
+        tmp.replace(self._checks_file)
 
     def say(self, text: str) -> None:
         if self.progress:
             print(text, flush=True)
 
     # -- candidates -----------------------------------------------------------------------
+    def _checked(self, values: dict):
+        """``check`` of the fitted ``values``, or its result from an earlier run of this
+        calibration (``checks.json``: the constraint solve is the costly part of a
+        resumed run's set-up)."""
+        key = json.dumps({k: _plain(v) for k, v in values.items()}, sort_keys=True)
+        if key not in self._checks:
+            c = check(self.cal, self.base, values)
+            self._checks[key] = dataclasses.asdict(c)
+        return Check(**self._checks[key])
+
     def _new(self, units: np.ndarray, wave: int) -> pd.DataFrame:
         """Candidates at unit coordinates ``units`` (of the fitted parameters), checked."""
         first = len(self.candidates)
         recs = []
         for j, u in enumerate(units):
             values = {p.name: p.from_unit(x) for p, x in zip(self.cal.free, u, strict=True)}
-            c = check(self.cal, self.base, values)
+            c = self._checked(values)
             rec = {"candidate": first + j, "wave": wave}
             rec.update({p.name: c.values.get(p.name) for p in self.cal.parameters})
             for i, (rpm, res) in enumerate(zip(c.rpm, c.residuals, strict=True), start=1):
@@ -182,6 +212,7 @@ class Calibrator:
         self.candidates = pd.concat([self.candidates, cands], ignore_index=True)
         self._score()
         self._write_tables()
+        self._write_checks()
 
     def _score(self) -> None:
         c = self.candidates.drop(columns=[x for x in self.candidates

@@ -60,7 +60,7 @@ from pathlib import Path
 from ..engine.variants import KNOWN, RANGES
 from ..model.rotor_file import RotorFileError, load_rotor
 from ..model.rotor_keys import _parts, get_value, rotor_table, set_value
-from ..study.sweep import Sweep, SweepError, load_sweep, resolve
+from ..study.sweep import Sweep, SweepError, load_sweep, resolve, rotor_of
 
 TOP_KEYS = {"name", "title", "description", "study", "rotor", "chunk_size", "target",
             "settings", "parameters", "constraints", "design", "refine"}
@@ -333,9 +333,7 @@ def _build(data: dict, path: Path, text: str) -> Calibration:
             raise CalibrationError(f"{key}: required")
     study_path = _relative(path, data["study"])
     study = load_sweep(str(study_path))
-    rotor = data.get("rotor")
-    rotor = study.rotor if rotor is None else (
-        None if rotor == "default" else str(_relative(path, rotor, "rotor")))
+    rotor = study.rotor if "rotor" not in data else rotor_of(data["rotor"], path)
     target = data["target"]
     _check_keys(target, {"file"}, "[target]")
     if "file" not in target:

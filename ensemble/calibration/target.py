@@ -98,7 +98,9 @@ def run_labels(variants: pd.DataFrame, target: pd.DataFrame, swept: str,
         _key=np.round(target[swept].astype(float), 9))
     cols = ["case", "_key", "rub", "rub_contact", "diverged", "motion",
             f"motion_{ch.rub_y}", f"motion_{ch.bearing_y}", *by]
-    m = t.merge(v[[c for c in dict.fromkeys(cols) if c in v]], on=["case", "_key"],
+    if by:  # every entry for every group, whether its run has the entry or not
+        t = t.merge(v[by].drop_duplicates(), how="cross")
+    m = t.merge(v[[c for c in dict.fromkeys(cols) if c in v]], on=[*by, "case", "_key"],
                 how="left")
     label = pd.Series(np.nan, index=m.index, dtype=object)
     for channel in CHANNELS:

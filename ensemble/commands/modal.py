@@ -17,7 +17,9 @@ HELP = "natural frequencies at standstill, critical speeds, Campbell and Bode pl
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--rotor", metavar="FILE", help="rotor TOML file (default: built-in rotor)")
+    p.add_argument("--rotor", metavar="FILE",
+                   help="rotor TOML file, or a built-in rotor: default, reconstruction "
+                        "(default: the built-in default rotor)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     p.add_argument("--n-modes", type=int, default=8, metavar="N",
                    help="natural frequencies to list (default 8)")

@@ -169,12 +169,22 @@ class Ensemble:
         return self._step
 
     def prepare(self, variants: pd.DataFrame) -> pd.DataFrame:
-        """The validated, filled-in variant table (raises VariantError before any kernel)."""
+        """The validated, filled-in variant table (raises VariantError before any kernel).
+        A row on a rotor of its own (``ensemble.engine.rotors``) takes what it leaves
+        unset (gap, eps_N, eps_T, c_rub, mu, k_b2) from that rotor, not the engine's."""
         s = self.settings
         table = prepare(variants, self.model, s.pedestal_law, s.slip)
-        if own_rotors(table):
-            self.family.groups(table)  # every row's rotor built and checked here
-        return table
+        if not own_rotors(table):
+            return table
+        parts, index = self.family.groups(table)  # every row's rotor built and checked here
+        raw = variants.reset_index(drop=True).assign(variant_id=table["variant_id"])
+        out = []
+        for g, part in enumerate(parts):
+            rows = np.flatnonzero(index == g)
+            out.append(table.iloc[rows] if part.model is self.model else
+                       prepare(raw.iloc[rows], part.model, s.pedestal_law, s.slip)
+                       .set_axis(rows))
+        return pd.concat(out).sort_index()
 
     def run(self, variants: pd.DataFrame, progress: Callable[[int, int], None] | None = None,
             starts: States | None = None) -> Results:

@@ -156,7 +156,7 @@ def best_against_target(variants: pd.DataFrame, poincare: pd.DataFrame, labels: 
             tr = blended_transform_factory(ax.transData, ax.transAxes)
             for _, r in lab.iterrows():
                 colour = "0.55" if not r["clear"] else ("#2e7d32" if r["match"] else "#c62828")
-                for row, text in enumerate((r["motion"], r["label"])):
+                for row, text in enumerate((r["label"], r["motion"])):  # source on top
                     ax.annotate(motion_abbreviation(text).replace("no-contact", "NC"),
                                 (r[swept] * k, 1.0), xycoords=tr, xytext=(0, 2 + 10 * row),
                                 textcoords="offset points", ha="center", va="bottom",

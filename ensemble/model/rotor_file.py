@@ -372,15 +372,27 @@ def rub_radius(spec: RotorSpec) -> float:
     return spec.shaft.outer_diameters[el] / 2
 
 
+# Rotors shipped with the package (ensemble/data), by name: a sweep file, a calibration file
+# or ``--rotor`` may name one instead of giving a path.
+BUILTIN_ROTORS = {
+    "default": ("default_rotor.toml", "built-in default rotor (docs/model.md section 8)"),
+    "reconstruction": ("reconstruction_rotor.toml",
+                       "built-in rotor 'reconstruction' (pinned by the two critical speeds "
+                       "alone, docs/model.md section 8)"),
+}
+
+
 def load_rotor(path: str | Path | None = None) -> RotorSpec:
-    """Read and validate a rotor file; ``None`` gives the built-in default rotor."""
-    if path is None:
-        text = resources.files("ensemble.data").joinpath("default_rotor.toml").read_text()
-        source = "built-in default rotor (a reconstruction, docs/model.md section 8)"
+    """Read and validate a rotor file; ``None`` gives the built-in default rotor, and a name
+    of ``BUILTIN_ROTORS`` (that is not a file here) that built-in rotor."""
+    if path is None or (str(path) in BUILTIN_ROTORS and not Path(path).is_file()):
+        file, source = BUILTIN_ROTORS["default" if path is None else str(path)]
+        text = resources.files("ensemble.data").joinpath(file).read_text()
     else:
         p = Path(path)
         if not p.is_file():
-            raise RotorFileError(f"rotor file {str(p)!r} does not exist")
+            raise RotorFileError(f"rotor file {str(p)!r} does not exist (built-in rotors: "
+                                 f"{', '.join(BUILTIN_ROTORS)})")
         text = p.read_text()
         source = str(p)
     try:

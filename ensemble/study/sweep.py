@@ -2,7 +2,8 @@
 
     name = "paper_speed"              # also the output folder's name
     title = "Speed study (section 3.1)"
-    rotor = "default"                 # or a rotor file, relative to the sweep file
+    rotor = "default"                 # a built-in rotor's name, or a rotor file (relative to
+                                      # the sweep file)
     grid = "full"                     # "full": every combination of the axes; "zip": in step
     chunk_size = 256                  # variants per chunk (the unit of crash safety)
     record = true                     # histories: true, false, or a table of axis values
@@ -45,7 +46,8 @@ import pandas as pd
 
 from ..engine.integration import IntegrationSettings
 from ..engine.starts import DEFAULT_BOX
-from ..engine.variants import CASES, KNOWN, RANGES
+from ..engine.variants import CASES, KNOWN, RANGES, ROTOR_PREFIX
+from ..model.rotor_file import BUILTIN_ROTORS
 from .design import Design, DesignError, parse_design
 from .grid import Axis, VariantGrid
 
@@ -144,6 +146,12 @@ def _axis_values(key: str, spec) -> Axis:
     raise SweepError(f"[axes].{key}: a list of values or {{start, stop, step}}")
 
 
+def _not_parameters(keys) -> set[str]:
+    """The keys that are no variant parameter (a ``rotor.<key>`` column is one:
+    ``ensemble.engine.rotors``)."""
+    return {k for k in set(keys) - KNOWN if not str(k).startswith(ROTOR_PREFIX)}
+
+
 def _cases(raw) -> list[dict]:
     if raw is None:
         return [{}]
@@ -152,7 +160,7 @@ def _cases(raw) -> list[dict]:
         if not isinstance(c, dict) or c.get("case") not in CASES:
             got = c.get("case") if isinstance(c, dict) else c
             raise SweepError(f"[[cases]] #{i + 1}.case: {got!r}; allowed {', '.join(CASES)}")
-        bad = set(c) - KNOWN
+        bad = _not_parameters(c)
         if bad:
             raise SweepError(f"[[cases]] #{i + 1}.{sorted(bad)[0]}: not a variant parameter")
     return items
@@ -192,14 +200,14 @@ def _build(data: dict, path: Path, text: str) -> Sweep:
                          f"{', '.join(sorted(TOP_KEYS))}")
     settings = _settings(data.get("settings", {}))
     fixed = data.get("fixed", {})
-    bad = set(fixed) - KNOWN
+    bad = _not_parameters(fixed)
     if bad:
         raise SweepError(f"[fixed].{sorted(bad)[0]}: not a variant parameter")
     axes_raw = data.get("axes", {})
     design = _design(data, fixed, axes_raw)
     if not axes_raw and design is None:
         raise SweepError("[axes]: at least one swept axis (or a [design]) is needed")
-    bad = set(axes_raw) - KNOWN
+    bad = _not_parameters(axes_raw)
     if bad:
         raise SweepError(f"[axes].{sorted(bad)[0]}: not a variant parameter")
     axes = {k: _axis_values(k, v) for k, v in axes_raw.items()}
@@ -222,13 +230,26 @@ def _build(data: dict, path: Path, text: str) -> Sweep:
     chunk = data.get("chunk_size", 256)
     if not isinstance(chunk, int) or chunk < 1:
         raise SweepError(f"chunk_size: {chunk!r}; allowed integers >= 1")
-    rotor = data.get("rotor", "default")
-    rotor_path = None if rotor == "default" else str((path.parent / rotor).resolve())
-    if rotor_path is not None and not Path(rotor_path).is_file():
-        raise SweepError(f"rotor: {rotor!r} is not 'default' or a rotor file")
+    rotor_path = rotor_of(data.get("rotor", "default"), path)
     return Sweep(data.get("name", path.stem), data.get("title", path.stem), rotor_path,
                  settings, rows, axes, chunk, data.get("report", {}), str(path), text, design,
                  starts["starts"], starts["continue"])
+
+
+def rotor_of(rotor, path: Path) -> str | None:
+    """The rotor a file names: None for the built-in default, a built-in rotor's name, or a
+    rotor file's path (relative to ``path``'s folder)."""
+    if rotor == "default":
+        return None
+    if not isinstance(rotor, str):
+        raise SweepError(f"rotor: {rotor!r}; allowed a built-in name or a rotor file")
+    p = (path.parent / rotor).resolve()
+    if p.is_file():
+        return str(p)
+    if rotor in BUILTIN_ROTORS:
+        return rotor
+    raise SweepError(f"rotor: {rotor!r} is not a built-in rotor ({', '.join(BUILTIN_ROTORS)}) "
+                     f"or a rotor file")
 
 
 def _settings(st: dict) -> IntegrationSettings:
