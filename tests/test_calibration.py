@@ -46,6 +46,7 @@ gap = 80e-6
 gamma = [1.0, 2.0, 3.0, 4.0]
 [settings]
 record_revs = 96
+verify = true
 """
 
 CALIBRATION = """\
@@ -55,6 +56,8 @@ study = "study.toml"
 chunk_size = 16
 [target]
 file = "target.csv"
+[settings]
+verify = false
 [parameters.unbalance]
 rotor = ["disc[0].unbalance", "disc[1].unbalance"]
 low = 1.56e-4
@@ -84,6 +87,7 @@ seed = 1
 rounds = 1
 around = 2
 n = 4
+verify = 2
 """
 
 
@@ -237,6 +241,11 @@ def test_the_calibration_writes_its_tables_rotor_and_report(calibrated):
     assert study["rotor"] == "best_rotor.toml" and study["axes"]["gamma"] == [1, 2, 3, 4]
     rerun = pd.read_parquet(out / "best_labels.parquet")
     assert rerun["match"].all()  # its study rerun on the written rotor agrees as well
+    assert rerun["robust"].all()  # ... with the study's verification on
+    verified = pd.read_parquet(out / "verified_labels.parquet")
+    assert verified["candidate"].nunique() == 2 and "robust" in verified
+    assert cand["verified"].sum() == 2 and summary["matched_robust"] == 4
+    assert summary["best"] in set(verified["candidate"])
     index = (out / "index.html").read_text()
     for png in ("agreement_by_parameter", "entries_best_candidates",
                 "best_bifurcation_vs_target"):
@@ -258,7 +267,7 @@ def test_a_calibration_started_again_reuses_every_wave(calibrated, capsys, monke
     _, summary = run_calibration(load_calibration(folder / "cal.toml"), out, workers=1,
                                  progress=True)
     after = {p: p.stat().st_mtime_ns for p in (out / "waves").rglob("c*.variants.parquet")}
-    assert before == after and len(after) == 3  # no chunk ran again (2 + 1)
+    assert before == after and len(after) == 4  # no chunk ran again (2 + 1 + verify)
     assert "0 run now" in capsys.readouterr().out
     assert summary["best"] == first["best"] and summary["values"] == first["values"]
 

@@ -118,6 +118,11 @@ def write_calibration_report(out, cal: Calibration, summary: dict, swept: str,
         brow = cand[cand["candidate"] == best["candidate"]].iloc[0]
         parts.append(f"<h2>Best candidate: #{best['candidate']}</h2>"
                      f"<p>In the search: {_agreement_line(brow, cases)}.</p>")
+        if "matched_robust" in summary:
+            parts.append(f"<p>Verified with the study's own settings (with the other "
+                         f"best candidates): {summary['matched_verified']} clear entries match, "
+                         f"{summary['matched_robust']} of them with robust labels (the same at "
+                         f"half the step and from a nudged start).</p>")
         if rerun is not None:
             a = agreement(rerun[1]).iloc[0]
             robust = rerun[0].variants.get("label_robust")

@@ -4,6 +4,7 @@
                              their residuals, feasible, agreement (in all and per case), its
                              label at every target entry
     OUT/labels.parquet       one row a (candidate, target entry): target, label, match
+    OUT/verified_labels.parquet   the same for the verified best, with ``robust``
     OUT/waves/wNN/           each wave's run folder (chunked, resumable: ensemble.study.store)
     OUT/checks.json          the candidates' constraint checks, reused by a resumed run
     OUT/best_rotor.toml      the best candidate as a rotor file
@@ -16,9 +17,13 @@ the fitted parameters, through ``ensemble.study.design``). Each refinement round
 hypercube in each box of half-width ``width x shrink^(round - 1)`` of every range, clipped
 to it). A candidate ranks by matched clear entries, then by fewer ``transient`` or
 ``diverged`` labels, then by its number (the earlier first), so the ranking is the same in
-every run. Every step is a function of the file and of the waves before it, so a run
-stopped at any point and started again recomputes the same candidates, finds their chunks
-written and goes on where it stopped.
+every run. Last, the ``refine.verify`` best are rerun with the study's own settings (its
+verification copies at half the step and from a nudged start, ``ensemble.engine.verify``),
+every target entry included (``waves/verify``, ``verified_labels.parquet``); from then on
+the verified rank first, by their robust matches (a match whose label survives both copies:
+a label is a claim), then as above. Every step is a function of the file and of the waves
+before it, so a run stopped at any point and started again recomputes the same candidates,
+finds their chunks written and goes on where it stopped.
 """
 
 from __future__ import annotations
@@ -61,11 +66,13 @@ def swept_axis(cal: Calibration) -> str:
     return named[0]
 
 
-def study_rows(cal: Calibration, target: pd.DataFrame, swept: str) -> pd.DataFrame:
+def study_rows(cal: Calibration, target: pd.DataFrame, swept: str,
+               unclear: bool = False) -> pd.DataFrame:
     """The study's rows that a clear target entry reads (without histories): an unclear
-    entry is never scored, so the candidates skip it; the best's rerun has them all."""
+    entry is never scored, so the search skips it; the verified best (``unclear``) and the
+    rerun have them all."""
     rows = cal.study.variants.drop(columns="variant_id")
-    clear = target[target["clear"]]
+    clear = target if unclear else target[target["clear"]]
     key = set(zip(clear["case"], np.round(clear[swept].astype(float), 9), strict=True))
     keep = [(c, round(float(x), 9)) in key for c, x in zip(rows["case"], rows[swept],
                                                             strict=True)]
@@ -122,6 +129,7 @@ class Calibrator:
         self.settings = candidate_settings(cal)
         self.candidates = pd.DataFrame()
         self.labels = pd.DataFrame()
+        self.verified: pd.DataFrame | None = None
         self._checks_file = self.out / "checks.json"
         self._checks = self._read_checks()
 
@@ -131,12 +139,18 @@ class Calibrator:
             held = json.loads(self._checks_file.read_text())
         except (OSError, ValueError):
             return {}
-        same = held.get("calibration") == self.cal.text and held.get("rotor") == self.base
+        same = held.get("checked") == self._checked_by() and held.get("rotor") == self.base
         return held.get("checks", {}) if same else {}
+
+    def _checked_by(self) -> str:
+        """What a constraint check depends on besides the rotor: parameters, constraint."""
+        return json.dumps([[dataclasses.asdict(p) for p in self.cal.parameters],
+                           dataclasses.asdict(self.cal.constraints) if self.cal.constraints
+                           else None], default=_plain)
 
     def _write_checks(self) -> None:
         tmp = self._checks_file.with_name(f".{self._checks_file.name}.tmp")
-        tmp.write_text(json.dumps({"calibration": self.cal.text, "rotor": self.base,
+        tmp.write_text(json.dumps({"checked": self._checked_by(), "rotor": self.base,
                                    "checks": self._checks}, default=_plain))
         tmp.replace(self._checks_file)
 
@@ -171,12 +185,13 @@ class Calibrator:
             recs.append(rec)
         return pd.DataFrame(recs)
 
-    def _rows_of(self, cands: pd.DataFrame) -> pd.DataFrame:
-        """The study rows of every feasible candidate, with its rotor values and columns."""
+    def _rows_of(self, cands: pd.DataFrame, rows: pd.DataFrame | None = None) -> pd.DataFrame:
+        """The study rows (default: the search's) of every feasible candidate, with its
+        rotor values and columns."""
         parts = []
         for _, c in cands[cands["feasible"]].iterrows():
             res = resolve(self.cal, self.base, {p.name: c[p.name] for p in self.cal.parameters})
-            part = self.rows.copy()
+            part = (self.rows if rows is None else rows).copy()
             for k, v in res.rotor.items():
                 part[f"rotor.{k}"] = v
             for k, v in res.columns.items():
@@ -185,12 +200,12 @@ class Calibrator:
             parts.append(part)
         return pd.concat(parts, ignore_index=True)
 
-    def _wave_sweep(self, rows: pd.DataFrame, wave: int) -> Sweep:
+    def _wave_sweep(self, rows: pd.DataFrame, name: str, settings=None) -> Sweep:
         st = self.cal.study
-        header = (f"# wave {wave} of the calibration {self.cal.name}: "
-                  f"{rows[CANDIDATE].nunique()} candidates x {len(self.rows)} study rows\n")
-        return Sweep(f"{self.cal.name}_w{wave:02d}", f"{self.cal.title}: wave {wave}",
-                     self.cal.rotor, self.settings, TableGrid(rows), st.axes,
+        header = (f"# {name} of the calibration {self.cal.name}: "
+                  f"{rows[CANDIDATE].nunique()} candidates, {len(rows)} rows\n")
+        return Sweep(f"{self.cal.name}_{name.replace(' ', '_')}", f"{self.cal.title}: {name}",
+                     self.cal.rotor, settings or self.settings, TableGrid(rows), st.axes,
                      self.cal.chunk_size, {}, self.cal.source, header + self.cal.text)
 
     def _run_wave(self, cands: pd.DataFrame, wave: int) -> None:
@@ -203,7 +218,8 @@ class Calibrator:
         if len(feasible):
             rows = self._rows_of(cands)
             folder = self.out / "waves" / f"w{wave:02d}"
-            tables, summary = run_sweep(self._wave_sweep(rows, wave), folder, **self.run_kw)
+            tables, summary = run_sweep(self._wave_sweep(rows, f"wave {wave}"), folder,
+                                        **self.run_kw)
             if self.progress:
                 print_summary(summary, folder)
             labels = run_labels(tables.variants, self.target, self.swept, by=[CANDIDATE])
@@ -232,14 +248,43 @@ class Calibrator:
             c = c.merge(wide.reset_index(), on="candidate", how="left")
         self.candidates = c
 
+    def _verify_best(self, k: int) -> None:
+        """The k best rerun with the study's own settings (its verification), every target
+        entry: their robust matches decide the best (module docstring)."""
+        from ..study.runner import print_summary, run_sweep
+
+        top = self.ranked().head(k)
+        self.say(f"verification: the {len(top)} best candidates with the study's own settings")
+        rows = self._rows_of(top, study_rows(self.cal, self.target, self.swept, unclear=True))
+        folder = self.out / "waves" / "verify"
+        tables, summary = run_sweep(self._wave_sweep(rows, "verification",
+                                                     self.cal.study.settings),
+                                    folder, **self.run_kw)
+        if self.progress:
+            print_summary(summary, folder)
+        labels = run_labels(tables.variants, self.target, self.swept, by=[CANDIDATE])
+        self.verified = labels.rename(columns={CANDIDATE: "candidate"})
+        a = agreement(self.verified, by=["candidate"]).set_index("candidate")
+        c = self.candidates.drop(columns=[x for x in ("verified", "matched_verified",
+                                                      "matched_robust") if x in self.candidates])
+        c["verified"] = c["candidate"].isin(a.index)
+        c["matched_verified"] = c["candidate"].map(a["matched"])
+        c["matched_robust"] = c["candidate"].map(a.get("matched_robust", a["matched"]))
+        self.candidates = c
+        self._write_tables()
+
     def ranked(self) -> pd.DataFrame:
         """The feasible, scored candidates, best first (module docstring)."""
         c = self.candidates
         if "matched" not in c:
             return c.iloc[:0]
         c = c[c["feasible"] & c["matched"].notna()]
-        return c.sort_values(["matched", "unsettled", "candidate"],
-                             ascending=[False, True, True])
+        robust = (c["matched_robust"].fillna(-1) if "matched_robust" in c
+                  else pd.Series(-1, index=c.index))
+        return (c.assign(_robust=robust)
+                .sort_values(["_robust", "matched", "unsettled", "candidate"],
+                             ascending=[False, False, True, True])
+                .drop(columns="_robust"))
 
     def _write_tables(self) -> None:
         meta = {"calibration": self.cal.name, "calibration_toml": self.cal.text,
@@ -248,6 +293,8 @@ class Calibrator:
         write_parquet(self.candidates, self.out / "candidates.parquet", meta)
         if len(self.labels):
             write_parquet(self.labels, self.out / "labels.parquet", meta)
+        if self.verified is not None:
+            write_parquet(self.verified, self.out / "verified_labels.parquet", meta)
 
     # -- the loop -------------------------------------------------------------------------
     def run(self) -> dict:
@@ -263,6 +310,8 @@ class Calibrator:
             units = np.array([[p.to_unit(row[p.name]) for p in self.cal.free]
                               for _, row in best.iterrows()])
             self._run_wave(self._new(_refine_units(self.cal, units, r), r), r)
+        if self.cal.refine.verify and len(self.ranked()):
+            self._verify_best(self.cal.refine.verify)
         return self.finish(time.perf_counter() - t0)
 
     def finish(self, wall_s: float) -> dict:
@@ -272,6 +321,9 @@ class Calibrator:
                    "entries": int(self.target["clear"].sum()), "wall_s": wall_s}
         if len(ranked):
             best = ranked.iloc[0]
+            if "matched_robust" in best and pd.notna(best["matched_robust"]):
+                summary.update(matched_verified=int(best["matched_verified"]),
+                               matched_robust=int(best["matched_robust"]))
             summary.update(best=int(best["candidate"]), matched=int(best["matched"]),
                            agreement=float(best["agreement"]),
                            values={p.name: _plain(best[p.name]) for p in self.cal.parameters})

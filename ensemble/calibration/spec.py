@@ -43,6 +43,9 @@
     n = 16                             # candidates per round
     width = 0.25                       # half-width of the first box, share of each range
     shrink = 0.5                       # each later box: this x the one before
+    verify = 8                         # the best 8 rerun with the study's own settings
+                                       # (its verification): the best is then the one with
+                                       # the most matches whose labels are robust (0: none)
 
 Parameters are applied in file order. Rotor keys are those of ``ensemble.model.rotor_keys``;
 node numbers cannot be changed (the roles stay). Every error names its key and what is
@@ -141,6 +144,7 @@ class Refine:
     n: int = 16
     width: float = 0.25
     shrink: float = 0.5
+    verify: int = 0
 
 
 @dataclass
@@ -297,13 +301,14 @@ def _design(raw) -> dict:
 
 
 def _refine(raw) -> Refine:
-    _check_keys(raw, {"rounds", "around", "n", "width", "shrink"}, "[refine]")
+    _check_keys(raw, {"rounds", "around", "n", "width", "shrink", "verify"}, "[refine]")
     w = "[refine]"
     r = Refine(_number(raw, "rounds", w, 0, low=0, integer=True),
                _number(raw, "around", w, 4, low=1, integer=True),
                _number(raw, "n", w, 16, low=1, integer=True),
                float(_number(raw, "width", w, 0.25, low=0.0, low_open=True)),
-               float(_number(raw, "shrink", w, 0.5, low=0.0, low_open=True)))
+               float(_number(raw, "shrink", w, 0.5, low=0.0, low_open=True)),
+               _number(raw, "verify", w, 0, low=0, integer=True))
     if r.width > 0.5 or r.shrink > 1:
         raise CalibrationError(f"{w}: width <= 0.5 and shrink <= 1 (got {r.width}, {r.shrink})")
     return r

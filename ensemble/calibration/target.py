@@ -17,7 +17,9 @@ A target table is a CSV file (lines starting with ``#`` are comments) with the c
 
 A run's label for an entry is the motion at its channel, or ``no-contact`` for a case with
 a rub whose rotor never touched the stop (the source codes those entries so), or
-``diverged``. Agreement is the share of the clear entries whose label equals the target.
+``diverged``. Agreement is the share of the clear entries whose label equals the target;
+of a verified run, ``robust`` says whether the point's label stays at half the step and
+from a nudged start (``label_robust``), and a robust match is one that does.
 """
 
 from __future__ import annotations
@@ -96,7 +98,7 @@ def run_labels(variants: pd.DataFrame, target: pd.DataFrame, swept: str,
     v["_key"] = np.round(v[swept].astype(float), 9)
     t = target.rename(columns={"motion": "target"}).assign(
         _key=np.round(target[swept].astype(float), 9))
-    cols = ["case", "_key", "rub", "rub_contact", "diverged", "motion",
+    cols = ["case", "_key", "rub", "rub_contact", "diverged", "motion", "label_robust",
             f"motion_{ch.rub_y}", f"motion_{ch.bearing_y}", *by]
     if by:  # every entry for every group, whether its run has the entry or not
         t = t.merge(v[by].drop_duplicates(), how="cross")
@@ -113,6 +115,9 @@ def run_labels(variants: pd.DataFrame, target: pd.DataFrame, swept: str,
     m["label"] = label
     m["match"] = m["label"] == m["target"]
     keep = [*by, "case", swept, "channel", "target", "clear", "label", "match"]
+    if "label_robust" in m:  # verified runs: whether the label survives (ensemble.engine.verify)
+        m["robust"] = m["label_robust"].astype("boolean")
+        keep.append("robust")
     return m[keep].rename(columns={"target": "motion"}).reset_index(drop=True)
 
 
@@ -123,6 +128,10 @@ def agreement(labels: pd.DataFrame, by: list[str] | None = None) -> pd.DataFrame
     c = labels[labels["clear"]]
     key = by if by else (lambda _: 0)
     out = c.groupby(key)["match"].agg(matched="sum", entries="size")
+    if "robust" in c:
+        robust = c["match"] & c["robust"].fillna(False).astype(bool)
+        out["matched_robust"] = robust.groupby([c[b] for b in by] if by
+                                               else np.zeros(len(c), dtype=int)).sum()
     for case in pd.unique(c["case"]):
         part = c[c["case"] == case].groupby(key)["match"].agg(["sum", "size"])
         out[f"matched_{case}"] = part["sum"]

@@ -73,6 +73,10 @@ def _print(summary: dict, calibrator, rerun, agreement) -> None:
         return
     print(f"  best: candidate {summary['best']}, {summary['matched']} of {summary['entries']} "
           f"clear entries in the search")
+    if "matched_robust" in summary:
+        print(f"  verified with the study's settings: {summary['matched_verified']} match, "
+              f"{summary['matched_robust']} of them with robust labels (the same at half "
+              f"the step and from a nudged start)")
     if rerun is not None:
         a = agreement(rerun[1]).iloc[0]
         print(f"  its study rerun: {int(a['matched'])} of {int(a['entries'])} "
