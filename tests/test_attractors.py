@@ -110,8 +110,10 @@ def test_a_cell_with_one_attractor_reports_one_for_every_start_count():
 
 # --- The rotor: multi-start cells and continuation through the engine ------------------------
 
+# The built-in reconstruction, whose coexisting orbits these tests were made for.
 ROTOR_SWEEP = """
 name = "rotor_attractors"
+rotor = "reconstruction"
 cases = ["rub"]
 record = false
 {extra}
@@ -212,10 +214,11 @@ def test_the_single_rub_holds_a_free_orbit_beside_a_rubbing_one(tmp_path, taichi
     touches the stop every third revolution."""
     from ensemble.model.assembly import RotorModel
     from ensemble.model.harmonic import unbalance_response
+    from ensemble.model.rotor_file import load_rotor
     from ensemble.study.runner import run_sweep
     from ensemble.study.sweep import load_sweep
 
-    model = RotorModel()
+    model = RotorModel(load_rotor("reconstruction"))
     U = unbalance_response(model.matrices(), model.unbalance, [3.3 * model.omega_n1])[0]
     free = abs(U[model.dof(23, "y")])
     assert free < 80e-6

@@ -1,15 +1,16 @@
 """Calibration (ensemble.calibration): files, targets, constraints, and a recovery test.
 
 The recovery test makes a target table with the engine from a rotor whose unbalance is
-known (0.25 g m on each disc), hides it, and calibrates the unbalance and the tangential
-penalty eps_T to that table through ``rotor-ensemble calibrate``. Four rub labels (P1, P1,
-P2, P1 at gamma = 1 ... 4) pin the unbalance between the contact threshold at gamma = 3
-(below about 0.19 g m the rotor does not reach the stop there) and the onset of a P3 at
-gamma = 2 (above about 0.33 g m): the best candidate must lie within a factor 1.5 of the
-truth and the equally good candidates span less than a third of the (log) range. The labels
-do not depend on eps_T across 8 ... 800 MN/m, and the calibration must say so (not
-identifiable). Tolerances: the band between those two thresholds is what four discrete
-labels can resolve; a factor 1.5 is its half-width on each side of 0.25 g m.
+known (0.25 g m on each disc of the built-in reconstruction), hides it, and calibrates the
+unbalance and the tangential penalty eps_T to that table through ``rotor-ensemble
+calibrate``. Four rub labels (P1, P1, P2, P1 at gamma = 1 ... 4) pin the unbalance between
+the contact threshold at gamma = 3 (below about 0.19 g m the rotor does not reach the stop
+there) and the onset of a P3 at gamma = 2 (above about 0.33 g m): the best candidate must
+lie within a factor 1.5 of the truth and the equally good candidates span less than a third
+of the (log) range. The labels do not depend on eps_T across 8 ... 800 MN/m, and the
+calibration must say so (not identifiable). Tolerances: the band between those two
+thresholds is what four discrete labels can resolve; a factor 1.5 is its half-width on each
+side of 0.25 g m.
 """
 
 import json
@@ -36,7 +37,7 @@ TRUE_UNBALANCE = 2.5e-4  # kg m, on each disc
 STUDY = """\
 name = "mini_speed"
 title = "A short speed study of the single rub"
-rotor = "default"
+rotor = "reconstruction"
 cases = ["rub"]
 record = false
 chunk_size = 16
@@ -115,7 +116,8 @@ def test_calibration_files_name_what_is_wrong(tmp_path, change, words):
     path = _write(tmp_path, CALIBRATION.replace(*change))
     with pytest.raises(CalibrationError) as err:
         cal = load_calibration(path)
-        check(cal, rotor_table(load_rotor()), {p.name: p.from_unit(0.5) for p in cal.free})
+        check(cal, rotor_table(load_rotor("reconstruction")),
+              {p.name: p.from_unit(0.5) for p in cal.free})
     assert words in str(err.value)
 
 
@@ -173,7 +175,7 @@ def test_the_constraint_solves_its_parameters_from_the_modal_model(tmp_path):
         'mode = "total"\nlow = 0.15\nhigh = 0.6\n[constraints').replace(
         'rotor = ["disc[0].unbalance", "disc[1].unbalance"]', 'rotor = ["disc[0].width", '
         '"disc[1].width"]').replace("low = 1.56e-4\nhigh = 1.56e-3", "low = 0.005\nhigh = 0.02")))
-    base = rotor_table(load_rotor())
+    base = rotor_table(load_rotor("reconstruction"))
     c = check(cal, base, {"unbalance": 0.013, "eps_T": 8e7})  # heavier discs than the file's
     assert c.feasible and max(abs(r) for r in c.residuals) < 1e-3
     assert c.values["shaft_diameter"] != pytest.approx(0.015, rel=1e-3)  # it had to move
@@ -197,7 +199,7 @@ def calibrated(tmp_path_factory, taichi_cpu):
     study = load_sweep(str(folder / "study.toml"))
     rows = study.variants.assign(**{"rotor.disc[0].unbalance": TRUE_UNBALANCE,
                                     "rotor.disc[1].unbalance": TRUE_UNBALANCE})
-    truth = analyse(Ensemble(None, study.settings).run(rows)).variants
+    truth = analyse(Ensemble(load_rotor("reconstruction"), study.settings).run(rows)).variants
     entries = pd.DataFrame(dict(case="rub", gamma=truth["gamma"], channel="rub node",
                                 motion="P1"))
     labels = run_labels(truth, entries.assign(clear=True), "gamma")["label"]

@@ -26,7 +26,7 @@ def test_modal_text_and_figures(tmp_path, capsys):
     camp, bode = tmp_path / "campbell.png", tmp_path / "bode.png"
     assert main(["modal", "--campbell", str(camp), "--bode", str(bode), "--node", "26"]) == 0
     text = capsys.readouterr().out
-    assert "1680.4 r/min  forward" in text and "6451.8 r/min  forward" in text
+    assert "1680.0 r/min  forward" in text and "6450.0 r/min  forward" in text  # as ROSS
     for p in (camp, bode):
         data = p.read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000

@@ -7,6 +7,7 @@ from ensemble.model.assembly import RotorModel
 from ensemble.model.craig_bampton import craig_bampton, default_cutoff_hz
 from ensemble.model.harmonic import unbalance_response
 from ensemble.model.modal import modes
+from ensemble.model.rotor_file import load_rotor
 
 
 @pytest.fixture(scope="module")
@@ -32,21 +33,32 @@ def test_default_size_and_retained(full, reduced):
 
 
 @pytest.mark.parametrize("gamma", [0.0, 6.0])
-@pytest.mark.parametrize("method", ["system-modes", "fixed-interface"])
-def test_natural_frequencies_up_to_cutoff(full, gamma, method):
+@pytest.mark.parametrize("rotor", ["default", "reconstruction"])
+def test_kept_modes_match_the_full_model(rotor, gamma):
+    """The kept modes (those below the cut-off at rest) within 0.5 % at rest and at 6
+    omega_n1, where the gyroscopic split moves them. A full-model mode above the cut-off
+    at rest may split below it at speed (the default rotor's 1834 Hz pair: 1812 Hz at
+    gamma = 6); the basis never kept it, so the comparison is of the kept modes."""
+    full = RotorModel(load_rotor(rotor))
+    red = craig_bampton(full)
     rpm = gamma * full.omega_n1_rpm
-    red = craig_bampton(full, method=method) if method != "system-modes" else None
-    red = red or craig_bampton(full)
+    kept = len(red.modal_freq_hz)
+    f_full = modes(full.matrices(), rpm, damped=False).freq_hz[:kept]
+    f_red = modes(red.matrices(), rpm, damped=False).freq_hz[:kept]
+    assert np.abs(f_red / f_full - 1).max() < 5e-3  # issue 2: within 0.5 %
+
+
+@pytest.mark.parametrize("gamma", [0.0, 6.0])
+def test_the_fixed_interface_basis_misses_that_on_the_reconstruction(gamma):
+    """The classical fixed-interface basis of the same cut-off misses 0.5 % on the
+    reconstruction (0.6-1.1 %), the reason the default basis is the system modes'."""
+    full = RotorModel(load_rotor("reconstruction"))
+    red = craig_bampton(full, method="fixed-interface")
+    rpm = gamma * full.omega_n1_rpm
     f_full = modes(full.matrices(), rpm, damped=False).freq_hz
     f_red = modes(red.matrices(), rpm, damped=False).freq_hz
     k = f_full < red.cutoff_hz
-    err = np.abs(f_red[: k.sum()] / f_full[k] - 1)
-    if method == "system-modes":
-        assert err.max() < 5e-3  # issue 2: within 0.5 % up to the cut-off
-    else:
-        # The classical fixed-interface basis of the same cut-off misses it (0.6-1.1 %):
-        # the reason the default is the system-mode basis.
-        assert err.max() > 5e-3
+    assert np.abs(f_red[: k.sum()] / f_full[k] - 1).max() > 5e-3
 
 
 def test_unbalance_response_at_nodes_23_and_26(full, reduced):

@@ -5,6 +5,7 @@ import pandas as pd
 
 from ensemble.engine.integration import IntegrationSettings
 from ensemble.model.harmonic import unbalance_response
+from ensemble.model.rotor_file import load_rotor
 
 
 def _fit_1x(t, x, omega):
@@ -47,7 +48,8 @@ def test_fine_steps_keep_the_slow_dynamics(taichi_cpu):
 
     s = IntegrationSettings(points_per_period=80, transient_revs=40, record_revs=2,
                             settle_factor=1.0)
-    ens = Ensemble(settings=s)
+    rotor = load_rotor("reconstruction")  # its numbers: dt = 1.9 us, a lift of ~1.2 mm
+    ens = Ensemble(rotor, settings=s)
     res = ens.run(pd.DataFrame({"gamma": [1.0], "case": ["healthy"], "record": True}))
     model = ens.model
     U = unbalance_response(model.matrices(), model.unbalance, [model.omega_n1])[0]
@@ -57,7 +59,7 @@ def test_fine_steps_keep_the_slow_dynamics(taichi_cpu):
     assert abs(got - U[j]) / abs(U[j]) < 5e-3
     s = IntegrationSettings(points_per_period=80, transient_revs=0, record_revs=24,
                             settle_factor=1.0)
-    p = Ensemble(settings=s).run(pd.DataFrame({"gamma": [1.0], "case": ["looseness"],
+    p = Ensemble(rotor, settings=s).run(pd.DataFrame({"gamma": [1.0], "case": ["looseness"],
                                                "kappa": [1.0], "gap": [50e-6]})).poincare[0]
     y_p = p[:, 4]
     assert not res.table.diverged.any() and y_p.max() < 1.5e-3  # lifted ~1.2 mm at most

@@ -5,6 +5,7 @@ import pandas as pd
 import pytest
 
 from ensemble.engine.integration import IntegrationSettings
+from ensemble.model.rotor_file import load_rotor
 
 # Periodic cases of each fault (motion types from test_reference_full_order).
 PERIODIC = pd.DataFrame({"gamma": [2.0, 3.0, 4.0], "case": ["rub", "looseness", "coupled"]})
@@ -93,7 +94,7 @@ def test_augmented_lagrangian_shrinks_the_penetration(taichi_cpu):
     for aug in (0, 8):
         s = IntegrationSettings(augmented=aug, augmented_tol=1e-8, transient_revs=150,
                                 record_revs=8)
-        res = Ensemble(settings=s).run(df)
+        res = Ensemble(load_rotor("reconstruction"), settings=s).run(df)  # its 80 N
         t = res.table.iloc[0]
         assert t.rub_contact and t.newton_failures == 0
         pen[aug] = t.max_penetration_m

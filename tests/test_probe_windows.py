@@ -64,6 +64,7 @@ def test_early_records_match_the_planned_ones():
     transient; a chaotic variant gets no early record and is bit for bit the same."""
     from ensemble.engine.driver import Ensemble
     from ensemble.engine.integration import IntegrationSettings
+    from ensemble.model.rotor_file import load_rotor
     from ensemble.study.tables import analyse
 
     rows = pd.DataFrame({"case": ["coupled", "coupled"], "gamma": [1.0, 5.5],
@@ -72,7 +73,8 @@ def test_early_records_match_the_planned_ones():
     out = {}
     ticks = []
     for tol in (None, s.converged_tol):
-        res = Ensemble(None, dataclasses.replace(s, converged_tol=tol)).run(
+        res = Ensemble(load_rotor("reconstruction"),  # (its P1 and chaotic variants)
+                       dataclasses.replace(s, converged_tol=tol)).run(
             rows, progress=lambda r, total, tol=tol: ticks.append((tol, r / total)))
         out[tol] = (analyse(res).variants, res.poincare)
     for tol in (None, s.converged_tol):  # the share done never goes back at a hand-on

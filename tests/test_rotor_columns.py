@@ -21,10 +21,13 @@ from ensemble.engine.variants import VariantError
 from ensemble.model.rotor_file import RotorFileError, load_rotor
 from ensemble.model.rotor_keys import dumps, get_value, rotor_table, set_value, with_values
 
+# The reconstruction (uniform shaft, 15 mm, 0.034 m elements): its numbers are the test's.
+RECONSTRUCTION = "reconstruction"
+
 
 @pytest.fixture(scope="module")
 def base():
-    return rotor_table(load_rotor())
+    return rotor_table(load_rotor(RECONSTRUCTION))
 
 
 def test_keys_set_values_as_the_file_spells_them(base):
@@ -85,7 +88,7 @@ def test_a_mixed_batch_steps_each_variant_as_its_own_rotor_does(taichi_cpu):
     from ensemble.engine.driver import Ensemble
 
     s = IntegrationSettings(transient_revs=6, record_revs=8, twin=True, converged_tol=0)
-    ens = Ensemble(None, s)
+    ens = Ensemble(load_rotor(RECONSTRUCTION), s)
     rows = _rows()
     parts, index = ens.family.groups(ens.prepare(rows))
     assert sorted({p.n for p in parts}) == [19, 21]  # two reduced sizes in one batch
@@ -110,7 +113,8 @@ def test_a_rotor_row_that_cannot_be_built_is_refused_before_any_kernel():
     from ensemble.engine.driver import Ensemble
 
     # (prepare is the first thing run does: the rows are checked before any batch is made)
-    ens = Ensemble(None, IntegrationSettings(transient_revs=2, record_revs=2))
+    ens = Ensemble(load_rotor(RECONSTRUCTION), IntegrationSettings(transient_revs=2,
+                                                                  record_revs=2))
     rows = pd.DataFrame(dict(case=["rub", "rub"], gamma=[1.0, 2.0],
                              **{"rotor.disc[0].width": [0.01, 0.5]}))
     with pytest.raises(RotorFileError, match=r"variants row 1 \(variant_id 1\).*width"):
@@ -153,7 +157,7 @@ def test_a_row_on_its_own_rotor_runs_as_that_rotor_does_as_the_engines_own(taich
               "pedestal.right.k_base": 1.5e8, "disc[1].unbalance": 3e-4}
     rows = pd.DataFrame(dict(case=["coupled", "coupled"], gamma=[2.0, 2.0]))
     rows = rows.assign(**{f"rotor.{k}": [np.nan, v] for k, v in values.items()})
-    ens = Ensemble(None, s)
+    ens = Ensemble(load_rotor(RECONSTRUCTION), s)
     table = ens.prepare(rows)
     assert table.loc[1, ["eps_T", "gap", "mu", "k_b2"]].tolist() == [
         2.5e6, 60e-6, 0.2, 1.5e8 - 2e4]

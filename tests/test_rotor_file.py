@@ -1,4 +1,7 @@
-"""Rotor files: the default loads; every kind of bad file gives an error naming the key."""
+"""Rotor files: the built-in rotors load; every kind of bad file gives an error naming the key.
+
+The bad files are edits of the reconstruction's file (its lines, with their comments, are
+what the edits look for)."""
 
 from importlib import resources
 
@@ -6,7 +9,7 @@ import pytest
 
 from ensemble.model.rotor_file import RotorFileError, load_rotor
 
-DEFAULT = resources.files("ensemble.data").joinpath("default_rotor.toml").read_text()
+DEFAULT = resources.files("ensemble.data").joinpath("reconstruction_rotor.toml").read_text()
 
 
 def _write(tmp_path, text):
@@ -20,17 +23,26 @@ def _edit(old, new, count=1):
     return DEFAULT.replace(old, new, count)
 
 
-def test_default_rotor_loads():
-    spec = load_rotor()
+def test_builtin_rotors_load():
+    spec = load_rotor("reconstruction")
     assert spec.shaft.n_nodes == 26 and len(spec.discs) == 2
     assert spec.discs[0].mass == pytest.approx(0.5155, abs=5e-4)  # the rotor file's comment
     assert spec.rub.node == 23 and spec.rub.gap == 80e-6 and spec.rub.mu == 0.3
     assert spec.pedestals[0].mass == 1.256 and spec.bearings[1].pedestal == "right"
     assert sum(spec.shaft.element_lengths) == pytest.approx(0.85)
+    default = load_rotor()  # the calibrated rotor (docs/model.md s. 8): its header's numbers
+    assert default == load_rotor("default") and "calibrated" in default.text.splitlines()[0]
+    assert default.discs[0].mass == pytest.approx(0.399, abs=5e-4)
+    assert default.discs[1].unbalance == pytest.approx(0.3964e-3, rel=1e-4)
+    assert sum(default.shaft.element_lengths) == pytest.approx(0.9973, abs=1e-4)
+    assert (default.rub.node, default.bearings[1].node, default.discs[1].node) == (23, 26, 19)
+    assert default.rub.eps_T == pytest.approx(33.28e6, rel=1e-3)
+    with pytest.raises(RotorFileError, match="built-in rotors: default, reconstruction"):
+        load_rotor("calibrated")
 
 
 def test_user_file_same_as_default(tmp_path):
-    assert load_rotor(_write(tmp_path, DEFAULT)).discs == load_rotor().discs
+    assert load_rotor(_write(tmp_path, DEFAULT)).discs == load_rotor("reconstruction").discs
 
 
 BAD = [

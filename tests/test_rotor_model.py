@@ -1,4 +1,4 @@
-"""The assembled rotor: default rotor calibration, Jeffcott rotor, gyroscopic splitting."""
+"""The assembled rotor: the built-in rotors against ROSS, Jeffcott rotor, gyroscopic splitting."""
 
 import numpy as np
 import pytest
@@ -8,7 +8,7 @@ from ensemble.model.assembly import RPM, RotorModel
 from ensemble.model.damping import rayleigh_coefficients
 from ensemble.model.examples import STEEL, jeffcott, uniform_beam
 from ensemble.model.modal import campbell, critical_speeds, modes
-from ensemble.model.rotor_file import Disc
+from ensemble.model.rotor_file import Disc, load_rotor
 
 
 @pytest.fixture(scope="module")
@@ -16,22 +16,33 @@ def default_model():
     return RotorModel()
 
 
-def test_default_rotor_critical_speeds(default_model):
-    crit = [c for c in critical_speeds(default_model.matrices(), 20000) if c.whirl == "forward"]
-    # Calibration targets of the reconstruction (docs/model.md s. 8): 1680, 6450 r/min, 1 %.
+# Forward synchronous critical speeds and standstill natural frequencies (r/min) of the
+# built-in rotors from ROSS, an independent Timoshenko model of the same rotor file
+# (benchmarks/ross_reference.py: 1680.0 / 6450.0 and 1677.1 / 6446.2 for the default,
+# 1680.4 / 6451.8 and 1677.2 / 6425.2 for the reconstruction). Both were calibrated to the
+# source's 1680 and 6450 r/min within 1 % (docs/model.md s. 8).
+ROSS = {"default": ((1680.0, 6450.0), (1677.1, 6446.2)),
+        "reconstruction": ((1680.4, 6451.8), (1677.2, 6425.2))}
+
+
+@pytest.mark.parametrize("name", sorted(ROSS))
+def test_builtin_rotor_critical_speeds(name):
+    model = RotorModel(load_rotor(name))
+    crit = [c for c in critical_speeds(model.matrices(), 20000) if c.whirl == "forward"]
     assert crit[0].rpm == pytest.approx(1680.0, rel=0.01)
     assert crit[1].rpm == pytest.approx(6450.0, rel=0.01)
-    # The rotor file quotes 1680.4 and 6451.8 from two independent models (its own FE and ROSS).
-    assert crit[0].rpm == pytest.approx(1680.4, abs=0.5)
-    assert crit[1].rpm == pytest.approx(6451.8, abs=1.0)
+    (c1, c2), _ = ROSS[name]
+    assert crit[0].rpm == pytest.approx(c1, abs=0.5)
+    assert crit[1].rpm == pytest.approx(c2, abs=1.0)
 
 
-def test_default_rotor_standstill_frequencies_match_ross(default_model):
-    f = modes(default_model.matrices(), 0.0, damped=False).freq_hz * 60
-    # ROSS (independent Timoshenko model) gives 1677.2 and 6425.2 r/min at standstill.
+@pytest.mark.parametrize("name", sorted(ROSS))
+def test_builtin_rotor_standstill_frequencies_match_ross(name):
+    f = modes(RotorModel(load_rotor(name)).matrices(), 0.0, damped=False).freq_hz * 60
     # Each mode comes as a nearly degenerate y/z pair (anisotropic supports).
-    assert f[0] == pytest.approx(1677.2, abs=0.5) and f[1] == pytest.approx(1677.2, abs=0.5)
-    assert f[2] == pytest.approx(6425.2, abs=1.0) and f[3] == pytest.approx(6425.2, abs=1.0)
+    _, (f1, f2) = ROSS[name]
+    assert f[0] == pytest.approx(f1, abs=0.5) and f[1] == pytest.approx(f1, abs=0.5)
+    assert f[2] == pytest.approx(f2, abs=1.0) and f[3] == pytest.approx(f2, abs=1.0)
 
 
 def test_rayleigh_coefficients_match_model_md(default_model):
@@ -66,8 +77,9 @@ def test_unbalance_turns_with_the_shaft(default_model):
     f0 = default_model.unbalance_force(w, 0.0)
     fq = default_model.unbalance_force(w, np.pi / (2 * w))
     iy, iz = default_model.dof(19, "y"), default_model.dof(19, "z")
-    assert f0[iy] == pytest.approx(1.56e-4 * w**2) and abs(f0[iz]) < 1e-12
-    assert fq[iz] == pytest.approx(1.56e-4 * w**2) and abs(fq[iy]) < 1e-9
+    me = default_model.spec.discs[1].unbalance  # disc 2, at node 19
+    assert f0[iy] == pytest.approx(me * w**2) and abs(f0[iz]) < 1e-12
+    assert fq[iz] == pytest.approx(me * w**2) and abs(fq[iy]) < 1e-9
 
 
 @pytest.mark.parametrize("shear", [False, True])

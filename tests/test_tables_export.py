@@ -91,3 +91,16 @@ def test_csv_reads_without_type_surprises(tables, tmp_path):
     back = pd.read_csv(path)
     assert back.gamma.dtype == float and back.motion.tolist() == tables.variants.motion.tolist()
     assert (tmp_path / "variants.csv.meta.json").exists()
+
+
+def test_the_peaks_table_has_its_types_also_when_empty(tables, taichi_cpu):
+    """A part of a chunk without recorded variants (or without peaks) assembles with the
+    parts that have them: its empty peaks table carries the same column types."""
+    from ensemble.engine.driver import Ensemble
+    from ensemble.study.tables import PEAK_TYPES
+
+    ens = Ensemble(settings=IntegrationSettings(transient_revs=4, record_revs=4))
+    empty = analyse(ens.run(pd.DataFrame({"gamma": [1.0], "case": ["rub"]}))).peaks
+    assert len(empty) == 0
+    assert {c: str(t) for c, t in empty.dtypes.items()} == PEAK_TYPES
+    assert {c: str(t) for c, t in tables.peaks.dtypes.items()} == PEAK_TYPES

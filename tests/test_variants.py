@@ -8,6 +8,7 @@ import pytest
 
 from ensemble.engine.variants import VariantError, c_b1_of_kappa, prepare
 from ensemble.model.assembly import RotorModel
+from ensemble.model.rotor_file import load_rotor
 
 
 @pytest.fixture(scope="module")
@@ -19,7 +20,11 @@ def test_defaults_and_kappa_rule(model):
     t = prepare(pd.DataFrame({"gamma": [1.0, 2.0], "case": ["rub", "coupled"],
                               "kappa": [4, 0]}), model)
     assert t.gap.tolist() == [80e-6, 80e-6] and t.mu.tolist() == [0.3, 0.3]
-    assert t.eps_T.tolist() == t.eps_N.tolist() == [8e7, 8e7]
+    # eps_T: the rotor file's (the default rotor's calibrated 33.3 MN/m), else eps_N.
+    assert t.eps_N.tolist() == [8e7, 8e7] and t.eps_T.tolist() == [model.spec.rub.eps_T] * 2
+    assert model.spec.rub.eps_T == pytest.approx(33.28e6, rel=1e-3)
+    bare = prepare(pd.DataFrame({"gamma": [1.0]}), RotorModel(load_rotor("reconstruction")))
+    assert bare.eps_T.tolist() == bare.eps_N.tolist() == [8e7]  # no eps_T in that file
     assert t.k_b1.tolist() == [2e4, 2.0] and t.c_b1.tolist() == [125.0, 2000 / 256]
     assert t.k_b2.tolist() == [2e8 - 2e4, 2e8 - 2.0] and t.delta_1.tolist() == [math.inf] * 2
     assert t.rub.tolist() == [True, True] and t.looseness.tolist() == [False, True]

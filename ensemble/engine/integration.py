@@ -14,7 +14,8 @@ dt <= 1 / (points_per_period x f_res), with f_res the larger of the reduction's 
 the highest frequency of the reduced rotor in its stiffest state (rub contact closed at
 eps_N, pedestal pressed on its base) among the modes that store more than
 ``FAULT_ENERGY_SHARE`` of their strain energy in a fault spring: the contact and pedestal
-modes. For the default rotor that is 6.67 kHz (a contact mode), so dt <= 15 us at 10 points.
+modes. For the default rotor that is 3.81 kHz (a contact mode), so dt <= 26 us at 10 points
+(6.67 kHz and 15 us for the built-in reconstruction).
 """
 
 from __future__ import annotations

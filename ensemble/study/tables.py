@@ -46,6 +46,11 @@ INDICATORS = {"steady": "steady", "period": "period_residual", "zero_one": "zero
 
 
 TABLE_NAMES = ("variants", "poincare", "peaks", "histories")
+# The peaks table's columns and types, also when it is empty (a part of a chunk without
+# recorded variants must assemble with the parts that have them).
+PEAK_TYPES = {"variant_id": "int64", "dof": "object", "freq_hz": "float64",
+              "amplitude_m": "float64", "order": "float64", "label": "object",
+              "snr": "float64"}
 
 
 @dataclass
@@ -206,9 +211,8 @@ def _spectra(res: Results, natural_hz, periods: dict) -> tuple[pd.DataFrame, pd.
             fit[f"amp_1x_{dof}_m"] = one.amplitude
             fit[f"phase_1x_{dof}_deg"] = np.rad2deg(one.phase)
         fits.append(fit)
-    cols = ["variant_id", "dof", "freq_hz", "amplitude_m", "order", "label", "snr"]
-    peaks_df = (pd.concat(peaks, ignore_index=True)[cols] if peaks
-                else pd.DataFrame(columns=cols))
+    peaks_df = (pd.concat(peaks, ignore_index=True)[list(PEAK_TYPES)] if peaks
+                else pd.DataFrame(columns=list(PEAK_TYPES))).astype(PEAK_TYPES)
     fit_cols = ["variant_id"] + [f"{q}_{d}_{u}" for d in dofs
                                  for q, u in (("amp_1x", "m"), ("phase_1x", "deg"))]
     return peaks_df, pd.DataFrame(fits, columns=fit_cols)
