@@ -1,6 +1,6 @@
 """Accuracy figures of the model, the reduction and the engine, printed in one run.
 
-    python benchmarks/accuracy.py [--skip-reference]
+    python benchmarks/accuracy.py [--skip-reference] [--rotor NAME_OR_FILE]
 
 1. Reduced model (19 DOFs) against the full FE model (105 DOFs): natural frequencies below
    the cut-off at 0 and 6 x omega_n1, unbalance response at nodes 23 and 26 over gamma =
@@ -28,6 +28,7 @@ from ensemble.engine.integration import IntegrationSettings  # noqa: E402
 from ensemble.engine.reference import run_reference  # noqa: E402
 from ensemble.model.assembly import RotorModel  # noqa: E402
 from ensemble.model.craig_bampton import craig_bampton  # noqa: E402
+from ensemble.model.rotor_file import load_rotor  # noqa: E402
 from ensemble.model.harmonic import unbalance_response  # noqa: E402
 from ensemble.model.modal import modes  # noqa: E402
 
@@ -40,11 +41,13 @@ def reduction(model: RotorModel) -> None:
     for method in ("system-modes", "fixed-interface"):
         red = craig_bampton(model, method=method)
         f_err = []
+        # The modes below the cut-off at rest, at rest and at speed (a mode above it at rest
+        # may split below it at speed; neither basis was built to hold it).
+        kept = int((modes(model.matrices(), 0.0, damped=False).freq_hz < red.cutoff_hz).sum())
         for rpm in (0.0, 6 * model.omega_n1_rpm):
-            ff = modes(model.matrices(), rpm, damped=False).freq_hz
-            fr = modes(red.matrices(), rpm, damped=False).freq_hz
-            k = ff < red.cutoff_hz
-            f_err.append(np.abs(fr[: k.sum()] / ff[k] - 1).max())
+            ff = modes(model.matrices(), rpm, damped=False).freq_hz[:kept]
+            fr = modes(red.matrices(), rpm, damped=False).freq_hz[:kept]
+            f_err.append(np.abs(fr / ff - 1).max())
         Ur = unbalance_response(red.matrices(), red.unbalance, omegas)
         worst = 0.0
         for n in (23, 26):
@@ -52,7 +55,7 @@ def reduction(model: RotorModel) -> None:
                 j = model.dof(n, d)
                 err = np.abs(red.recover(Ur, j)[:, 0] - U[:, j]) / np.abs(U[:, j])
                 worst = max(worst, err.max())
-        print(f"  {method:15s} size {red.n:2d}: frequencies below {red.cutoff_hz:.0f} Hz within "
+        print(f"  {method:15s} size {red.n:2d}: the {kept} modes below {red.cutoff_hz:.0f} Hz within "
               f"{100 * f_err[0]:.2g} % (0 r/min), {100 * f_err[1]:.2g} % (6 x omega_n1); "
               f"unbalance response at nodes 23, 26 within {100 * worst:.2g} %")
 
@@ -60,8 +63,10 @@ def reduction(model: RotorModel) -> None:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--skip-reference", action="store_true")
+    p.add_argument("--rotor", default=None, help="a rotor file or built-in name (default)")
     opts = p.parse_args(argv)
-    model = RotorModel()
+    model = RotorModel(load_rotor(opts.rotor))
+    print(f"rotor: {model.spec.source}")
     print("1. reduction against the full model")
     reduction(model)
 
