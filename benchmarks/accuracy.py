@@ -28,9 +28,9 @@ from ensemble.engine.integration import IntegrationSettings  # noqa: E402
 from ensemble.engine.reference import run_reference  # noqa: E402
 from ensemble.model.assembly import RotorModel  # noqa: E402
 from ensemble.model.craig_bampton import craig_bampton  # noqa: E402
-from ensemble.model.rotor_file import load_rotor  # noqa: E402
 from ensemble.model.harmonic import unbalance_response  # noqa: E402
 from ensemble.model.modal import modes  # noqa: E402
+from ensemble.model.rotor_file import load_rotor  # noqa: E402
 
 PP = ["pp_y23_m", "pp_z23_m", "pp_y26_m", "pp_z26_m", "pp_y_p_m"]
 
@@ -55,7 +55,8 @@ def reduction(model: RotorModel) -> None:
                 j = model.dof(n, d)
                 err = np.abs(red.recover(Ur, j)[:, 0] - U[:, j]) / np.abs(U[:, j])
                 worst = max(worst, err.max())
-        print(f"  {method:15s} size {red.n:2d}: the {kept} modes below {red.cutoff_hz:.0f} Hz within "
+        print(f"  {method:15s} size {red.n:2d}: the {kept} modes below {red.cutoff_hz:.0f} Hz "
+              f"within "
               f"{100 * f_err[0]:.2g} % (0 r/min), {100 * f_err[1]:.2g} % (6 x omega_n1); "
               f"unbalance response at nodes 23, 26 within {100 * worst:.2g} %")
 

@@ -288,3 +288,16 @@ def test_the_best_against_target_figure_puts_the_source_label_on_top():
              if hasattr(t, "xyann")}
     assert texts[("QP", 2.0)] > texts[("CH", 2.0)]  # the source's QP above the model's CH
     assert "1 of 2 clear entries match" in fig.axes[0].get_title(loc="left")
+
+
+def test_a_calibration_file_is_not_taken_for_a_sweep():
+    from ensemble.study.sweep import SweepError, builtin_calibrations, builtin_sweeps, load_sweep
+
+    assert {"calibrate_paper_speed", "calibrate_paper_speed_readings"} <= set(
+        builtin_calibrations())
+    assert not set(builtin_calibrations()) & set(builtin_sweeps())
+    with pytest.raises(SweepError, match="a calibration file.*rotor-ensemble calibrate"):
+        load_sweep(str(builtin_calibrations()["calibrate_paper_speed"]))
+    cal = load_calibration("calibrate_paper_speed")  # the shipped one loads and checks
+    assert len(cal.free) == 7 and [p.name for p in cal.solved] == ["diameter_middle",
+                                                                     "span_discs"]

@@ -169,6 +169,9 @@ def _cases(raw) -> list[dict]:
 def load_sweep(name_or_path: str) -> Sweep:
     """Read, check and expand a sweep file (or a built-in sweep's name)."""
     path = resolve(name_or_path)
+    if is_calibration(path):
+        raise SweepError(f"{path}: a calibration file (it names a study); run it with "
+                         f"rotor-ensemble calibrate")
     text = path.read_text()
     try:
         data = tomllib.loads(text)
