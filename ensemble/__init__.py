@@ -6,14 +6,16 @@ SI units throughout the physics; r/min, um and g m appear only at the edges
 The public API, importable from here (loaded on first use, so ``import ensemble`` stays
 light):
 
-- rotors: :class:`RotorSpec`, :func:`load_rotor` (a TOML file, or None for the built-in
-  rotor), :class:`RotorModel` (its FE matrices), :class:`Channels` (output names);
+- rotors: :class:`RotorSpec`, :func:`load_rotor` (a TOML file, a built-in rotor's name, or
+  None for the default rotor), :func:`with_values` (a rotor with values set by key),
+  :class:`RotorModel` (its FE matrices), :class:`Channels` (output names);
 - the engine: :class:`Ensemble`, :class:`IntegrationSettings`, :class:`Results`;
 - analysis: :func:`analyse` (labels, spectra, tables) -> :class:`Tables`,
   :func:`classify_motion` (one Poincare record);
 - studies: :func:`load_sweep`, :class:`Sweep`, :func:`run_sweep` (a crash-safe run folder),
   :func:`load_run`; :class:`Design` (a sampled design) and :func:`sensitivity` (its
-  Sobol / Morris / RBD-FAST indices);
+  Sobol / Morris / RBD-FAST indices); :func:`load_calibration`, :func:`run_calibration`
+  (a rotor fitted to a published regime table);
 - export and figures: :func:`write_parquet`, :func:`write_csv`, :func:`read_parquet`,
   :func:`write_report`, :func:`regime_map`, :func:`bifurcation_figure`.
 """
@@ -32,6 +34,7 @@ os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
 
 _API = {
     "RotorSpec": "model.rotor_file", "load_rotor": "model.rotor_file",
+    "with_values": "model.rotor_keys",
     "RotorModel": "model.assembly", "Channels": "model.channels",
     "Ensemble": "engine.driver", "IntegrationSettings": "engine.integration",
     "Results": "engine.results",
@@ -40,6 +43,7 @@ _API = {
     "load_sweep": "study.sweep", "Sweep": "study.sweep", "run_sweep": "study.runner",
     "load_run": "study.store", "sensitivity": "study.sensitivity",
     "Design": "study.design",
+    "load_calibration": "calibration.spec", "run_calibration": "calibration.search",
     "write_parquet": "study.export", "write_csv": "study.export",
     "read_parquet": "study.export",
     "write_report": "figures.report", "regime_map": "figures.regime",
