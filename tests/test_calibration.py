@@ -301,3 +301,14 @@ def test_a_calibration_file_is_not_taken_for_a_sweep():
     cal = load_calibration("calibrate_paper_speed")  # the shipped one loads and checks
     assert len(cal.free) == 7 and [p.name for p in cal.solved] == ["diameter_middle",
                                                                      "span_discs"]
+
+
+def test_the_ranking_puts_robust_verified_matches_first():
+    """One ranking for the search, the summary and the report's figures."""
+    from ensemble.calibration.search import rank
+
+    c = pd.DataFrame(dict(candidate=[0, 1, 2, 3], feasible=[True, True, True, False],
+                          matched=[26.0, 25.0, 26.0, 27.0], unsettled=[0, 0, 1, 0],
+                          matched_robust=[24.0, 25.0, None, None]))
+    assert rank(c)["candidate"].tolist() == [1, 0, 2]  # the infeasible is never ranked
+    assert rank(c.drop(columns="matched_robust"))["candidate"].tolist() == [0, 2, 1]

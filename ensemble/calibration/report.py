@@ -16,6 +16,7 @@ import pandas as pd
 from ..figures.html import CSS
 from ..figures.style import save
 from ..study.export import read_parquet
+from .search import rank
 from .spec import Calibration
 from .target import agreement
 
@@ -38,8 +39,7 @@ def _figures(out: Path, cal: Calibration, cand: pd.DataFrame, labels: pd.DataFra
                  "each parameter (points jittered by up to 0.2 entry), coloured by wave; the "
                  "star is the best candidate."
                  + (f" Solved so that the critical speeds hold: {solved}." if solved else "")))
-    ranked = cand[cand["feasible"] & cand["matched"].notna()].sort_values(
-        ["matched", "unsettled", "candidate"], ascending=[False, True, True])
+    ranked = rank(cand)
     if len(labels) and len(ranked):
         f = fig.entry_matrix(labels, ranked, swept)
         save(f, out / FIG_DIR / "entries_best_candidates.png")

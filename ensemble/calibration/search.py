@@ -208,22 +208,27 @@ class Calibrator:
                      self.cal.rotor, settings or self.settings, TableGrid(rows), st.axes,
                      self.cal.chunk_size, {}, self.cal.source, header + self.cal.text)
 
-    def _run_wave(self, cands: pd.DataFrame, wave: int) -> None:
+    def _labels_of(self, rows: pd.DataFrame, name: str, folder: str,
+                   settings=None) -> pd.DataFrame:
+        """Run the candidates' ``rows`` as one sweep into ``waves/<folder>`` (``settings``:
+        default the candidates') and return their labels at every target entry."""
         from ..study.runner import print_summary, run_sweep
 
+        out = self.out / "waves" / folder
+        tables, summary = run_sweep(self._wave_sweep(rows, name, settings), out,
+                                    **self.run_kw)
+        if self.progress:
+            print_summary(summary, out)
+        labels = run_labels(tables.variants, self.target, self.swept, by=[CANDIDATE])
+        return labels.rename(columns={CANDIDATE: "candidate"})
+
+    def _run_wave(self, cands: pd.DataFrame, wave: int) -> None:
         feasible = cands[cands["feasible"]]
         kind = "design" if wave == 0 else f"refinement round {wave}"
         self.say(f"wave {wave} ({kind}): {len(cands)} candidates, {len(feasible)} meet the "
                  f"constraints")
         if len(feasible):
-            rows = self._rows_of(cands)
-            folder = self.out / "waves" / f"w{wave:02d}"
-            tables, summary = run_sweep(self._wave_sweep(rows, f"wave {wave}"), folder,
-                                        **self.run_kw)
-            if self.progress:
-                print_summary(summary, folder)
-            labels = run_labels(tables.variants, self.target, self.swept, by=[CANDIDATE])
-            labels = labels.rename(columns={CANDIDATE: "candidate"})
+            labels = self._labels_of(self._rows_of(cands), f"wave {wave}", f"w{wave:02d}")
             self.labels = pd.concat([self.labels, labels], ignore_index=True)
         self.candidates = pd.concat([self.candidates, cands], ignore_index=True)
         self._score()
@@ -251,19 +256,11 @@ class Calibrator:
     def _verify_best(self, k: int) -> None:
         """The k best rerun with the study's own settings (its verification), every target
         entry: their robust matches decide the best (module docstring)."""
-        from ..study.runner import print_summary, run_sweep
-
         top = self.ranked().head(k)
         self.say(f"verification: the {len(top)} best candidates with the study's own settings")
         rows = self._rows_of(top, study_rows(self.cal, self.target, self.swept, unclear=True))
-        folder = self.out / "waves" / "verify"
-        tables, summary = run_sweep(self._wave_sweep(rows, "verification",
-                                                     self.cal.study.settings),
-                                    folder, **self.run_kw)
-        if self.progress:
-            print_summary(summary, folder)
-        labels = run_labels(tables.variants, self.target, self.swept, by=[CANDIDATE])
-        self.verified = labels.rename(columns={CANDIDATE: "candidate"})
+        self.verified = self._labels_of(rows, "verification", "verify",
+                                        self.cal.study.settings)
         a = agreement(self.verified, by=["candidate"]).set_index("candidate")
         c = self.candidates.drop(columns=[x for x in ("verified", "matched_verified",
                                                       "matched_robust") if x in self.candidates])
@@ -274,17 +271,8 @@ class Calibrator:
         self._write_tables()
 
     def ranked(self) -> pd.DataFrame:
-        """The feasible, scored candidates, best first (module docstring)."""
-        c = self.candidates
-        if "matched" not in c:
-            return c.iloc[:0]
-        c = c[c["feasible"] & c["matched"].notna()]
-        robust = (c["matched_robust"].fillna(-1) if "matched_robust" in c
-                  else pd.Series(-1, index=c.index))
-        return (c.assign(_robust=robust)
-                .sort_values(["_robust", "matched", "unsettled", "candidate"],
-                             ascending=[False, False, True, True])
-                .drop(columns="_robust"))
+        """The feasible, scored candidates, best first (:func:`rank`)."""
+        return rank(self.candidates)
 
     def _write_tables(self) -> None:
         meta = {"calibration": self.cal.name, "calibration_toml": self.cal.text,
@@ -352,6 +340,22 @@ class Calibrator:
         study_path = self.out / "best_study.toml"
         study_path.write_text(_study_text(self.cal, res.columns, rotor_path.name))
         return rotor_path, study_path
+
+
+def rank(candidates: pd.DataFrame) -> pd.DataFrame:
+    """The feasible, scored rows of a candidates table, best first (module docstring): the
+    verified by their robust matches, then by matched clear entries, fewer unsettled
+    labels, the earlier candidate."""
+    c = candidates
+    if "matched" not in c:
+        return c.iloc[:0]
+    c = c[c["feasible"] & c["matched"].notna()]
+    robust = (c["matched_robust"].fillna(-1) if "matched_robust" in c
+              else pd.Series(-1, index=c.index))
+    return (c.assign(_robust=robust)
+            .sort_values(["_robust", "matched", "unsettled", "candidate"],
+                         ascending=[False, False, True, True])
+            .drop(columns="_robust"))
 
 
 def _plain(v):

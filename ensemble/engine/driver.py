@@ -136,7 +136,7 @@ class Ensemble:
         base = build_part(self.model, self.settings.gravity)
         self.reduced, self.linear, self.decay_rate = base.reduced, base.linear, base.decay_rate
         # rows with rotor.<key> columns run on rotors of their own (ensemble.engine.rotors)
-        self.family = RotorFamily(base, self.settings.gravity)
+        self.family = RotorFamily(base)
         if backend not in ("taichi", "numpy"):
             raise ValueError(f"backend {backend!r}; allowed 'taichi' or 'numpy'")
         if backend == "numpy" and self.settings.augmented:

@@ -96,9 +96,9 @@ def _missing(v) -> bool:
 class RotorFamily:
     """The engine's rotor and the rotors its variant rows set by key (module docstring)."""
 
-    def __init__(self, base: RotorPart, gravity: bool):
+    def __init__(self, base: RotorPart):
         self.base = base
-        self.gravity = gravity
+        self.gravity = base.gravity  # the settings' reading, for rows that give none
         self._table: dict | None = None
         self._kept: OrderedDict[tuple, RotorPart] = OrderedDict()
 

@@ -27,6 +27,11 @@ WAVE_COLOURS = ("#1f5fa8", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2"
 CHANNEL_DOFS = {"rub node": "rub_y", "pedestal bearing": "bearing_y"}
 
 
+def _abbrev(label) -> str:
+    """A label as the figures print it: P3, QP, CH, TR, NC (never touches the stop)."""
+    return motion_abbreviation(label).replace("no-contact", "NC")
+
+
 def _axis_values(p, vals: pd.Series) -> tuple[np.ndarray, list | None]:
     """Plotted positions of a parameter's values (display unit; a choice: its index)."""
     if p.categorical:
@@ -103,12 +108,12 @@ def entry_matrix(labels: pd.DataFrame, ranked: pd.DataFrame, swept: str, top: in
                 r = row.loc[(e["case"], e[swept])]
                 colour = UNCLEAR if not e["clear"] else MATCH if r["match"] else MISS
                 ax.add_patch(plt.Rectangle((j, i + 1), 1, 1, color=colour, ec="white", lw=0.6))
-                ax.text(j + 0.5, i + 1.5, motion_abbreviation(r["label"]).replace(
-                    "no-contact", "NC"), ha="center", va="center", fontsize=5.5)
+                ax.text(j + 0.5, i + 1.5, _abbrev(r["label"]), ha="center", va="center",
+                        fontsize=5.5)
         for j, e in entries.iterrows():
             ax.add_patch(plt.Rectangle((j, 0), 1, 1, color="#fff8e1", ec="white", lw=0.6))
-            ax.text(j + 0.5, 0.5, motion_abbreviation(e["motion"]).replace("no-contact", "NC"),
-                    ha="center", va="center", fontsize=5.5, weight="bold")
+            ax.text(j + 0.5, 0.5, _abbrev(e["motion"]), ha="center", va="center",
+                    fontsize=5.5, weight="bold")
         ax.set_xlim(0, len(entries))
         ax.set_ylim(len(ids) + 1, 0)
         ax.set_yticks(np.arange(len(ids) + 1) + 0.5,
@@ -157,7 +162,7 @@ def best_against_target(variants: pd.DataFrame, poincare: pd.DataFrame, labels: 
             for _, r in lab.iterrows():
                 colour = "0.55" if not r["clear"] else ("#2e7d32" if r["match"] else "#c62828")
                 for row, text in enumerate((r["label"], r["motion"])):  # source on top
-                    ax.annotate(motion_abbreviation(text).replace("no-contact", "NC"),
+                    ax.annotate(_abbrev(text),
                                 (r[swept] * k, 1.0), xycoords=tr, xytext=(0, 2 + 10 * row),
                                 textcoords="offset points", ha="center", va="bottom",
                                 fontsize=6.3, color=colour, annotation_clip=False)
