@@ -46,8 +46,8 @@ def _figures(out: Path, cal: Calibration, cand: pd.DataFrame, labels: pd.DataFra
         figs.append(("Which entries resist", f"{FIG_DIR}/entries_best_candidates.png",
                      "The best candidates (rows, best first) at every target entry (columns); "
                      "the top row is the source's label. Green: the candidate's label matches, "
-                     "red: it differs, grey: the source is unclear there and the entry is not "
-                     "scored."))
+                     "red: it differs, grey: the source is unclear there, the entry is not scored "
+                     "and the search does not run it."))
     if rerun is not None:
         tables, rlabels = rerun
         f = fig.best_against_target(tables.variants, tables.poincare, rlabels, swept)
@@ -139,10 +139,11 @@ def write_calibration_report(out, cal: Calibration, summary: dict, swept: str,
                                 for _, r in miss.iterrows())
                 parts.append(f"<p>Entries that resist:</p><ul>{items}</ul>")
         parts.append(_param_rows(cal, best, summary.get("identifiability", {})))
-        parts.append('<p>Files: <a href="best_rotor.toml">best_rotor.toml</a>, <a href='
-                     '"best_study.toml">best_study.toml</a>, <a href="candidates.parquet">'
-                     'candidates.parquet</a>, <a href="labels.parquet">labels.parquet</a>, '
-                     '<a href="calibration.toml">calibration.toml</a>.</p>')
+        files = [f for f in ("best_rotor.toml", "best_study.toml", "candidates.parquet",
+                             "labels.parquet", "verified_labels.parquet",
+                             "best_labels.parquet", "calibration.toml") if (out / f).exists()]
+        parts.append("<p>Files: " + ", ".join(f'<a href="{f}">{f}</a>' for f in files)
+                     + ".</p>")
     parts.append('<h2 id="figures">Figures</h2>')
     for k, (name, png, caption) in enumerate(figs, start=1):
         parts.append(f'<figure id="fig{k}">\n<a href="{png}"><img src="{png}" '
