@@ -17,7 +17,8 @@ light):
   Sobol / Morris / RBD-FAST indices); :func:`load_calibration`, :func:`run_calibration`
   (a rotor fitted to a published regime table);
 - export and figures: :func:`write_parquet`, :func:`write_csv`, :func:`read_parquet`,
-  :func:`write_report`, :func:`regime_map`, :func:`bifurcation_figure`.
+  :func:`write_report`, :func:`regime_map`, :func:`bifurcation_figure`, :func:`atlas`
+  (a run's interactive atlas as a Bokeh layout, for a notebook).
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ _API = {
     "write_parquet": "study.export", "write_csv": "study.export",
     "read_parquet": "study.export",
     "write_report": "figures.report", "regime_map": "figures.regime",
-    "bifurcation_figure": "figures.bifurcation",
+    "bifurcation_figure": "figures.bifurcation", "atlas": "explorer.page",
 }
 __all__ = ["__version__", *sorted(_API)]
 

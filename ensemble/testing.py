@@ -273,3 +273,94 @@ def step_oscillator(system, dt: float, t_end: float, switching: str = "located")
 def fitted_order(dts, errors) -> float:
     """Slope of log(error) against log(dt): the observed convergence order."""
     return float(np.polyfit(np.log(dts), np.log(errors), 1)[0])
+
+
+def synthetic_run(out, nx: int, ny: int, facets: int | None = None, revs: int = 8,  # noqa: PLR0913
+                  record_every: int = 0, nodes: tuple[int, int] = (7, 12)):
+    """Write a run folder whose labels are a known function of the grid position, for the
+    tests of what reads run folders (the atlas page) at any size without integrating.
+
+    Axes gamma (nx values in 0.5 ... 6.5) and kappa (ny values in 0 ... 8), and with
+    ``facets`` a delta_1 axis (that many values from 0.05 mm, the last one inf). With
+    u, w the grid position scaled to [0, 1]: chaotic in a curved band (|w - 0.5 - 0.25
+    sin(2 pi u)| < 0.06), P3 on an island of radius 0.05 around (0.7, 0.2), P2 where
+    u > 0.55 outside those, else P1; the rotor touches the stop where u + 0.3 w > 0.6;
+    every 7th cell's label is not robust. ``revs`` Poincare samples per variant;
+    ``record_every``: every n-th variant has a history of 8 revolutions at 64 samples per
+    revolution (0: none). ``ny = 1``: a speed sweep (kappa fixed), whose report is a
+    bifurcation diagram. Rub node and pedestal bearing node are ``nodes``, which the
+    default rotor does not have. Returns the variants table."""
+    from pathlib import Path
+
+    import pandas as pd
+
+    from .model.channels import Channels
+    from .study.export import write_parquet
+    from .study.tables import PEAK_TYPES
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    ch = Channels(*nodes)
+    gam, kap = np.linspace(0.5, 6.5, nx), np.linspace(0.0, 8.0, ny)
+    deltas = (np.r_[np.linspace(0.05e-3, 1e-3, facets - 1), np.inf] if facets
+              else np.array([np.inf]))
+    g, k, d = (a.ravel() for a in np.meshgrid(gam, kap, deltas, indexing="ij"))
+    u, w = (g - 0.5) / 6.0, k / 8.0
+    motion = np.where(u > 0.55, "P2", "P1").astype(object)
+    motion[np.hypot(u - 0.7, w - 0.2) < 0.05] = "P3"
+    motion[np.abs(w - 0.5 - 0.25 * np.sin(2 * np.pi * u)) < 0.06] = "chaotic"
+    n = len(g)
+    ids = np.arange(n, dtype=np.int64)
+    period = pd.Series([int(m[1:]) if m.startswith("P") else None for m in motion],
+                       dtype="Int64")
+    v = pd.DataFrame({
+        "variant_id": ids, "case": "coupled", "gamma": g, "kappa": k, "delta_1": d,
+        "gap": 50e-6, "speed_rpm": g * 1680.0, "record": (ids % record_every == 0)
+        if record_every else False, "rub_node": ch.rub_node,
+        "pedestal_bearing_node": ch.bearing_node, "motion": motion, "period": period,
+        "decided_by": np.where(motion == "chaotic", "0-1 test and Lyapunov exponent",
+                               "period detection"),
+        "label_robust": ids % 7 != 0, "robust_note": np.where(ids % 7 != 0, "all agree",
+                                                              "half step: P2"),
+        "rub_contact": u + 0.3 * w > 0.6, "diverged": False,
+        "motion_period_residual": 1e-6 * (1 + u), "motion_zero_one_K": np.where(
+            motion == "chaotic", 0.95, np.nan), "motion_lyapunov_per_rev": np.where(
+            motion == "chaotic", 0.12, np.nan), "motion_broadband": np.nan})
+    if not facets:
+        v = v.drop(columns="delta_1")
+    rev = np.tile(np.arange(revs), n)
+    vid = np.repeat(ids, revs)
+    phase = rev * 2.0 * np.pi / np.repeat(period.fillna(1).to_numpy(float), revs)
+    amp = 40e-6 * (1 + np.repeat(u, revs))
+    p = pd.DataFrame({"variant_id": vid, "rev": rev})
+    for name in ch.poincare:
+        trig = np.sin if name.endswith(("z" + str(ch.rub_node), "z" + str(ch.bearing_node))) \
+            else np.cos
+        p[name] = amp * trig(phase) * (1e2 if name.startswith("v_") else 1.0)
+    rec = ids[v["record"].to_numpy(bool)]
+    t = np.arange(8 * 64) / 64.0
+    hist = [pd.DataFrame({"variant_id": i, "t_s": t / (g[i] * 1680.0 / 60.0),
+                          **{c: amp[i * revs] * np.cos(2 * np.pi * t + 0.1 * j)
+                             for j, c in enumerate(ch.dofs)},
+                          "F_N": np.maximum(0.0, np.cos(2 * np.pi * t)) * 10.0,
+                          "F_T": 0.0, "state": np.where(np.cos(2 * np.pi * t) > 0, 2, 1)})
+            for i in rec]
+    h = pd.concat(hist, ignore_index=True) if hist else pd.DataFrame(
+        columns=["variant_id", "t_s", *ch.dofs, "F_N", "F_T", "state"])
+    peaks = pd.DataFrame({"variant_id": rec, "dof": ch.rub_y, "freq_hz": g[rec] * 28.0,
+                          "amplitude_m": 40e-6, "order": 1.0, "label": "1x", "snr": 1e3}
+                         ).astype(PEAK_TYPES)
+    axes = {"gamma": gam.tolist(), "kappa": kap.tolist()}
+    report = {"regime": {"x": "gamma", "y": "kappa"}, "swept": "gamma",
+              "cascade_dofs": [ch.rub_y]}
+    if facets:
+        axes["delta_1"] = deltas.tolist()
+        report["regime"]["facet"] = "delta_1"
+    if ny == 1:  # a speed sweep: a bifurcation diagram, no map
+        del axes["kappa"], report["regime"]
+    meta = {"sweep": "synthetic", "sweep_title": f"Synthetic atlas ({n} cells)",
+            "axes": axes, "report": report,
+            "rub_node": ch.rub_node, "pedestal_bearing_node": ch.bearing_node, "starts": 1}
+    for name, table in (("poincare", p), ("peaks", peaks), ("histories", h), ("variants", v)):
+        write_parquet(table, out / f"{name}.parquet", meta)
+    return v

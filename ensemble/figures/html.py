@@ -117,18 +117,22 @@ def _link(out_dir: Path, png) -> str:
     return "/".join(p.parts)
 
 
-def write_index(out_dir, figures, variants: pd.DataFrame, columns=None,
-                title: str = "Rub-looseness ensemble: figures and motion types") -> Path:
+def write_index(out_dir, figures, variants: pd.DataFrame, columns=None,  # noqa: PLR0913
+                title: str = "Rub-looseness ensemble: figures and motion types",
+                links=()) -> Path:
     """Write ``out_dir/index.html``: each (title, png_filename, caption) of ``figures`` as a
     captioned figure, then the table of ``variants`` (``columns``: default
     :func:`default_columns`; past ``TABLE_ROWS`` variants their counts by case and motion
-    type, :func:`counts_html`). Returns the path of the index."""
+    type, :func:`counts_html`); ``links``: (href, text) pairs of other pages of the run
+    (the interactive atlas), at the top. Returns the path of the index."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     parts = [f"<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
              f"<title>{html.escape(title)}</title>\n<style>{CSS}</style>\n</head>\n<body>",
              f"<h1>{html.escape(title)}</h1>",
-             '<nav><a href="#figures">Figures</a><a href="#table">Motion types</a></nav>',
+             '<nav><a href="#figures">Figures</a><a href="#table">Motion types</a>'
+             + "".join(f'<a href="{html.escape(h, quote=True)}"><b>{html.escape(t)}</b></a>'
+                       for h, t in links) + "</nav>",
              '<h2 id="figures">Figures</h2>']
     for k, (name, png, caption) in enumerate(figures, start=1):
         src = html.escape(_link(out, png), quote=True)

@@ -275,13 +275,21 @@ def _thin(axis, n: int, most: int = 13) -> None:
             t.set_visible(k % step == 0)
 
 
-def _boundary(ax, contact: np.ndarray, known: np.ndarray) -> None:
-    """Thick segments between neighbouring computed cells that differ in ``contact``."""
+def boundary_segments(contact: np.ndarray, known: np.ndarray) -> list:
+    """The rub boundary of a (y, x) grid of cells in cell-index coordinates (cell (j, i)
+    spans i +- 0.5, j +- 0.5): one segment ((x0, y0), (x1, y1)) between each pair of
+    neighbouring computed cells that differ in ``contact``."""
     c = np.where(known, contact, np.nan)
     j, i = np.nonzero(np.abs(np.diff(c, axis=1)) == 1)  # between (j, i) and (j, i + 1)
     segs = [((a + 0.5, b - 0.5), (a + 0.5, b + 0.5)) for b, a in zip(j, i, strict=True)]
     j, i = np.nonzero(np.abs(np.diff(c, axis=0)) == 1)  # between (j, i) and (j + 1, i)
     segs += [((a - 0.5, b + 0.5), (a + 0.5, b + 0.5)) for b, a in zip(j, i, strict=True)]
+    return segs
+
+
+def _boundary(ax, contact: np.ndarray, known: np.ndarray) -> None:
+    """Thick segments between neighbouring computed cells that differ in ``contact``."""
+    segs = boundary_segments(contact, known)
     if segs:  # one collection: a dense atlas's boundary has thousands of segments
         ax.add_collection(LineCollection(segs, colors="k", linewidths=2.0,
                                          capstyle="projecting"), autolim=False)

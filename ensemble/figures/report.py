@@ -91,7 +91,9 @@ def _campbell(tables: Tables, path: Path) -> str | None:
 
 
 def write_report(out, tables: Tables) -> Path:
-    """Write every figure the run supports under ``out/figures`` and ``out/index.html``.
+    """Write every figure the run supports under ``out/figures``, the interactive atlas
+    (``ensemble.explorer``: ``out/atlas.html``) where the run has a regime map or a
+    bifurcation diagram, and ``out/index.html``.
     Of the variants table alone (``report_tables`` of a run too large to hold): the regime
     maps, the Campbell diagram and the index (with counts, not a row per variant); no
     multi-start, continuation or sensitivity figures, which read the whole tables."""
@@ -158,8 +160,13 @@ def write_report(out, tables: Tables) -> Path:
     caption = _campbell(tables, figdir / "campbell.png")
     if caption:
         figs.append(("Campbell diagram", f"{FIG_DIR}/campbell.png", caption))
+    from ..explorer.page import write_atlas
+
+    atlas = write_atlas(out, tables)
+    links = [(atlas.name, "Interactive atlas (hover and click the cells)")] if atlas else []
     return html_index.write_index(out, figs, v, title=tables.meta.get("sweep_title",
-                                                                      "rotor-ensemble run"))
+                                                                      "rotor-ensemble run"),
+                                  links=links)
 
 
 def _run_figures(out: Path, tables: Tables, cfg: dict, cases: list[str], add) -> None:

@@ -1,0 +1,266 @@
+"""The interactive atlas (``atlas.html``) of a run, tested in headless Chromium.
+
+A small three-axis run of the real engine (coupled fault, gamma x kappa x delta_1, the
+gamma = 5.5 variants recorded): hovering a cell shows that variant's row of
+``variants.parquet``; clicking it fills the panel with that variant's history table values;
+the facet selector switches delta_1; the page asks for nothing but its own files. A variant
+without a history is re-run by ``rotor-ensemble inspect`` with the run's bits. A synthetic
+100 000-cell run shows that a large atlas opens and answers a hover.
+
+Screenshots go to ``$ATLAS_SCREENSHOTS`` when set (else the test's temporary folder).
+"""
+
+import os
+import re
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from browser import browser_page, screen_xy, source_data, wait_ready
+
+from ensemble.cli import main
+from ensemble.explorer import details
+from ensemble.study.export import read_parquet
+
+SWEEP = """
+name = "atlas3"
+title = "Atlas test: gamma x kappa x delta_1"
+cases = ["coupled"]
+record = { gamma = [3.0] }
+[fixed]
+gap = 60e-6
+[axes]
+gamma = [2.0, 3.0]
+kappa = [4.0, 6.0]
+delta_1 = [0.1e-3, inf]
+[settings]
+transient_revs = 100
+record_revs = 80
+verify = true
+[report]
+regime = { x = "gamma", y = "kappa", facet = "delta_1" }
+swept = "gamma"
+"""
+# The largest time from opening the 100 000-cell page to its first hover answer. Measured
+# (benchmarks/atlas_page.py) at a few seconds on 2 cores; the bound leaves room for a slow
+# host and is no benchmark.
+LARGE_OPEN_AND_HOVER_S = 30.0
+
+
+def _shots(tmp_path) -> Path:
+    folder = Path(os.environ.get("ATLAS_SCREENSHOTS") or tmp_path)
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
+@pytest.fixture(scope="module")
+def atlas_run(tmp_path_factory, taichi_cpu):
+    root = tmp_path_factory.mktemp("atlas")
+    sweep = root / "atlas3.toml"
+    sweep.write_text(SWEEP)
+    out = root / "run"
+    assert main(["run", str(sweep), "--out", str(out), "--workers", "1", "--quiet"]) == 0
+    return out
+
+
+def _tip(page) -> dict:
+    """The visible tooltip's fields: {label: text}."""
+    tip = page.locator(".atlas-tip").first
+    tip.wait_for()
+    fields = {"variant": tip.locator(".atlas-variant_id").inner_text()}
+    for row in tip.locator("tr").all():
+        fields[row.locator("th").inner_text().strip()] = row.locator("td").inner_text().strip()
+    return fields
+
+
+def _close(shown: str, value: float) -> bool:
+    if shown == "∞":
+        return np.isinf(value)
+    return float(shown) == pytest.approx(float(f"{value:.6g}"), rel=1e-12)
+
+
+def test_the_atlas_answers_hover_click_and_facet_from_the_run_tables(atlas_run, tmp_path):
+    out = atlas_run
+    assert (out / "atlas.html").exists()
+    assert 'href="atlas.html"' in (out / "index.html").read_text()
+    v, _ = read_parquet(out / "variants.parquet")
+    h, _ = read_parquet(out / "histories.parquet")
+    ch_y, ch_z = f"y{v.rub_node.iloc[0]}", f"z{v.rub_node.iloc[0]}"
+    shots = _shots(tmp_path)
+    with browser_page() as page:
+        page.goto((out / "atlas.html").as_uri())
+        wait_ready(page)
+        # the cell gamma = 3 (column 1), kappa = 6 (row 1) of the first facet (delta_1 0.1 mm)
+        row = v[(v.gamma == 3.0) & (v.kappa == 6.0) & (v.delta_1 == 0.1e-3)].iloc[0]
+        page.mouse.move(*screen_xy(page, "atlas_map_coupled", 1, 1))
+        tip = _tip(page)
+        page.screenshot(path=str(shots / "atlas_hover.png"))
+        assert int(tip["variant"]) == row.variant_id
+        assert tip["motion"] == row.motion
+        assert _close(tip["Speed ratio γ = Ω/ωn1 (-)"], row.gamma)
+        assert _close(tip["Bolt stiffness exponent κ (kb1 = 2·10^κ N/m)"], row.kappa)
+        assert _close(tip["Bolt clearance δ1 (mm)"], row.delta_1 * 1e3)
+        assert _close(tip["Rub clearance g0 (µm)"], row.gap * 1e6)
+        assert tip["label robust"] == {True: "yes", False: "no"}[bool(row.label_robust)]
+        assert tip["verification"] == row.robust_note
+        # click: the panel's orbit is the history table's y, z at the rub node (µm)
+        page.mouse.click(*screen_xy(page, "atlas_map_coupled", 1, 1))
+        page.wait_for_function("() => window.rotorAtlas && rotorAtlas.shown >= 1")
+        orbit = source_data(page, "atlas_orbit")
+        mine = h[h.variant_id == row.variant_id].set_index("t_s")
+        assert len(orbit["t_s"]) >= 8 * 64  # the last 8 revolutions at >= 64 samples each
+        at = mine.loc[orbit["t_s"]]
+        assert np.array_equal(np.asarray(orbit["y"]), at[ch_y].to_numpy() * 1e6)
+        assert np.array_equal(np.asarray(orbit["z"]), at[ch_z].to_numpy() * 1e6)
+        assert orbit["t_s"][-1] == mine.index[-1]
+        assert len(source_data(page, "atlas_points")["y"]) == 80  # the Poincare samples
+        assert "recorded in the run" in page.locator(".atlas-info").inner_text()
+        page.screenshot(path=str(shots / "atlas_panel.png"))
+        # the facet selector: delta_1 = inf; the same cell is now that facet's variant
+        page.locator("select").select_option(index=1)
+        page.mouse.move(10, 10)
+        page.mouse.move(*screen_xy(page, "atlas_map_coupled", 1, 1))
+        page.wait_for_timeout(200)
+        other = v[(v.gamma == 3.0) & (v.kappa == 6.0) & np.isinf(v.delta_1)].iloc[0]
+        tip = _tip(page)
+        assert int(tip["variant"]) == other.variant_id
+        assert tip["Bolt clearance δ1 (mm)"] == "∞"
+        page.screenshot(path=str(shots / "atlas_facet.png"))
+        assert not page.errors
+        assert all(u.startswith("file://") for u in page.requests), page.requests
+
+
+def test_inspect_reruns_a_variant_with_the_run_bits_and_the_panel_shows_it(atlas_run,
+                                                                           capsys, tmp_path):
+    out = atlas_run
+    v, _ = read_parquet(out / "variants.parquet")
+    row = v[(v.gamma == 2.0) & (v.kappa == 4.0) & np.isinf(v.delta_1)].iloc[0]
+    vid = int(row.variant_id)
+    assert not row.record
+    entry = _entry(out, vid)
+    assert entry["history"] is None and entry["n_poincare"] == 80
+    assert main(["inspect", str(out), "--variant", str(vid)]) == 0
+    printed = capsys.readouterr().out
+    assert "equal the run's, bit for bit" in printed
+    assert "reload atlas.html" in printed
+    again, _ = read_parquet(out / "inspect" / f"v{vid}" / "variants.parquet")
+    assert again.motion.iloc[0] == row.motion
+    entry = _entry(out, vid)
+    assert entry["history_source"] == "inspect"
+    with browser_page() as page:
+        page.goto((out / "atlas.html").as_uri())
+        wait_ready(page)
+        page.locator("select").select_option(index=1)
+        page.mouse.click(*screen_xy(page, "atlas_map_coupled", 0, 0))
+        page.wait_for_function("() => window.rotorAtlas && rotorAtlas.shown >= 1")
+        assert page.evaluate("() => rotorAtlas.current.variant_id") == vid
+        assert len(source_data(page, "atlas_orbit")["y"]) >= 8 * 64
+        assert "rotor-ensemble inspect" in page.locator(".atlas-info").inner_text()
+        page.screenshot(path=str(_shots(tmp_path) / "atlas_inspected.png"))
+    assert main(["inspect", str(out), "--variant", "99"]) == 2
+    assert "--variant: 99 is not a variant" in capsys.readouterr().err
+
+
+def _entry(out: Path, vid: int) -> dict:
+    import json
+
+    text = details.chunk_file(out, details.chunk_of(vid)).read_text()
+    return json.loads(text[text.index(",") + 1:text.rindex(")")])[str(vid)]
+
+
+def test_a_100000_cell_atlas_opens_and_answers_a_hover(tmp_path):
+    from ensemble.explorer.page import write_atlas
+    from ensemble.study.store import load_run
+    from ensemble.testing import synthetic_run
+
+    out = tmp_path / "large"
+    v = synthetic_run(out, 400, 250, revs=8)
+    write_atlas(out, load_run(out))
+    with browser_page() as page:
+        t0 = time.perf_counter()
+        page.goto((out / "atlas.html").as_uri())
+        wait_ready(page)
+        page.mouse.move(*screen_xy(page, "atlas_map_coupled", 123, 77))
+        tip = _tip(page)
+        elapsed = time.perf_counter() - t0
+        row = v[(v.gamma == np.sort(v.gamma.unique())[123])
+                & (v.kappa == np.sort(v.kappa.unique())[77])].iloc[0]
+        assert int(tip["variant"]) == row.variant_id and tip["motion"] == row.motion
+        assert elapsed < LARGE_OPEN_AND_HOVER_S, f"{elapsed:.1f} s to open and hover"
+        page.screenshot(path=str(_shots(tmp_path) / "atlas_100k.png"))
+    sizes = {p.name: p.stat().st_size for p in (out / "atlas_data").iterdir()}
+    assert len(sizes) == -(-len(v) // details.CHUNK)
+    assert max(sizes.values()) < 64 * 1024  # a click loads one small file
+
+
+def test_plain_labels_carry_no_tex():
+    from ensemble.explorer.cells import plain_label
+
+    assert plain_label("gamma") == "Speed ratio γ = Ω/ωn1 (-)"
+    assert plain_label("delta_1") == "Bolt clearance δ1 (mm)"
+    assert not re.search(r"[$\\{}]", plain_label("kappa"))
+
+
+def test_a_bifurcation_diagram_answers_hover_and_click(tmp_path):
+    from ensemble.explorer.page import write_atlas
+    from ensemble.study.store import load_run
+    from ensemble.testing import synthetic_run
+
+    out = tmp_path / "speed"
+    v = synthetic_run(out, 25, 1, revs=6, record_every=4)
+    write_atlas(out, load_run(out))
+    row = v.iloc[8]  # recorded (every 4th)
+    with browser_page() as page:
+        page.goto((out / "atlas.html").as_uri())
+        wait_ready(page)
+        points = source_data(page, "atlas_points_coupled_y7")
+        k = points["variant_id"].index(row.variant_id)
+        xy = screen_xy(page, "atlas_atlas_points_coupled_y7", points["x"][k], points["y"][k])
+        page.mouse.move(*xy)
+        tip = _tip(page)
+        assert int(tip["variant"]) == row.variant_id and tip["motion"] == row.motion
+        page.mouse.click(*xy)
+        page.wait_for_function("() => window.rotorAtlas && rotorAtlas.shown >= 1")
+        assert page.evaluate("() => rotorAtlas.current.variant_id") == row.variant_id
+        assert len(source_data(page, "atlas_orbit")["y"]) == 8 * 64
+        assert not page.errors
+        assert all(u.startswith("file://") for u in page.requests)
+
+
+def test_the_notebook_entry_carries_the_details_inline(tmp_path):
+    import json
+
+    from bokeh.models import Div, LayoutDOM
+
+    import ensemble
+    from ensemble.testing import synthetic_run
+
+    out = tmp_path / "small"
+    v = synthetic_run(out, 6, 5, facets=2, revs=4, record_every=3)
+    layout = ensemble.atlas(out)
+    assert isinstance(layout, LayoutDOM)
+    stores = [m for m in layout.references() if isinstance(m, Div) and not m.visible]
+    assert len(stores) == 1  # one copy, however many maps refer to it
+    entries = {vid for part in json.loads(stores[0].text).values() for vid in part}
+    assert entries == {str(i) for i in v.variant_id}
+
+
+def test_a_multistart_cell_hover_gives_its_attractors_and_the_map_its_first_start():
+    import pandas as pd
+
+    from ensemble.explorer.cells import hover_values, map_panels
+
+    v = pd.DataFrame({"variant_id": range(4), "cell": [0, 0, 1, 1], "start": [0, 1, 0, 1],
+                      "case": "rub", "gamma": [1.0, 1.0, 2.0, 2.0], "kappa": 4.0,
+                      "motion": ["P1", "P3", "P1", "P1"], "period": [1, 3, 1, 1]})
+    att = pd.DataFrame({"cell": [0, 0, 1], "attractor": [0, 1, 0],
+                        "motion": ["P1", "P3", "P1"], "basin_share": [0.5, 0.5, 1.0],
+                        "n_attractors": [2, 2, 1]})
+    h = hover_values(v, {"axes": {"gamma": [1, 2]}}, att)
+    assert h.numbers["n_attractors"].tolist() == [2, 2, 1, 1]
+    basins = h.texts["basins"]
+    assert basins.names[basins.codes[0]] == "P1 0.50, P3 0.50"
+    (panel,) = map_panels(v.assign(kappa=[4.0, 4.0, 4.0, 4.0]), {"axes": {}}, "gamma",
+                          "kappa", attractors=att)
+    assert panel.cells["variant_id"].tolist() == [0, 2]  # start 0 of each cell
