@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from browser import browser_page, screen_xy, source_data, wait_ready
 
@@ -74,6 +75,15 @@ def _tip(page) -> dict:
     return fields
 
 
+def _select_facet(page, index: int) -> None:
+    """Pick facet ``index`` in the selector, and wait until the map shows it."""
+    select = page.locator("select")
+    select.select_option(index=index)
+    label = select.locator("option").nth(index).inner_text()
+    page.wait_for_function("([name, label]) => Bokeh.documents[0].get_model_by_name(name)"
+                           ".title.text.endsWith(label)", arg=["atlas_map_coupled", label])
+
+
 def _close(shown: str, value: float) -> bool:
     if shown == "∞":
         return np.isinf(value)
@@ -118,15 +128,23 @@ def test_the_atlas_answers_hover_click_and_facet_from_the_run_tables(atlas_run, 
         assert "recorded in the run" in page.locator(".atlas-info").inner_text()
         page.screenshot(path=str(shots / "atlas_panel.png"))
         # the facet selector: delta_1 = inf; the same cell is now that facet's variant
-        page.locator("select").select_option(index=1)
+        _select_facet(page, 1)
         page.mouse.move(10, 10)
         page.mouse.move(*screen_xy(page, "atlas_map_coupled", 1, 1))
-        page.wait_for_timeout(200)
         other = v[(v.gamma == 3.0) & (v.kappa == 6.0) & np.isinf(v.delta_1)].iloc[0]
         tip = _tip(page)
         assert int(tip["variant"]) == other.variant_id
         assert tip["Bolt clearance δ1 (mm)"] == "∞"
+        assert tip["motion"] == other.motion and tip["verification"] == other.robust_note
+        assert tip["label robust"] == {True: "yes", False: "no"}[bool(other.label_robust)]
         page.screenshot(path=str(shots / "atlas_facet.png"))
+        # a click here, then the first facet's cell again: the panel follows each click
+        page.mouse.click(*screen_xy(page, "atlas_map_coupled", 1, 1))
+        page.wait_for_function(f"() => rotorAtlas.current.variant_id == {other.variant_id}")
+        _select_facet(page, 0)
+        page.wait_for_timeout(600)  # two clicks on one spot within this read as a double tap
+        page.mouse.click(*screen_xy(page, "atlas_map_coupled", 1, 1))
+        page.wait_for_function(f"() => rotorAtlas.current.variant_id == {row.variant_id}")
         assert not page.errors
         assert all(u.startswith("file://") for u in page.requests), page.requests
 
@@ -151,12 +169,12 @@ def test_inspect_reruns_a_variant_with_the_run_bits_and_the_panel_shows_it(atlas
     with browser_page() as page:
         page.goto((out / "atlas.html").as_uri())
         wait_ready(page)
-        page.locator("select").select_option(index=1)
+        _select_facet(page, 1)
         page.mouse.click(*screen_xy(page, "atlas_map_coupled", 0, 0))
         page.wait_for_function("() => window.rotorAtlas && rotorAtlas.shown >= 1")
         assert page.evaluate("() => rotorAtlas.current.variant_id") == vid
         assert len(source_data(page, "atlas_orbit")["y"]) >= 8 * 64
-        assert "rotor-ensemble inspect" in page.locator(".atlas-info").inner_text()
+        assert "re-run of this variant alone" in page.locator(".atlas-info").inner_text()
         page.screenshot(path=str(_shots(tmp_path) / "atlas_inspected.png"))
     assert main(["inspect", str(out), "--variant", "99"]) == 2
     assert "--variant: 99 is not a variant" in capsys.readouterr().err
@@ -264,3 +282,66 @@ def test_a_multistart_cell_hover_gives_its_attractors_and_the_map_its_first_star
     (panel,) = map_panels(v.assign(kappa=[4.0, 4.0, 4.0, 4.0]), {"axes": {}}, "gamma",
                           "kappa", attractors=att)
     assert panel.cells["variant_id"].tolist() == [0, 2]  # start 0 of each cell
+
+
+def test_report_serve_serves_the_run_folder_on_loopback(tmp_path):
+    import threading
+    import urllib.request
+
+    from ensemble.commands.report import serve
+
+    (tmp_path / "atlas.html").write_text("<html>atlas</html>")
+    started = threading.Event()
+    box = {}
+
+    def ready(httpd):
+        box["server"] = httpd
+        started.set()
+
+    thread = threading.Thread(target=serve, args=(tmp_path, 0, ready), daemon=True)
+    thread.start()
+    assert started.wait(10)
+    host, port = box["server"].server_address[:2]
+    assert host == "127.0.0.1"
+    with urllib.request.urlopen(f"http://127.0.0.1:{port}/atlas.html", timeout=10) as r:
+        assert r.read() == b"<html>atlas</html>"
+    box["server"].shutdown()
+    thread.join(10)
+    assert not thread.is_alive()
+
+
+def test_detail_files_are_whole_when_the_samples_come_in_parts(tmp_path):
+    """A run too large to hold streams its Poincare table a chunk at a time: a variant may
+    span two parts, and one may have no samples at all; the files are those of one part."""
+    from ensemble.model.channels import Channels
+    from ensemble.study.store import load_run
+    from ensemble.testing import synthetic_run
+
+    synthetic_run(tmp_path / "run", 30, 10, revs=5, record_every=7)
+    t = load_run(tmp_path / "run")
+    ch = Channels.of_meta(t.meta)
+    p = t.poincare[t.poincare.variant_id != 70]  # no samples (diverged at once)
+    parts = [p.iloc[i:i + 333] for i in range(0, len(p), 333)]  # 333: inside variants
+    args = (t.variants, t.peaks, t.histories, ch)
+    details.write_details(tmp_path / "one", args[0], iter([p]), *args[1:])
+    n = details.write_details(tmp_path / "parts", args[0], iter(parts), *args[1:])
+    one = sorted((tmp_path / "one" / "atlas_data").iterdir())
+    assert n == len(one) == 5
+    for a, b in zip(one, sorted((tmp_path / "parts" / "atlas_data").iterdir()), strict=True):
+        assert a.read_text() == b.read_text()
+    assert _entry(tmp_path / "parts", 70)["n_poincare"] == 0
+    assert _entry(tmp_path / "parts", 71)["n_poincare"] == 5
+    assert _entry(tmp_path / "parts", 70 // 7 * 7)["history"] is not None
+
+
+def test_a_cell_without_a_label_is_drawn_not_computed():
+    from ensemble.explorer.cells import map_panels
+
+    v = pd.DataFrame({"variant_id": range(4), "case": "rub", "gamma": [1.0, 2.0, 1.0, 2.0],
+                      "kappa": [4.0, 4.0, 6.0, 6.0], "motion": ["P1", None, "P2", "P1"],
+                      "rub_contact": [True, False, True, True]})
+    (panel,) = map_panels(v, {"axes": {}}, "gamma", "kappa")
+    assert panel.cells["code"].tolist()[1] == -1
+    assert {(int(r.i), int(r.j)) for r in panel.missing.itertuples()} == {(1, 0)}
+    # the rub boundary runs between computed cells only, as in the static map
+    assert panel.boundary == []

@@ -25,8 +25,9 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def serve(folder, port: int) -> None:
-    """Serve ``folder`` on 127.0.0.1:``port`` until interrupted."""
+def serve(folder, port: int, ready=None) -> None:
+    """Serve ``folder`` on 127.0.0.1:``port`` until interrupted (or ``shutdown()`` of the
+    server handed to ``ready``, as a test does)."""
     import functools
     from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
 
@@ -34,6 +35,8 @@ def serve(folder, port: int) -> None:
     with ThreadingHTTPServer(("127.0.0.1", port), handler) as httpd:
         host, bound = httpd.server_address[:2]
         print(f"serving {folder}: http://{host}:{bound}/atlas.html (Ctrl-C stops)", flush=True)
+        if ready is not None:
+            ready(httpd)
         try:
             httpd.serve_forever()
         except KeyboardInterrupt:

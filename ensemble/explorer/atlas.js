@@ -2,12 +2,17 @@
 // (ensemble/explorer/details.py) or from the inline table, decoded, and handed to the
 // Bokeh data sources of the detail panel. Bokeh draws; this file only moves data.
 if (!window.rotorAtlas) {
+  // Entries by data set (a page's folder, or an inline store: two atlases in one notebook
+  // keep theirs apart) and file number.
   const cache = {};
   const waiting = {};
+  // A detail script names its file number; its data set is the folder it was loaded from.
   window.rotorAtlasData = function (k, entries) {
-    cache[k] = entries;
-    (waiting[k] || []).forEach((f) => f());
-    delete waiting[k];
+    const src = document.currentScript ? document.currentScript.src : "";
+    const key = src.substring(0, src.lastIndexOf("/") + 1) + "/" + k;
+    cache[key] = entries;
+    (waiting[key] || []).forEach((f) => f());
+    delete waiting[key];
   };
   const pad = (k) => String(k).padStart(5, "0");
   const decode = (s, kind) => {
@@ -18,16 +23,20 @@ if (!window.rotorAtlas) {
     return kind === "f4" ? new Float32Array(bytes.buffer) : new Float64Array(bytes.buffer);
   };
   const load = (k, ctx) => new Promise((resolve, reject) => {
-    if (cache[k]) return resolve(cache[k]);
-    if (ctx.inline) {
-      const all = JSON.parse(ctx.inline);
-      for (const key in all) cache[key] = all[key];
-      return cache[k] ? resolve(cache[k]) : reject(new Error("no entry"));
+    const set = ctx.store ? "store:" + ctx.store.id : new URL(ctx.base, document.baseURI).href;
+    const key = set + "/" + k;
+    if (cache[key]) return resolve(cache[key]);
+    if (ctx.store) {
+      const all = JSON.parse(ctx.store.text);
+      for (const f in all) cache[set + "/" + f] = all[f];
+      return cache[key] ? resolve(cache[key]) : reject(new Error("no detail entry"));
     }
-    (waiting[k] = waiting[k] || []).push(() => resolve(cache[k]));
+    const first = !waiting[key];
+    (waiting[key] = waiting[key] || []).push(() => resolve(cache[key]));
+    if (!first) return;  // its script is on its way
     const tag = document.createElement("script");
     tag.src = ctx.base + "c" + pad(k) + ".js";
-    tag.onerror = () => reject(new Error("cannot load " + tag.src));
+    tag.onerror = () => { delete waiting[key]; reject(new Error("cannot load " + tag.src)); };
     document.head.appendChild(tag);
   });
   const num = (v) => {
@@ -62,12 +71,16 @@ if (!window.rotorAtlas) {
     return `<div class="atlas-info"><h3>Variant ${vid}</h3><table>${rows}</table>` +
       `<p>${hist}</p></div>`;
   };
+  let ticket = 0;  // the latest click: a slower load of an earlier one is dropped
   const show = (ctx, src, row) => {
     const vid = src.data.variant_id[row];
     if (vid === undefined || vid < 0) return;
+    const mine = ++ticket;
     ctx.div.text = info(ctx, src, row, vid, null) + "<p>loading ...</p>";
     load(Math.floor(vid / ctx.chunk), ctx).then((entries) => {
+      if (mine !== ticket) return;
       const e = entries[String(vid)];
+      if (!e) throw new Error("variant " + vid + " is not in its detail file");
       window.rotorAtlas.current = {variant_id: vid, entry: e};
       ctx.div.text = info(ctx, src, row, vid, e);
       const p = e.poincare;
@@ -98,7 +111,9 @@ if (!window.rotorAtlas) {
         ctx.spectrum.data = {order: [], amp: []};
       }
       window.rotorAtlas.shown = (window.rotorAtlas.shown || 0) + 1;
-    }).catch((err) => { ctx.div.text = info(ctx, src, row, vid, null) + `<p>${esc(err.message)}</p>`; });
+    }).catch((err) => {
+      if (mine === ticket) ctx.div.text = info(ctx, src, row, vid, null) + `<p>${esc(err.message)}</p>`;
+    });
   };
   window.rotorAtlas = {show: show, num: num, current: null, shown: 0};
 }

@@ -19,7 +19,7 @@ import pandas as pd
 
 from ..engine.verify import not_robust
 from ..figures.regime import boundary_segments, category_order, motion_category
-from ..figures.waveforms import SWEEP_AXES, case_name, sweep_factor
+from ..figures.waveforms import SWEEP_AXES, SWEEP_SHORT, case_name, sweep_factor
 
 # The indicators of the whole-state label (``ensemble.study.tables.INDICATORS``), in the
 # order a hover lists them.
@@ -36,7 +36,11 @@ _TEX = {r"\gamma": "γ", r"\Omega": "Ω", r"\omega": "ω", r"\kappa": "κ", r"\d
 def plain_label(column: str) -> str:
     """The axis label of ``column`` (``SWEEP_AXES``) in plain Unicode, for a page without a
     TeX renderer: '$\\delta_1$' -> 'δ1', '$10^{\\kappa}$' -> '10^κ'."""
-    text = SWEEP_AXES.get(column, (column, 1.0))[0]
+    return plain_tex(SWEEP_AXES.get(column, (column, 1.0))[0])
+
+
+def plain_tex(text: str) -> str:
+    """Matplotlib math text in plain Unicode ('$\\delta_1$' -> 'δ1')."""
     for tex, uni in _TEX.items():
         text = text.replace(tex, uni)
     text = re.sub(r"_\{([^}]*)\}|_(\w)", lambda m: m.group(1) or m.group(2), text)
@@ -72,6 +76,12 @@ class Hover:
     def text(self, label: str, key: str, values: pd.Series) -> None:
         self.fields.append((label, key))
         self.texts[key] = Coded.of(values)
+
+    def take(self, rows: np.ndarray) -> Hover:
+        """The values of ``rows`` (positions), with the same names: every facet of a map
+        shares one hover template, so its codes must mean the same text."""
+        return Hover(list(self.fields), {k: a[rows] for k, a in self.numbers.items()},
+                     {k: Coded(c.codes[rows], c.names) for k, c in self.texts.items()})
 
 
 def parameters(variants: pd.DataFrame, meta: dict) -> list[str]:
@@ -131,13 +141,10 @@ class MapPanel:
     @property
     def facet_short(self) -> str:
         """'δ1 = 0.1 mm' (a small multiple's title)."""
-        label = plain_label(self.facet)
-        name = label.split(" (")[0].split()[-1]
-        unit = label.rsplit("(", 1)[-1].rstrip(")") if "(" in label else ""
+        sym, unit = SWEEP_SHORT.get(self.facet, (self.facet, ""))
         if np.isinf(self.facet_value):
-            return f"{name} = ∞"
-        value = self.facet_value * sweep_factor(self.facet)
-        return f"{name} = {value:.3g}" + (f" {unit}" if unit not in ("", "-") else "")
+            return f"{plain_tex(sym)} = ∞"
+        return f"{plain_tex(sym)} = {self.facet_value * sweep_factor(self.facet):.6g}{unit}"
 
     @property
     def facet_label(self) -> str:
@@ -145,7 +152,7 @@ class MapPanel:
             return ""
         if np.isinf(self.facet_value):
             return f"{plain_label(self.facet).split(' (')[0]}: ∞ (never reached)"
-        return f"{plain_label(self.facet)} = {self.facet_value * sweep_factor(self.facet):.4g}"
+        return f"{plain_label(self.facet)} = {self.facet_value * sweep_factor(self.facet):.6g}"
 
 
 def map_panels(v: pd.DataFrame, meta: dict, x: str, y: str, facet: str | None = None,
@@ -158,41 +165,51 @@ def map_panels(v: pd.DataFrame, meta: dict, x: str, y: str, facet: str | None = 
     out = []
     cases = [c for c in ("rub", "looseness", "coupled", "healthy") if c in set(v["case"])]
     for case in cases:
-        vc = v[v["case"] == case]
+        vc = v[v["case"] == case].reset_index(drop=True)
         xs, ys = np.sort(vc[x].unique()), np.sort(vc[y].unique())
+        hover = hover_values(vc, meta, attractors)  # one coding for every facet
         if facet is None:
-            out.append(_panel(vc, meta, case, x, y, xs, ys, attractors))
+            out.append(_panel(vc, hover, case, x, y, xs, ys))
             continue
         for val in np.sort(vc[facet].unique()):
-            sub = vc[(vc[facet] == val)]
-            out.append(_panel(sub, meta, case, x, y, xs, ys, attractors, facet, float(val)))
+            rows = np.flatnonzero((vc[facet] == val).to_numpy())
+            out.append(_panel(vc.iloc[rows].reset_index(drop=True), hover.take(rows), case,
+                              x, y, xs, ys, facet, float(val)))
     return out
 
 
-def _panel(v, meta, case, x, y, xs, ys, attractors, facet=None, value=None) -> MapPanel:  # noqa: PLR0913
-    """(Many arguments on purpose: one panel's table, axes and facet.)"""
+def motion_codes(motion: pd.Series) -> np.ndarray:
+    """Index of each motion's colour category in ``category_order()``; -1 where missing."""
+    order = category_order()
+
+    def code(m) -> int:
+        c = motion_category(m)
+        return -1 if c is None else order.index(c)
+
+    return np.array([code(m) for m in motion], dtype=np.int32)
+
+
+def _panel(v, hover, case, x, y, xs, ys, facet=None, value=None) -> MapPanel:  # noqa: PLR0913
+    """(Many arguments on purpose: one panel's table, axes and facet.) A cell without a
+    motion label is drawn 'not computed', as in the static map."""
     if v.duplicated([x, y]).any():
         raise ValueError(f"several variants of case {case!r} share an ({x}, {y}) point"
                          + (f" at {facet} = {value}" if facet else ""))
-    v = v.reset_index(drop=True)
     i = pd.Index(xs).get_indexer(v[x])
     j = pd.Index(ys).get_indexer(v[y])
-    order = category_order()
-    code = v["motion"].map(lambda m: motion_category(m)).map(
-        lambda c: order.index(c) if c is not None else -1)
     contact = (v["rub_contact"].fillna(False).astype(bool) if "rub_contact" in v
                else pd.Series(False, index=v.index))
     cells = pd.DataFrame({"i": i, "j": j, "variant_id": v["variant_id"].to_numpy(np.int64),
-                          "code": code.to_numpy(np.int32), "contact": contact.to_numpy(),
+                          "code": motion_codes(v["motion"]), "contact": contact.to_numpy(),
                           "shaky": not_robust(v).to_numpy()})
+    computed = cells[cells["code"] >= 0]
     known = np.zeros((len(ys), len(xs)), dtype=bool)
-    known[j, i] = True
+    known[computed["j"], computed["i"]] = True
     grid_contact = np.zeros_like(known)
-    grid_contact[j, i] = cells["contact"].to_numpy()
+    grid_contact[computed["j"], computed["i"]] = computed["contact"].to_numpy()
     mj, mi = np.nonzero(~known)
     return MapPanel(case, x, y, xs, ys, cells, pd.DataFrame({"i": mi, "j": mj}),
-                    boundary_segments(grid_contact, known),
-                    hover_values(v, meta, attractors), facet, value)
+                    boundary_segments(grid_contact, known), hover, facet, value)
 
 
 @dataclass

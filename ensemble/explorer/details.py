@@ -132,32 +132,36 @@ def _inspected_tables(folder: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
 
 def write_details(out, variants: pd.DataFrame, poincare: Iterator[pd.DataFrame],
                   peaks: pd.DataFrame, histories: pd.DataFrame, ch: Channels) -> int:
-    """Write every detail file of ``variants``: ``poincare`` comes in parts, each holding
-    all samples of its variants (a run too large to hold streams its table a chunk at a
-    time); returns the number of files."""
+    """Write the detail file of every variant of ``variants``: ``poincare`` comes in parts
+    ordered by variant (a run too large to hold streams its table a chunk at a time; a
+    variant may span two parts); a file is written once every part that can hold its
+    variants has come. Returns the number of files."""
     speed = dict(zip(variants["variant_id"].to_numpy(np.int64).tolist(),
                      variants["speed_rpm"].to_numpy(float).tolist(), strict=True))
+    members: dict[int, list[int]] = {}
+    for vid in sorted(speed):
+        members.setdefault(chunk_of(vid), []).append(vid)
     peaks_of, hist_of = _by_variant(peaks), _by_variant(histories)
     extra = inspected(out)
-    pending: dict[int, dict[int, dict]] = {}
+    samples: dict[int, list[tuple]] = {}  # variant -> its parts' (y, z, vy)
     written = 0
 
-    def add(vid: int, samples: tuple) -> None:
+    def entry(vid: int) -> dict:
+        parts = samples.pop(vid, [])
+        yzv = tuple(np.concatenate([p[c] for p in parts]) if parts
+                    else np.zeros(0, dtype="<f4") for c in range(3))
         h, pk, source = hist_of.get(vid), peaks_of.get(vid), "run"
         if (h is None or not len(h)) and vid in extra:
             h, pk = _inspected_tables(extra[vid])
             source = "inspect"
-        pending.setdefault(chunk_of(vid), {})[vid] = variant_entry(
-            vid, samples, pk, h, speed[vid], ch, source)
+        return variant_entry(vid, yzv, pk, h, speed[vid], ch, source)
 
-    def flush(below: int | None) -> None:
+    def flush(below: float) -> None:
         nonlocal written
-        for k in sorted(pending):
-            if below is None or k < below:
-                write_chunk(out, k, pending.pop(k))
-                written += 1
+        for k in sorted(kk for kk in members if kk < below):
+            write_chunk(out, k, {vid: entry(vid) for vid in members.pop(k)})
+            written += 1
 
-    seen = set()
     for part in poincare:
         if not len(part):
             continue
@@ -170,13 +174,9 @@ def write_details(out, variants: pd.DataFrame, poincare: Iterator[pd.DataFrame],
         last = np.r_[first[1:], len(vid)]
         for i, a, b in zip(ids.tolist(), first.tolist(), last.tolist(), strict=True):
             if i in speed:
-                seen.add(i)
-                add(i, tuple(c[a:b] for c in cols))
-        flush(chunk_of(int(ids[0])))
-    none = np.zeros(0, dtype="<f4")
-    for i in sorted(speed.keys() - seen):  # diverged at once: no samples
-        add(i, (none, none, none))
-    flush(None)
+                samples.setdefault(i, []).append(tuple(c[a:b] for c in cols))
+        flush(chunk_of(int(ids[-1])))  # the last variant's file may go on in the next part
+    flush(np.inf)
     return written
 
 

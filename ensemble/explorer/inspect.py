@@ -61,7 +61,6 @@ def inputs(v: pd.DataFrame) -> pd.DataFrame:
 def inspect_variant(out, variant_id: int, threads: int | None = None) -> Inspection:
     """Re-run ``variant_id`` of run folder ``out`` alone with its histories (module
     docstring)."""
-    from ..engine.integration import IntegrationSettings
     from ..study.runner import run_chunk
 
     out = Path(out)
@@ -69,13 +68,7 @@ def inspect_variant(out, variant_id: int, threads: int | None = None) -> Inspect
     if meta.get("continue_axis"):  # (a multi-start row carries its start in its columns)
         raise InspectError(f"{out}: a continuation run; each of its points starts where the "
                          "previous one ended, so one alone is not the run's variant")
-    settings = meta.get("settings")
-    if isinstance(settings, str):  # an older provenance wrote the settings' repr
-        import ast
-
-        settings = ast.literal_eval(settings)
-    settings = {k: val for k, val in settings.items()
-                if k in IntegrationSettings.__dataclass_fields__}
+    settings = _settings(meta, out)
     tab = run_chunk(meta["rotor_toml"], settings, inputs(v), threads)
     folder = out / details.INSPECT_DIR / f"v{int(variant_id)}"
     folder.mkdir(parents=True, exist_ok=True)
@@ -87,6 +80,28 @@ def inspect_variant(out, variant_id: int, threads: int | None = None) -> Inspect
     if (out / "atlas.html").exists():
         detail = _rewrite_detail(out, int(variant_id), meta)
     return Inspection(int(variant_id), folder, same, detail)
+
+
+NON_FINITE = {"inf": float("inf"), "-inf": float("-inf"), "nan": float("nan")}
+
+
+def _settings(meta: dict, out: Path) -> dict:
+    """The integration settings the run was made with (its provenance), as given to
+    ``IntegrationSettings``; a run without them, or with settings this version does not
+    know, cannot be re-run as it was."""
+    from ..engine.integration import IntegrationSettings
+
+    settings, text = meta.get("settings"), meta.get("rotor_toml")
+    if not isinstance(settings, dict) or not text:
+        raise InspectError(f"{out}: its tables carry no integration settings or rotor "
+                           "file (written by another version); it cannot be re-run as it was")
+    unknown = sorted(set(settings) - set(IntegrationSettings.__dataclass_fields__))
+    if unknown:
+        raise InspectError(f"{out}: settings {', '.join(unknown)} are unknown to this "
+                           "version; the variant cannot be re-run as it was")
+    # (the provenance writes non-finite floats as text)
+    return {k: NON_FINITE.get(val, val) if isinstance(val, str) else val
+            for k, val in settings.items()}
 
 
 def _same_samples(out: Path, vid: int, again: pd.DataFrame, ch: Channels) -> bool | None:

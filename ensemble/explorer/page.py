@@ -24,10 +24,21 @@ from ..figures.regime import MISSING_COLOUR, MOTION_COLOURS, _legend_label, cate
 from ..figures.waveforms import CASE_NAMES
 from ..model.channels import Channels
 from . import details
-from .cells import BifurcationPanel, Hover, MapPanel, bifurcation_panels, map_panels, plain_label
+from .cells import (
+    BifurcationPanel,
+    Hover,
+    MapPanel,
+    bifurcation_panels,
+    map_panels,
+    motion_codes,
+    plain_label,
+)
 
 FILE = "atlas.html"
-INLINE_VARIANTS = 2_000  # ``atlas()`` in a notebook carries up to this many details inline
+INLINE_BYTES = 20_000_000  # ``atlas()`` in a notebook carries details up to this size inline
+# The largest run that gets an atlas page: its hover values are about 60 bytes a cell in
+# the page, which a browser holds whole (100 000 cells: a 2.4 MB page).
+MAX_VARIANTS = 1_000_000
 # Sizes (CSS px) for a laptop screen: map, legend and panel side by side in about 1340 px.
 MAP_SIZE = (580, 450)
 PANEL_SIZE = (300, 250)
@@ -40,7 +51,7 @@ TICK_LABELS = 12  # the most labelled ticks along a map's axis
 COLUMNS = ("variant_id", "case", "motion", "period", "label_robust", "robust_note",
            "decided_by", "rub_contact", "diverged", "speed_rpm", "gap", "record",
            "motion_period_residual", "motion_zero_one_K", "motion_lyapunov_per_rev",
-           "motion_broadband")
+           "motion_broadband", "start", "cell")
 
 NUMBER_JS = """
 if (value === null || value === undefined || Number.isNaN(value)) return "–";
@@ -174,22 +185,25 @@ class _Detail:
         o, s, sp, w, f = self.figures
         return column(self.div, row(o, s), row(sp, w), f, self.key)
 
-    def callback(self, source, hover: Hover, ctx: dict, gap=None):
-        """A CustomJS that shows the selected row of ``source`` in the panel."""
+    def callback(self, hover: Hover, ctx: dict, gap=None):
+        """A TapTool callback that shows the tapped row of its data source in the panel
+        (a tap, not a change of selection: a second click on the cell shown before
+        another one shows it again)."""
         from bokeh.models import CustomJS
 
         s = self.sources
-        args = dict(src=source, div=self.div, orbit=s["orbit"], points=s["points"],
+        args = dict(div=self.div, orbit=s["orbit"], points=s["points"],
                     stop=self.stop, stop_sign=self.stop_sign, section=s["section"],
                     spectrum=s["spectrum"], peaks=s["peaks"], wave=s["wave"], force=s["force"],
                     fields=_fields(hover), base=ctx["base"], store=ctx.get("store"),
                     chunk=details.CHUNK, rub_y=self.ch.rub_y, gap=gap,
                     max_order=details.SPECTRUM_ORDERS)
         code = _script() + """
+const src = cb_data.source;
 const row = src.selected.indices[0];
 if (row === undefined) return;
 rotorAtlas.show({div, orbit, points, stop, stop_sign, section, spectrum, peaks, wave, force,
-                 fields, base, inline: store ? store.text : null, chunk, rub_y, max_order,
+                 fields, base, store, chunk, rub_y, max_order,
                  gap: gap ? src.data[gap] : null}, src, row);
 """
         return CustomJS(args=args, code=code)
@@ -310,11 +324,11 @@ def _map_tab(panels: list[MapPanel], detail: _Detail, ctx: dict):
             r.visible = k == 0
         layers.append(rs)
         cell_renderers.append(rs[0])
-        source.selected.js_on_change("indices", detail.callback(
-            source, panel.hover, ctx, gap="p_gap" if "p_gap" in source.data else None))
     tips, formatters = _tooltips(first.hover)
+    gap = "p_gap" if "p_gap" in first.hover.numbers else None
     fig.add_tools(HoverTool(renderers=cell_renderers, tooltips=tips, formatters=formatters),
-                  TapTool(renderers=cell_renderers))
+                  TapTool(renderers=cell_renderers, mode="replace",
+                          callback=detail.callback(first.hover, ctx, gap)))
     _legend(fig, panels)
     if first.facet is None:
         return TabPanel(child=fig, title=f"Map: {CASE_NAMES.get(first.case, first.case)}")
@@ -359,16 +373,13 @@ def _bifurcation_tab(panel: BifurcationPanel, detail: _Detail, ctx: dict):
     from bokeh.plotting import figure
     from bokeh.transform import transform
 
-    from ..figures.regime import motion_category
-
     p = panel.points
     rows = p["row"].to_numpy()
     data = {"x": p["x"].to_numpy(), "y": p["y"].to_numpy(),
             "variant_id": p["variant_id"].to_numpy(), **_hover_data(panel.hover, rows)}
-    order = category_order()
     motions = panel.hover.texts["motion"]
-    per_motion = np.array([order.index(motion_category(m)) for m in motions.names] + [-1])
-    data["code"] = per_motion[data["motion"]]
+    per_motion = np.r_[motion_codes(pd.Series(motions.names, dtype=object)), -1]
+    data["code"] = per_motion[data["motion"]]  # (code -1: the last entry, -1)
     name = f"atlas_points_{panel.case}_{panel.dof}"
     source = ColumnDataSource(data, name=name)
     fig = figure(width=MAP_SIZE[0], height=MAP_SIZE[1],
@@ -380,17 +391,11 @@ def _bifurcation_tab(panel: BifurcationPanel, detail: _Detail, ctx: dict):
                     color=transform("code", _colour_mapper()), nonselection_alpha=1.0,
                     selection_line_color="black")
     tips, formatters = _tooltips(panel.hover)
+    gap = "p_gap" if "p_gap" in data else None
     fig.add_tools(HoverTool(renderers=[r], tooltips=tips, formatters=formatters),
-                  TapTool(renderers=[r]))
-    source.selected.js_on_change("indices", detail.callback(
-        source, panel.hover, ctx, gap="p_gap" if "p_gap" in data else None))
+                  TapTool(renderers=[r], mode="replace",
+                          callback=detail.callback(panel.hover, ctx, gap)))
     return TabPanel(child=fig, title=f"Bifurcation: {panel.case}, {panel.dof}")
-
-
-def _report_config(tables) -> dict:
-    from ..figures.report import _config
-
-    return _config(tables)
 
 
 def _stop_direction(meta: dict) -> str:
@@ -412,9 +417,11 @@ def build(tables, ctx: dict, attractors: pd.DataFrame | None = None):
     from bokeh.layouts import column, row
     from bokeh.models import Div, Tabs
 
+    from ..figures.report import _config, is_one_axis
+
     v, meta = tables.variants, tables.meta
     ch = Channels.of_meta(meta)
-    cfg = _report_config(tables)
+    cfg = _config(tables)
     detail = _Detail(ch, _stop_direction(meta))
     tabs = []
     reg = cfg.get("regime")
@@ -424,8 +431,7 @@ def build(tables, ctx: dict, attractors: pd.DataFrame | None = None):
         for case in dict.fromkeys(p.case for p in panels):
             tabs.append(_map_tab([p for p in panels if p.case == case], detail, ctx))
     sweep = cfg["swept"]
-    if (len(tables.poincare) and sweep in v and v[sweep].nunique() > 1
-            and not v.duplicated(["case", sweep]).any()):
+    if len(tables.poincare) and is_one_axis(v, meta, sweep):  # as the static diagrams
         for panel in bifurcation_panels(v, tables.poincare, meta, sweep, cfg["cascade_dofs"]):
             tabs.append(_bifurcation_tab(panel, detail, ctx))
     if not tabs:
@@ -445,45 +451,53 @@ def _attractors(out: Path) -> pd.DataFrame | None:
     return pd.read_parquet(path) if path.exists() else None
 
 
-def atlas(run_dir, inline: bool | None = None):
+def atlas(run_dir, inline: bool | None = None, base: str | None = None):
     """The interactive atlas of ``run_dir`` as a Bokeh layout, for a notebook
-    (``bokeh.io.show(ensemble.atlas(run_dir))``). ``inline``: carry the details in the
-    document (default: for runs of up to ``INLINE_VARIANTS``; else the page reads them
-    from ``run_dir/atlas_data``, written by ``write_atlas``)."""
+    (``bokeh.io.show(ensemble.atlas(run_dir))``); the run's detail files are written
+    first where they are missing. ``inline``: carry the details in the document (default:
+    when they come to at most ``INLINE_BYTES``). Otherwise the page loads them from
+    ``base``: by default the folder's ``file://`` address, which a page saved to a file
+    (``bokeh.io.save``) can load; from a notebook served over HTTP, serve the run folder
+    (``rotor-ensemble report DIR --serve``) and pass its address,
+    ``base="http://127.0.0.1:8000/atlas_data/"``."""
     from ..figures.report import report_tables
 
     out = Path(run_dir)
     tables = _tables(out, report_tables(out))
-    inline = len(tables.variants) <= INLINE_VARIANTS if inline is None else inline
-    ctx = {"base": f"{details.DATA_DIR}/", "store": None}
-    if inline:  # one model holds them, however many callbacks refer to it
-        from bokeh.models import Div
-
-        ctx["store"] = Div(text=json.dumps(_inline_entries(out, tables)), visible=False)
-    return build(tables, ctx, _attractors(out))
-
-
-def _inline_entries(out: Path, tables) -> dict:
-    """Every detail file's entries of the run, by file number (written first if missing)."""
-    ch = Channels.of_meta(tables.meta)
     ks = sorted({details.chunk_of(i) for i in tables.variants["variant_id"]})
     if not all(details.chunk_file(out, k).exists() for k in ks):
         details.write_details(out, tables.variants, details.poincare_parts(out, tables),
-                              tables.peaks, tables.histories, ch)
-    entries = {}
-    for k in ks:
-        text = details.chunk_file(out, k).read_text()
-        entries[k] = json.loads(text[text.index(",") + 1:text.rindex(")")])
-    return entries
+                              tables.peaks, tables.histories, Channels.of_meta(tables.meta))
+    size = sum(details.chunk_file(out, k).stat().st_size for k in ks)
+    inline = size <= INLINE_BYTES if inline is None else inline
+    ctx = {"base": base or (out / details.DATA_DIR).resolve().as_uri() + "/", "store": None}
+    if inline:  # one model holds them, however many callbacks refer to it
+        from bokeh.models import Div
+
+        entries = {}
+        for k in ks:
+            text = details.chunk_file(out, k).read_text()
+            entries[k] = json.loads(text[text.index(",") + 1:text.rindex(")")])
+        ctx["store"] = Div(text=json.dumps(entries), visible=False)
+    return build(tables, ctx, _attractors(out))
 
 
 def _tables(out: Path, tables):
-    """``tables`` with the columns the atlas reads, for a run too large to hold."""
+    """``tables`` with what the atlas reads, for a run too large to hold: the variants
+    table's ``COLUMNS``, and the spectrum peaks and histories of its recorded variants."""
     if not tables.meta.get("variants_only"):
         return tables
+    import pyarrow.parquet as pq
+
     from ..study.store import load_variants
 
-    return load_variants(out, COLUMNS)
+    t = load_variants(out, COLUMNS)
+    if "record" in t.variants and t.variants["record"].any():
+        ids = t.variants.loc[t.variants["record"], "variant_id"].tolist()
+        for name in ("peaks", "histories"):
+            setattr(t, name, pq.read_table(out / f"{name}.parquet",
+                                           filters=[("variant_id", "in", ids)]).to_pandas())
+    return t
 
 
 def _document(root):
@@ -501,15 +515,22 @@ def _document(root):
 
 def write_atlas(out, tables) -> Path | None:
     """Write ``out/atlas.html`` and its detail files ``out/atlas_data/``; None (and no
-    files) for a run without a regime map or a bifurcation diagram."""
+    files) for a run without a regime map or a bifurcation diagram, or of more than
+    ``MAX_VARIANTS``."""
     from bokeh.embed import file_html
     from bokeh.resources import INLINE
 
     out = Path(out)
+    n = len(tables.variants)
+    if n > MAX_VARIANTS:
+        print(f"  no atlas.html: {n:,} variants; it is made for at most {MAX_VARIANTS:,}")
+        return None
     tables = _tables(out, tables)
     doc = build(tables, {"base": f"{details.DATA_DIR}/", "store": None}, _attractors(out))
     if doc is None:
         return None
+    for old in (out / details.DATA_DIR).glob("c*.js"):  # an earlier report's
+        old.unlink()
     details.write_details(out, tables.variants, details.poincare_parts(out, tables),
                           tables.peaks, tables.histories, Channels.of_meta(tables.meta))
     title = f"{tables.meta.get('sweep_title', 'rotor-ensemble run')}: atlas"

@@ -79,6 +79,15 @@ def _campbell_data(text: str) -> tuple:
     return table, critical_speeds(model.matrices(), max_rpm=top)
 
 
+def is_one_axis(v, meta: dict, sweep: str) -> bool:
+    """A run of one variant per case and value of the swept axis: it gets cascades and
+    bifurcation diagrams. A grid of several axes, a sampled design, a multi-start run and a
+    continuation have several (their own figures)."""
+    return bool(sweep in v and v[sweep].nunique() > 1 and not meta.get("design")
+                and (meta.get("starts") or 1) == 1 and not meta.get("continue_axis")
+                and not v.duplicated(["case", sweep]).any())
+
+
 def _campbell(tables: Tables, path: Path) -> str | None:
     from .linear import campbell_figure
 
@@ -114,12 +123,7 @@ def write_report(out, tables: Tables) -> Path:
         figs.append((title, f"{FIG_DIR}/{name}", caption))
 
     cases = [c for c in ("rub", "looseness", "coupled", "healthy") if c in set(v.case)]
-    # One variant per case and value of the swept axis; a grid of several axes, a sampled
-    # design, a multi-start run and a continuation have several (their own figures).
-    meta = tables.meta
-    one_axis = (sweep in v and v[sweep].nunique() > 1 and not meta.get("design")
-                and (meta.get("starts") or 1) == 1 and not meta.get("continue_axis")
-                and not v.duplicated(["case", sweep]).any())
+    one_axis = is_one_axis(v, tables.meta, sweep)
     if len(h) and one_axis:
         for case in cases:
             for dof in cfg["cascade_dofs"]:
