@@ -39,8 +39,9 @@ INLINE_BYTES = 20_000_000  # ``atlas()`` in a notebook carries details up to thi
 # The largest run that gets an atlas page: its hover values are about 60 bytes a cell in
 # the page, which a browser holds whole (100 000 cells: a 2.4 MB page).
 MAX_VARIANTS = 1_000_000
-# Sizes (CSS px) for a laptop screen: map, legend and panel side by side in about 1340 px.
-MAP_SIZE = (580, 450)
+# Sizes (CSS px) for a laptop screen: map with its legend, and the panel side by side in
+# about 1340 px.
+MAP_SIZE = (720, 470)
 PANEL_SIZE = (300, 250)
 THUMB_SIZE = (140, 105)
 TOOLS = "pan,wheel_zoom,box_zoom,reset,save"
@@ -185,10 +186,24 @@ class _Detail:
         o, s, sp, w, f = self.figures
         return column(self.div, row(o, s), row(sp, w), f, self.key)
 
-    def callback(self, hover: Hover, ctx: dict, gap=None):
-        """A TapTool callback that shows the tapped row of its data source in the panel
-        (a tap, not a change of selection: a second click on the cell shown before
-        another one shows it again)."""
+    def tap(self, fig, renderers: list, hover: Hover, ctx: dict, gap=None, glyph="rect"):
+        """A tap tool on ``renderers`` of ``fig`` that shows the tapped row in the panel and
+        outlines it. It inspects, not selects: a selection would redraw every cell of a
+        large map, and a second click on a cell shown before another one shows it again."""
+        from bokeh.models import ColumnDataSource, TapTool
+
+        mark = ColumnDataSource({"x": [], "y": []})
+        if glyph == "rect":
+            fig.rect("x", "y", 1, 1, source=mark, fill_color=None, line_color="black",
+                     line_width=2.5, level="overlay")
+        else:  # (the overlay layer: the outline moves without a repaint of the cells)
+            fig.scatter("x", "y", source=mark, size=11, fill_color=None, line_color="black",
+                        line_width=2, level="overlay")
+        fig.add_tools(TapTool(renderers=renderers, behavior="inspect",
+                              callback=self.callback(hover, ctx, gap, mark)))
+
+    def callback(self, hover: Hover, ctx: dict, gap=None, mark=None):
+        """The CustomJS of ``tap``."""
         from bokeh.models import CustomJS
 
         s = self.sources
@@ -197,11 +212,12 @@ class _Detail:
                     spectrum=s["spectrum"], peaks=s["peaks"], wave=s["wave"], force=s["force"],
                     fields=_fields(hover), base=ctx["base"], store=ctx.get("store"),
                     chunk=details.CHUNK, rub_y=self.ch.rub_y, gap=gap,
-                    max_order=details.SPECTRUM_ORDERS)
+                    max_order=details.SPECTRUM_ORDERS, mark=mark)
         code = _script() + """
 const src = cb_data.source;
-const row = src.selected.indices[0];
+const row = src.inspected.indices[0];
 if (row === undefined) return;
+if (mark) mark.data = {x: [src.data.x[row]], y: [src.data.y[row]]};
 rotorAtlas.show({div, orbit, points, stop, stop_sign, section, spectrum, peaks, wave, force,
                  fields, base, store, chunk, rub_y, max_order,
                  gap: gap ? src.data[gap] : null}, src, row);
@@ -242,8 +258,7 @@ def _draw_panel(fig, panel: MapPanel, source, mapper) -> list:
 
     c = panel.cells
     cells = fig.rect("x", "y", 1, 1, source=source, fill_color=transform("code", mapper),
-                     line_color=None, selection_line_color="black", selection_line_width=2,
-                     nonselection_fill_alpha=1.0)
+                     line_color=None)
     out = [cells]
     if len(panel.missing):
         out.append(fig.rect("i", "j", 1, 1, source=ColumnDataSource(_columns(panel.missing)),
@@ -326,9 +341,8 @@ def _map_tab(panels: list[MapPanel], detail: _Detail, ctx: dict):
         cell_renderers.append(rs[0])
     tips, formatters = _tooltips(first.hover)
     gap = "p_gap" if "p_gap" in first.hover.numbers else None
-    fig.add_tools(HoverTool(renderers=cell_renderers, tooltips=tips, formatters=formatters),
-                  TapTool(renderers=cell_renderers, mode="replace",
-                          callback=detail.callback(first.hover, ctx, gap)))
+    fig.add_tools(HoverTool(renderers=cell_renderers, tooltips=tips, formatters=formatters))
+    detail.tap(fig, cell_renderers, first.hover, ctx, gap)
     _legend(fig, panels)
     if first.facet is None:
         return TabPanel(child=fig, title=f"Map: {CASE_NAMES.get(first.case, first.case)}")
@@ -360,7 +374,7 @@ fig.title.text = title + ", " + cb_obj.value;
         thumbs.append(t)
     from bokeh.layouts import gridplot
 
-    per_row = max(1, (MAP_SIZE[0] + 150) // THUMB_SIZE[0])
+    per_row = max(1, MAP_SIZE[0] // THUMB_SIZE[0])
     small = gridplot([thumbs[i:i + per_row] for i in range(0, len(thumbs), per_row)],
                      toolbar_location=None)
     return TabPanel(child=column(row(select), fig, small),
@@ -369,7 +383,7 @@ fig.title.text = title + ", " + cb_obj.value;
 
 
 def _bifurcation_tab(panel: BifurcationPanel, detail: _Detail, ctx: dict):
-    from bokeh.models import ColumnDataSource, HoverTool, TabPanel, TapTool
+    from bokeh.models import ColumnDataSource, HoverTool, TabPanel
     from bokeh.plotting import figure
     from bokeh.transform import transform
 
@@ -388,13 +402,11 @@ def _bifurcation_tab(panel: BifurcationPanel, detail: _Detail, ctx: dict):
                  x_axis_label=plain_label(panel.sweep), y_axis_label=f"{panel.dof} (µm)",
                  tools=TOOLS, name=f"atlas_{name}")
     r = fig.scatter("x", "y", source=source, size=5,
-                    color=transform("code", _colour_mapper()), nonselection_alpha=1.0,
-                    selection_line_color="black")
+                    color=transform("code", _colour_mapper()))
     tips, formatters = _tooltips(panel.hover)
     gap = "p_gap" if "p_gap" in data else None
-    fig.add_tools(HoverTool(renderers=[r], tooltips=tips, formatters=formatters),
-                  TapTool(renderers=[r], mode="replace",
-                          callback=detail.callback(panel.hover, ctx, gap)))
+    fig.add_tools(HoverTool(renderers=[r], tooltips=tips, formatters=formatters))
+    detail.tap(fig, [r], panel.hover, ctx, gap, glyph="circle")
     return TabPanel(child=fig, title=f"Bifurcation: {panel.case}, {panel.dof}")
 
 
