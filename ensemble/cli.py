@@ -8,16 +8,17 @@ import sys
 from . import __version__
 from .calibration.spec import CalibrationError
 from .calibration.target import TargetError
-from .commands import calibrate, export, inspect, modal, report, run, sensitivity
+from .commands import calibrate, check, export, inspect, modal, report, run, sensitivity
 from .engine.variants import VariantError
 from .explorer.inspect import InspectError
 from .model.rotor_file import RotorFileError
 from .study.design import DesignError
 from .study.plan import PlanError
+from .study.store import RunDirError
 from .study.sweep import SweepError
 
 COMMANDS = {"run": run, "calibrate": calibrate, "report": report, "inspect": inspect,
-            "export": export, "modal": modal, "sensitivity": sensitivity}
+            "check": check, "export": export, "modal": modal, "sensitivity": sensitivity}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -37,7 +38,7 @@ def main(argv=None) -> int:
     try:
         return COMMANDS[args.command].run(args)
     except (RotorFileError, SweepError, DesignError, PlanError, VariantError,
-            CalibrationError, TargetError, FileNotFoundError, InspectError) as exc:
+            CalibrationError, TargetError, FileNotFoundError, InspectError, RunDirError) as exc:
         print(f"rotor-ensemble: error: {exc}", file=sys.stderr)
         return 2
 

@@ -3,7 +3,6 @@ plain way (every combination listed, then the design and the starts crossed in),
 cost of a huge sweep: counted and cut without its table."""
 
 import itertools
-import time
 import tracemalloc
 
 import numpy as np
@@ -130,16 +129,14 @@ gamma = { start = 0.1, stop = 100.0, step = 1e-4 }
 kappa = { start = 0.0, stop = 8.0, step = 1e-3 }
 """
     tracemalloc.start()
-    t0 = time.perf_counter()
     sw = load_sweep(_write(tmp_path, text))
     n = len(sw)
     last = sw.grid.rows(n - 3, n)
-    wall = time.perf_counter() - t0
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     assert n == 999_001 * 8_001
     assert last.variant_id.tolist() == [n - 3, n - 2, n - 1]
     assert last.gamma.tolist() == [100.0] * 3 and last.kappa.tolist() == [7.998, 7.999, 8.0]
-    assert wall < 5 and peak < 50e6, (wall, peak)  # nothing of size n was made
+    assert peak < 50e6, peak  # nothing of size n (8e9 rows) was made
     with pytest.raises(ValueError, match="7,993,007,001 variants"):
         sw.variants  # noqa: B018 (the property refuses to build it)

@@ -101,7 +101,12 @@ def test_only_chunks_of_the_sweep_as_it_is_count_as_finished(tmp_path):
     chunks = runner.Chunks(sweep, ens, dataclasses.asdict(sweep.settings), run)
     h0, _ = chunks.chunk(0)
     h1, _ = chunks.chunk(1)
-    for name in (f"c00000-{h0}", f"c00001-{h1[::-1]}", "c123456-0123456789abcdef"):
+    from ensemble.study.tables import TABLE_NAMES, Tables
+
+    empty = Tables(**{n: pd.DataFrame({"variant_id": pd.Series([], dtype="int64")})
+                      for n in TABLE_NAMES})
+    run.write_chunk(0, h0, empty)  # a whole chunk (with its manifest)
+    for name in (f"c00001-{h1[::-1]}", "c123456-0123456789abcdef"):
         (run.chunks / f"{name}.variants.parquet").write_bytes(b"")
     assert run.finished() == {0, 1, 123456}
     assert chunks.finished() == [0]  # chunk 1's file is of another sweep, 123456 past the end

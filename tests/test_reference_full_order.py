@@ -1,8 +1,11 @@
 """The engine on the reduced rotor against the full-order NumPy reference (105 DOFs).
 
-One periodic case of each fault, from rest, with the same steps per revolution: the
-Poincare points must agree within 1 % of the orbit size (issue 3), and the motion type
-read from either must be the same. These are the suite's slowest tests (~1 min together).
+One periodic case of each fault, from rest, with the same steps per revolution and the
+same fixed transient: the Poincare points must agree within 1 % of the orbit size, and the
+motion type read from either must be the same. The transient is fixed (``TRANSIENT``), not
+the engine's planned one (up to 287 revolutions here, and it grows with the slow-decay
+estimate): the reference is scalar Python, and both models integrate the same interval
+either way. These are the suite's slowest tests.
 """
 
 import numpy as np
@@ -14,6 +17,7 @@ from ensemble.engine.integration import IntegrationSettings
 from ensemble.engine.reference import run_reference
 
 RECORD = 24
+TRANSIENT = 80  # revolutions: the three cases have settled to their label by then
 CASES = [(2.0, "rub", "P1"), (3.0, "looseness", "P3"), (4.0, "coupled", "P1")]
 
 
@@ -21,11 +25,12 @@ CASES = [(2.0, "rub", "P1"), (3.0, "looseness", "P3"), (4.0, "coupled", "P1")]
 def test_poincare_points_match_full_model(gamma, case, motion, taichi_cpu):
     from ensemble.engine.driver import Ensemble
 
-    ens = Ensemble(settings=IntegrationSettings(record_revs=RECORD))
+    ens = Ensemble(settings=IntegrationSettings(record_revs=RECORD, transient_revs=TRANSIENT))
     df = pd.DataFrame({"gamma": [gamma], "case": [case]})
     res = ens.run(df)
     row = res.table.iloc[0]
     n, tr = int(row.steps_per_rev), int(row.transient_revs)
+    assert tr == TRANSIENT
     ref = run_reference(ens.model, ens.prepare(df).iloc[0], n, tr + RECORD, record_from=tr)
     pp = row[["pp_y23_m", "pp_z23_m", "pp_y26_m", "pp_z26_m", "pp_y_p_m"]].to_numpy(float)
     # Orbit size: the larger peak-to-peak of the node's two directions; y_p its own.

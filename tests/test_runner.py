@@ -88,6 +88,7 @@ def test_killed_sweep_resumes_with_every_variant_once(tmp_path):
     log = again.communicate(timeout=300)[0]
     assert again.returncode == 0, log
     assert f"{8 - len(done)} run now, {len(done)} already done" in log
+    assert f"was held by pid {proc.pid}, which is gone" in log  # the killed run's lock
     v = load_run(out).variants
     assert sorted(v.variant_id) == list(range(8))  # every variant exactly once
     assert not list(chunks.glob("*.tmp")) and len(list(chunks.glob("*.parquet"))) == 8 * 4

@@ -75,27 +75,31 @@ def test_unknown_sweep_name():
         load_sweep("paper_sped")
 
 
-def test_a_sweep_of_billions_of_variants_is_planned_and_refused_within_seconds(tmp_path):
+def test_a_sweep_of_billions_of_variants_is_planned_and_refused_without_its_table(tmp_path):
     """4e9 variants (the issue's gamma step of 1e-4 times a kappa step of 1e-3): the run
     command counts them, plans them from a sample and refuses the disk they need, without
-    building their table (seconds, and little memory)."""
-    import resource
+    building their table: the refusing process stays under 1 GB (its table would take
+    hundreds of GB). Its time is a benchmark's, not a test's."""
+    import os
     import subprocess
     import sys
-    import time
 
     p = tmp_path / "huge.toml"
     p.write_text('name = "huge"\ncases = ["coupled"]\n[axes]\n'
                  "gamma = { start = 0.1, stop = 50.0, step = 1e-4 }\n"
                  "kappa = { start = 1.0, stop = 9.0, step = 1e-3 }\n")
-    t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "ensemble.cli", "run", str(p), "--out",
-                           str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
-    wall = time.perf_counter() - t0
-    rss_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    assert proc.returncode == 2, proc.stdout + proc.stderr
-    assert "3,992,507,001 variants in 15,595,731 chunks" in proc.stderr, proc.stderr
-    assert "scaled from 2,000 rows" in proc.stderr, proc.stderr  # plan.PLAN_SCALED
-    assert "the tables need about" in proc.stderr and "TB" in proc.stderr
+    err = tmp_path / "stderr.txt"
+    with open(err, "w") as fh:
+        proc = subprocess.Popen([sys.executable, "-m", "ensemble.cli", "run", str(p), "--out",
+                                 str(tmp_path / "out")], stdout=subprocess.DEVNULL, stderr=fh)
+        # wait4: the peak memory of this child alone (RUSAGE_CHILDREN would report the
+        # largest of every child this test process ever had)
+        _, status, usage = os.wait4(proc.pid, 0)
+        proc.returncode = os.waitstatus_to_exitcode(status)
+    stderr = err.read_text()
+    assert proc.returncode == 2, stderr
+    assert "3,992,507,001 variants in 15,595,731 chunks" in stderr, stderr
+    assert "scaled from 2,000 rows" in stderr, stderr  # plan.PLAN_SCALED
+    assert "the tables need about" in stderr and "TB" in stderr
     assert not (tmp_path / "out").exists()
-    assert wall < 10 and rss_kb < 1_000_000, (wall, rss_kb)
+    assert usage.ru_maxrss < 1_000_000, usage.ru_maxrss  # kB

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 HELP = ("calibrate a rotor to a published regime table (a calibration file, or a built-in "
         "name) into --out")
@@ -35,10 +34,11 @@ def run(args: argparse.Namespace) -> int:
     from ..calibration.target import agreement, run_labels
     from ..study.export import write_parquet
     from ..study.runner import print_summary, run_sweep, shared_pool
+    from ..study.store import check_out_dir
     from ..study.sweep import load_sweep
 
+    out = check_out_dir(args.out)
     cal = load_calibration(args.calibration)
-    out = Path(args.out)
     kw = dict(workers=args.workers, dask=args.dask, progress=not args.quiet,
               threads=args.threads)
     print(f"{cal.name}: {cal.title} -> {out}")

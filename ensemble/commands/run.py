@@ -32,10 +32,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..study.runner import shared_pool
+    from ..study.store import check_out_dir
     from ..study.sweep import load_sweep
 
+    out = check_out_dir(args.out)
     sweeps = [load_sweep(s) for s in args.sweeps]  # every file checked before any runs
-    out = Path(args.out)
     with shared_pool():  # the sweeps' worker processes are started once
         reported = _run_all(args, sweeps, out)
     if len(reported) > 1:

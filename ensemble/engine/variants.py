@@ -102,9 +102,11 @@ def _check_range(df: pd.DataFrame, col: str, rows: np.ndarray | None = None) -> 
         r = int(np.flatnonzero(bad)[0])
         rng = f"{'(' if lo_open else '['}{lo:g}, {hi:g}]{unit}"
         val = df[col].iloc[r]
-        val = float(val) if isinstance(val, (int, float, np.number)) else val
-        raise VariantError(f"{_where(df, r)}, column {col!r}: {val!r} is out of "
-                           f"range; allowed {rng}")
+        number = isinstance(val, (int, float, np.number)) and not isinstance(val, bool)
+        what = "is out of range" if number else "is not a number"
+        val = float(val) if number else val
+        raise VariantError(f"{_where(df, r)}, column {col!r}: {val!r} {what}; allowed "
+                           f"{'numbers in ' if not number else ''}{rng}")
 
 
 def prepare(variants: pd.DataFrame, model: RotorModel, pedestal_law: str = "exact",

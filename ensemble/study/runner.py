@@ -39,7 +39,7 @@ from ..engine.verify import COPIES, not_robust
 from ..model.modal import modes
 from ..model.rotor_file import load_rotor, parse_rotor
 from .plan import IN_MEMORY_VARIANTS, PLAN_SAMPLE, PLAN_SCALED, WAVE_VARIANTS, plan, variant_work
-from .store import RunDir, chunk_hash, load_run
+from .store import RunDir, RunLock, chunk_hash, load_run
 from .sweep import Sweep
 from .tables import Tables, analyse
 
@@ -326,6 +326,19 @@ def run_sweep(sweep: Sweep, out, dask: str | None = None, progress: bool = True,
     (default: cores / workers), labelling included; a chunk is written as soon as its last
     task is back. With ``dask`` the tasks go to the cluster's workers instead, a few per
     worker thread in flight. A single small chunk runs in this process."""
+    lock = RunLock(out)  # one run per folder (ensemble.study.store.RunLock)
+    try:
+        return _run_sweep(sweep, out, dask, progress, threads, workers, lock)
+    finally:
+        lock.release()
+
+
+def _run_sweep(sweep: Sweep, out, dask, progress, threads, workers,  # noqa: PLR0913
+               lock: RunLock) -> tuple[Tables | None, dict]:
+    """``run_sweep``'s work, holding ``lock`` from the moment it reads or makes the
+    folder (a plan refused before that leaves no folder behind)."""
+    if Path(out).is_dir():
+        lock.acquire()
     t0 = time.perf_counter()
     ens = Ensemble(load_rotor(sweep.rotor), sweep.settings, threads=threads)
     grid = sweep.grid
@@ -344,6 +357,7 @@ def run_sweep(sweep: Sweep, out, dask: str | None = None, progress: bool = True,
         PLAN_SAMPLE if len(grid) <= PLAN_SAMPLE else PLAN_SCALED)))
     cost = plan(ens, sample, sweep.chunk_size, chunks.n - len(finished), out,  # refuses
                 variants=len(grid))  # what cannot fit
+    lock.acquire()
     run.prepare(sweep.text)
     cores = os.cpu_count() or 1
     n_workers = max(1, min(workers or cores, cores))

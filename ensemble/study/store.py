@@ -9,16 +9,24 @@ column types unified), so assembling holds one chunk in memory, not the run.
 
 A chunk's hash covers its variant rows, the integration settings, the rotor file and the
 package version, so an edited sweep never reuses stale results. Each file is written to a
-temporary name and renamed (``ensemble.study.export``); the ``variants`` file of a chunk is written
-last and marks the chunk done, so a run killed at any instant (SIGKILL included) leaves only
-finished chunks or files that are ignored, and a re-run skips the finished chunks.
+temporary name and renamed (``ensemble.study.export``); the ``variants`` file of a chunk is
+written last, then ``c00003-<hash>.done.json``, the chunk's manifest: the row count and
+SHA-256 of each of its files. A run killed at any instant (SIGKILL included) leaves only
+finished chunks or files that are ignored, and a re-run skips the finished chunks after
+checking them against their manifests: a file cut short (a full disk, a copy stopped
+half-way, a bad sector) is found, named and computed again. ``check_run`` checks a folder
+without running anything (``rotor-ensemble check``).
 """
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import os
+import socket
+import sys
+import time
 from pathlib import Path
 
 import pandas as pd
@@ -36,6 +44,137 @@ from .export import (
     write_parquet,
 )
 from .tables import TABLE_NAMES, Tables
+
+
+class RunDirError(ValueError):
+    """A run folder that cannot be used; the message says why and how to go on."""
+
+
+class DiskFull(RunDirError):
+    """The run folder's disk filled up while a chunk was written."""
+
+
+def file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _rows(path: Path) -> int | None:
+    """Rows of a Parquet file from its footer; None for a file that is not one (cut
+    short, or missing)."""
+    try:
+        return pq.read_metadata(path).num_rows
+    except (OSError, pa.ArrowException):
+        return None
+
+
+def check_out_dir(out, flag: str = "--out") -> Path:
+    """``out`` as a run folder: an existing folder or a new path, and no file on its way
+    (checked before anything runs)."""
+    out = Path(out)
+    for p in (out, *out.parents):
+        if p.exists() and not p.is_dir():
+            what = "is an existing file" if p == out else f"lies under the file {p}"
+            raise RunDirError(f"{flag} {out} {what}; allowed a folder (a new one, or a run "
+                              "folder to resume)")
+        if p.exists():
+            break
+    return out
+
+
+LOCK = ".run.lock"
+
+
+class FolderLocked(RunDirError):
+    """Another live run holds the run folder."""
+
+
+class RunLock:
+    """One run per folder at a time: ``OUT/.run.lock`` holds the holder's pid, host and
+    start time while it runs. A second run into the folder is refused with the holder's
+    name; a lock whose process is gone (a killed run on this host) is taken over. A lock
+    from another host is never taken over: its process cannot be checked from here."""
+
+    def __init__(self, out):
+        self.path = Path(out) / LOCK
+        self.mine = {"pid": os.getpid(), "host": socket.gethostname(),
+                     "started": time.strftime("%Y-%m-%d %H:%M:%S")}
+        self.held = False
+
+    def acquire(self) -> None:
+        """Hold the folder (made if new); a second call does nothing."""
+        if self.held:
+            return
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        for _ in range(3):
+            try:
+                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+            except FileExistsError:
+                self._take_over_if_dead()
+                continue
+            with os.fdopen(fd, "w") as fh:
+                json.dump(self.mine, fh)
+            self.held = True
+            return
+        raise FolderLocked(f"{self.path.parent}: could not take its lock ({self.path})")
+
+    def release(self) -> None:
+        if not self.held:
+            return
+        self.held = False
+        try:
+            if json.loads(self.path.read_text()).get("pid") == self.mine["pid"]:
+                self.path.unlink()
+        except (OSError, ValueError):
+            pass
+
+    def __enter__(self) -> RunLock:
+        self.acquire()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+    def _take_over_if_dead(self) -> None:
+        try:
+            holder = json.loads(self.path.read_text())
+        except FileNotFoundError:
+            return  # released meanwhile: try again
+        except (OSError, ValueError):
+            holder = {}
+        pid, host = holder.get("pid"), holder.get("host")
+        where = (f"{self.path.parent} is held by pid {pid} on {host}, running since "
+                 f"{holder.get('started', '?')}")
+        if host != self.mine["host"]:
+            raise FolderLocked(f"{where}: another host; if that run is gone, remove "
+                               f"{self.path} and run again")
+        if isinstance(pid, int) and _alive(pid):
+            raise FolderLocked(f"{where}; one run per folder: wait for it, stop it, or "
+                               "give this run another --out")
+        # the holder is gone (killed): take its lock over, atomically against a third run
+        stale = self.path.with_name(f"{LOCK}.{os.getpid()}.stale")
+        try:
+            os.replace(self.path, stale)
+            stale.unlink()
+        except FileNotFoundError:
+            return
+        print(f"rotor-ensemble: note: {self.path.parent} was held by pid {pid}, which is "
+              "gone (a killed run): its lock is taken over", file=sys.stderr, flush=True)
+
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # a live process of another user
+        return True
+    return True
+
 
 # Written in this order: the variants table last, as the chunk's done-marker.
 TABLES = (*(t for t in TABLE_NAMES if t != "variants"), "variants")
@@ -86,21 +225,80 @@ class RunDir:
             (self.out / f"{name}.parquet").unlink(missing_ok=True)
         (self.out / "sweep.toml").write_text(sweep_text)
 
+    def _manifest(self, index: int, h: str) -> Path:
+        return self.chunks / f"c{index:05d}-{h}.done.json"
+
     def done(self, index: int, h: str) -> bool:
-        return self._path(index, h, "variants").exists()
+        """Chunk ``index`` of hash ``h`` is written whole: its files match the row counts
+        and checksums of its manifest. A damaged chunk (a file cut short by a full disk or
+        a copy, a bad sector) is removed, with a warning that names it, so that the run
+        computes it again."""
+        if not self._path(index, h, "variants").exists():
+            return False
+        problems = self.verify(index, h)
+        if not problems:
+            return True
+        print(f"rotor-ensemble: warning: chunk {index} (c{index:05d}-{h}) is damaged "
+              f"({'; '.join(problems)}); it is computed again", file=sys.stderr, flush=True)
+        for f in self.chunks.glob(f"c{index:05d}-{h}.*"):
+            f.unlink()
+        return False
+
+    def verify(self, index: int, h: str) -> list[str]:
+        """What is wrong with chunk ``index`` of hash ``h`` (nothing: an empty list). With
+        a manifest: each table's file, row count and SHA-256. A chunk of an older version
+        without one: each table's Parquet footer readable."""
+        manifest = self._manifest(index, h)
+        if not manifest.exists():
+            return ["no manifest"] if not self._legacy_readable(index, h) else []
+        try:
+            m = json.loads(manifest.read_text())
+        except (OSError, ValueError) as exc:
+            return [f"manifest unreadable: {exc}"]
+        problems = []
+        for name in TABLES:
+            path = self._path(index, h, name)
+            want = m["tables"].get(name, {})
+            if not path.exists():
+                problems.append(f"{name} table missing")
+            elif file_sha256(path) != want.get("sha256"):
+                problems.append(f"{name} table: checksum differs")
+            elif _rows(path) != want.get("rows"):
+                problems.append(f"{name} table: {_rows(path)} rows, manifest {want.get('rows')}")
+        return problems
+
+    def _legacy_readable(self, index: int, h: str) -> bool:
+        return all(_rows(self._path(index, h, name)) is not None for name in TABLES)
 
     def finished(self) -> set[int]:
         """Indices of the chunks with a variants file, of any hash (whether it is the
-        current sweep's is for the caller to check)."""
+        current sweep's, and whole, is for ``done`` to check)."""
         return {int(p.name[1:p.name.index("-")])
                 for p in self.chunks.glob("c*.variants.parquet")}
 
     def write_chunk(self, index: int, h: str, tables: Tables) -> None:
-        for old in self.chunks.glob(f"c{index:05d}-*.parquet"):  # results of an older sweep
+        """Write the chunk's tables (the variants table last), then its manifest: the row
+        count and SHA-256 of each file. A disk that fills up stops the run with a
+        ``DiskFull`` error; the chunk has no manifest then and is computed again."""
+        for old in self.chunks.glob(f"c{index:05d}-*"):  # results of an older sweep
             if f"-{h}." not in old.name:
                 old.unlink()
-        for name in TABLES:
-            write_parquet(getattr(tables, name), self._path(index, h, name), tables.meta)
+        try:
+            record = {}
+            for name in TABLES:
+                path = self._path(index, h, name)
+                write_parquet(getattr(tables, name), path, tables.meta)
+                record[name] = {"rows": len(getattr(tables, name)),
+                                "sha256": file_sha256(path)}
+            text = json.dumps({"chunk": index, "hash": h, "tables": record}, indent=1)
+            _atomic(self._manifest(index, h), lambda tmp: tmp.write_text(text))
+        except OSError as exc:
+            if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+                raise DiskFull(f"{self.out}: the disk is full (writing chunk {index}: "
+                               f"{exc.strerror}); the chunks written before it are kept: "
+                               "free some space and run the same command again to "
+                               "resume") from exc
+            raise
 
     def read_chunk(self, index: int, h: str) -> Tables:
         parts, meta = {}, {}
@@ -183,3 +381,35 @@ def load_run(out) -> Tables:
     for name in TABLES:
         parts[name], meta = read_parquet(out / f"{name}.parquet")
     return Tables(**parts, meta=meta)
+
+
+def check_run(out) -> tuple[list[str], list[str]]:
+    """Check run folder ``out`` without running anything: every chunk against its manifest
+    (``RunDir.verify``), and the assembled tables against the chunks' row counts. Returns
+    (what was found whole, what is wrong)."""
+    run = RunDir(out)
+    if not run.chunks.is_dir():
+        raise RunDirError(f"{out}: no chunks folder (not a run folder)")
+    keys = sorted({(int(p.name[1:6]), p.name[7:p.name.index(".")])
+                   for p in run.chunks.glob("c*-*.*.parquet")})
+    ok, bad = [], []
+    rows = dict.fromkeys(TABLES, 0)
+    for i, h in keys:
+        problems = run.verify(i, h)
+        if problems:
+            bad.append(f"chunk {i} (c{i:05d}-{h}): {'; '.join(problems)}")
+        for name in TABLES:
+            rows[name] += _rows(run._path(i, h, name)) or 0
+    ok.append(f"{len(keys) - len(bad)} of {len(keys)} chunks whole")
+    for name in TABLES:
+        path = run.out / f"{name}.parquet"
+        n = _rows(path) if path.exists() else None
+        if not path.exists():
+            bad.append(f"{name}.parquet missing (the run has not finished: run it again)")
+        elif n is None:
+            bad.append(f"{name}.parquet unreadable")
+        elif not bad and n != rows[name]:
+            bad.append(f"{name}.parquet: {n} rows, its chunks {rows[name]}")
+        else:
+            ok.append(f"{name}.parquet: {n} rows")
+    return ok, bad

@@ -51,6 +51,8 @@ from ..model.rotor_file import BUILTIN_ROTORS
 from .design import Design, DesignError, parse_design
 from .grid import Axis, VariantGrid
 
+NUMERIC = set(RANGES) | {"speed_rpm"}  # the parameters whose values are numbers
+
 TOP_KEYS = {"name", "title", "rotor", "grid", "chunk_size", "record", "settings", "fixed",
             "cases", "axes", "report", "description", "design", "starts", "start_seed",
             "start_box", "continue"}
@@ -133,6 +135,11 @@ def _axis_values(key: str, spec) -> Axis:
     if isinstance(spec, list):
         if not spec:
             raise SweepError(f"[axes].{key}: empty list")
+        if key in NUMERIC:
+            bad = [v for v in spec if isinstance(v, bool) or not isinstance(v, (int, float))]
+            if bad:
+                raise SweepError(f"[axes].{key}: {bad[0]!r} is not a number; allowed a "
+                                 "list of numbers or {start, stop, step}")
         return Axis(key, spec)
     if isinstance(spec, dict):
         extra = set(spec) - {"start", "stop", "step"}
@@ -300,9 +307,8 @@ def _design(data: dict, fixed: dict, axes: dict) -> Design | None:
     """The sweep's [design], checked against the fixed values and axes it must not repeat."""
     if "design" not in data:
         return None
-    numeric = set(RANGES) | {"speed_rpm"}
     try:
-        design = parse_design(data["design"], numeric)
+        design = parse_design(data["design"], NUMERIC)
     except DesignError as exc:
         raise SweepError(str(exc)) from None
     for name in design.names:
