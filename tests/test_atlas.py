@@ -232,9 +232,9 @@ def test_a_bifurcation_diagram_answers_hover_and_click(tmp_path):
     with browser_page() as page:
         page.goto((out / "atlas.html").as_uri())
         wait_ready(page)
-        points = source_data(page, "atlas_points_coupled_y7")
+        points = source_data(page, "atlas_samples_coupled_y7")
         k = points["variant_id"].index(row.variant_id)
-        xy = screen_xy(page, "atlas_atlas_points_coupled_y7", points["x"][k], points["y"][k])
+        xy = screen_xy(page, "atlas_diagram_coupled_y7", points["x"][k], points["y"][k])
         page.mouse.move(*xy)
         tip = _tip(page)
         assert int(tip["variant"]) == row.variant_id and tip["motion"] == row.motion

@@ -42,6 +42,7 @@ MAX_VARIANTS = 1_000_000
 # Sizes (CSS px) for a laptop screen: map with its legend, and the panel side by side in
 # about 1340 px.
 MAP_SIZE = (720, 470)
+LEGEND_WIDTH = 150  # about what a map's legend takes of its width
 PANEL_SIZE = (300, 250)
 THUMB_SIZE = (140, 105)
 TOOLS = "pan,wheel_zoom,box_zoom,reset,save"
@@ -394,20 +395,20 @@ def _bifurcation_tab(panel: BifurcationPanel, detail: _Detail, ctx: dict):
     motions = panel.hover.texts["motion"]
     per_motion = np.r_[motion_codes(pd.Series(motions.names, dtype=object)), -1]
     data["code"] = per_motion[data["motion"]]  # (code -1: the last entry, -1)
-    name = f"atlas_points_{panel.case}_{panel.dof}"
-    source = ColumnDataSource(data, name=name)
-    fig = figure(width=MAP_SIZE[0], height=MAP_SIZE[1],
+    tag = f"{panel.case}_{panel.dof}"
+    source = ColumnDataSource(data, name=f"atlas_samples_{tag}")
+    fig = figure(width=MAP_SIZE[0] - LEGEND_WIDTH, height=MAP_SIZE[1],
                  title=f"Bifurcation diagram, {CASE_NAMES.get(panel.case, panel.case)}: "
                        f"{panel.dof} once per revolution",
                  x_axis_label=plain_label(panel.sweep), y_axis_label=f"{panel.dof} (µm)",
-                 tools=TOOLS, name=f"atlas_{name}")
+                 tools=TOOLS, name=f"atlas_diagram_{tag}")
     r = fig.scatter("x", "y", source=source, size=5,
                     color=transform("code", _colour_mapper()))
     tips, formatters = _tooltips(panel.hover)
     gap = "p_gap" if "p_gap" in data else None
     fig.add_tools(HoverTool(renderers=[r], tooltips=tips, formatters=formatters))
     detail.tap(fig, [r], panel.hover, ctx, gap, glyph="circle")
-    return TabPanel(child=fig, title=f"Bifurcation: {panel.case}, {panel.dof}")
+    return TabPanel(child=fig, title=f"{panel.case} {panel.dof}")  # (short: a tab a DOF)
 
 
 def _stop_direction(meta: dict) -> str:
