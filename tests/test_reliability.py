@@ -83,30 +83,45 @@ def test_a_damaged_chunk_is_found_named_and_computed_again(tmp_path, capsys, tai
     assert main(["check", str(out)]) == 0
 
 
-def test_a_second_run_is_refused_while_the_first_holds_the_folder(tmp_path, capsys):
+def test_a_second_run_is_refused_while_the_first_holds_the_folder(tmp_path, capsys,
+                                                                 taichi_cpu):
     sweep, out = _sweep(tmp_path, SLOW, transient=120), tmp_path / "run"
+    lock = out / ".run.lock"
     first = _cli("run", str(sweep), "--out", str(out), "--quiet", "--no-report")
+
+    def holds() -> bool:  # the lock names the first run once it holds it
+        try:
+            return json.loads(lock.read_text()).get("pid") == first.pid
+        except (OSError, ValueError):
+            return False
+
     try:
-        assert _wait_for(lambda: (out / ".run.lock").exists())
+        assert _wait_for(holds), "the first run never took the folder"
         assert main(["run", str(sweep), "--out", str(out), "--quiet", "--no-report"]) == 2
         err = capsys.readouterr().err
         assert f"is held by pid {first.pid} on {socket.gethostname()}" in err, err
         assert "one run per folder" in err
+        assert main(["check", str(out)]) in (0, 1)
+        assert "a run holds the folder now" in capsys.readouterr().out
     finally:
         first.kill()
         first.wait()
-    # a lock of another host is never taken over: its process cannot be checked from here
-    lock = json.loads((out / ".run.lock").read_text())
-    (out / ".run.lock").write_text(json.dumps({**lock, "host": "elsewhere"}))
+    killed = {"pid": first.pid, "host": socket.gethostname(), "started": "then"}
+    # a lock naming another host is never taken over: its flock may not be seen from here
+    lock.write_text(json.dumps({**killed, "host": "elsewhere"}))
     assert main(["run", str(sweep), "--out", str(out), "--quiet", "--no-report"]) == 2
-    assert "on elsewhere" in capsys.readouterr().err
-    # the killed run's own lock is taken over, and the run completes
-    (out / ".run.lock").write_text(json.dumps(lock))
+    assert "on elsewhere, running since then, another host" in capsys.readouterr().err
+    # the killed run's lock (the kernel dropped its flock) is taken over; the run completes
+    lock.write_text(json.dumps(killed))
     assert _run(sweep, out) == 0
     captured = capsys.readouterr()
     assert f"held by pid {first.pid}, which is gone" in captured.err
     assert sorted(load_run(out).variants.variant_id) == list(range(8))
-    assert not (out / ".run.lock").exists()  # released at the end
+    assert not lock.exists()  # released at the end
+    # an empty lock (a run killed as it took the folder) blocks nothing
+    lock.write_text("")
+    assert _run(sweep, out) == 0
+    assert "0 run now, 8 already done" in capsys.readouterr().out
 
 
 def test_a_full_disk_stops_the_run_with_a_named_error_and_the_resume_completes(
@@ -117,10 +132,14 @@ def test_a_full_disk_stops_the_run_with_a_named_error_and_the_resume_completes(
     assert _run(sweep, tmp_path / "whole") == 0
     write = store.write_parquet
 
-    def full_at_chunk_1(df, path, meta):  # the variants file of chunk 1: the disk is full
+    def full_at_chunk_1(df, path, meta):
+        """Chunk 1's variants file: half of it reaches the disk, then the disk is full (a
+        writer that is not atomic: the resume must not trust it)."""
+        out = write(df, path, meta)
         if path.name.startswith("c00001-") and ".variants." in path.name:
+            path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
-        return write(df, path, meta)
+        return out
 
     monkeypatch.setattr(store, "write_parquet", full_at_chunk_1)
     out = tmp_path / "run"
@@ -131,13 +150,30 @@ def test_a_full_disk_stops_the_run_with_a_named_error_and_the_resume_completes(
     assert "run the same command again to resume" in err
     chunks = out / "chunks"
     assert len(list(chunks.glob("c00000-*.done.json"))) == 1
-    assert not list(chunks.glob("c00001-*.done.json"))  # half written: not trusted
-    assert not list(chunks.glob("c00001-*.variants.parquet"))
-    assert not list(chunks.glob(".*.tmp"))
+    assert not list(chunks.glob("c00001-*.done.json"))  # half written: no manifest
+    assert main(["check", str(out)]) == 1
+    assert "chunk 1 (" in capsys.readouterr().out
     monkeypatch.setattr(store, "write_parquet", write)  # space is back
     assert _run(sweep, out) == 0
-    assert "3 run now, 1 already done" in capsys.readouterr().out
+    captured = capsys.readouterr()
+    assert "chunk 1 (" in captured.err and "is damaged" in captured.err
+    assert "3 run now, 1 already done" in captured.out
     pd.testing.assert_frame_equal(load_run(out).variants, load_run(tmp_path / "whole").variants)
+    assert main(["check", str(out)]) == 0
+
+
+def test_check_reads_every_chunk_number_and_sets_earlier_sweeps_aside(tmp_path, capsys,
+                                                                      taichi_cpu):
+    sweep, out = _sweep(tmp_path), tmp_path / "run"
+    assert _run(sweep, out) == 0
+    chunks = out / "chunks"
+    for name in ("c123456-0123456789abcdef", "c00001-fedcba9876543210"):  # not the run's
+        for f in chunks.glob("c00000-*"):
+            (chunks / f.name.replace(f.name.split(".")[0], name)).write_bytes(f.read_bytes())
+    capsys.readouterr()
+    assert main(["check", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "2 chunk(s) of an earlier sweep" in printed and "4 of 4 chunks whole" in printed
 
 
 def test_bad_outputs_and_axis_values_get_named_errors_before_anything_runs(tmp_path, capsys):

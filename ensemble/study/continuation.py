@@ -30,7 +30,7 @@ from ..model.channels import Channels
 from ..model.rotor_file import load_rotor
 from .export import write_parquet
 from .runner import Progress, _sweep_meta, natural_frequencies, summary
-from .store import RunDir, chunk_hash, load_run
+from .store import RunDir, RunLock, chunk_hash, load_run
 from .sweep import Sweep
 from .tables import analyse
 
@@ -156,9 +156,21 @@ def run_continuation(sweep: Sweep, out, progress: bool = True, threads: int | No
     table = ens.prepare(sweep.variants)
     axis = sweep.continue_axis
     keys, points = chains(table, axis, list(sweep.axes))
+    run = RunDir(out)
+    lock = RunLock(out)  # one run per folder, as run_sweep
+    lock.acquire()
+    try:
+        return _continue(sweep, out, ens, table, keys, points, run, progress, t0)
+    finally:
+        lock.release()
+
+
+def _continue(sweep, out, ens, table, keys, points, run, progress, t0):  # noqa: PLR0913
+    """``run_continuation``'s work, in the folder it holds. (Many arguments on purpose:
+    what the caller has prepared.)"""
+    axis = sweep.continue_axis
     settings = dataclasses.asdict(sweep.settings)
     rotor_text = ens.model.spec.text
-    run = RunDir(out)
     run.prepare(sweep.text)
     order = sweep_order(len(points))
     n_runs = len(order) * len(points[0])
@@ -184,7 +196,7 @@ def run_continuation(sweep: Sweep, out, progress: bool = True, threads: int | No
         for old in run.chunks.glob(f"c{index:05d}-*.state.npz"):
             old.unlink()
         res.final.save(state_path)
-        run.write_chunk(index, h, tab)
+        run.write_chunk(index, h, tab, extra=(state_path,))  # its manifest holds the state
         ran.extend(rows.variant_id)
         bar.advance(len(rows), len(rows))
         return res.final

@@ -21,9 +21,11 @@ without running anything (``rotor-ensemble check``).
 from __future__ import annotations
 
 import errno
+import fcntl
 import hashlib
 import json
 import os
+import re
 import socket
 import sys
 import time
@@ -86,6 +88,8 @@ def check_out_dir(out, flag: str = "--out") -> Path:
 
 
 LOCK = ".run.lock"
+ASSEMBLED = "assembled.json"  # the chunk keys of the assembled tables, in their order
+CHUNK_FILE = re.compile(r"c(\d+)-(\w+)\.(\w+)\.parquet")
 
 
 class FolderLocked(RunDirError):
@@ -93,43 +97,68 @@ class FolderLocked(RunDirError):
 
 
 class RunLock:
-    """One run per folder at a time: ``OUT/.run.lock`` holds the holder's pid, host and
-    start time while it runs. A second run into the folder is refused with the holder's
-    name; a lock whose process is gone (a killed run on this host) is taken over. A lock
-    from another host is never taken over: its process cannot be checked from here."""
+    """One run per folder at a time: ``OUT/.run.lock``, held with ``flock`` while the run
+    lives and naming its pid, host and start time. The kernel drops the ``flock`` when the
+    process dies, however it dies, so a killed run's lock is free for the next run (which
+    says whose it was), and neither a half-written lock nor a reused pid can block a
+    folder. A second run into a held folder is refused with the holder's name. A lock that
+    names another host is refused too: on a shared file system that host's ``flock`` may
+    not be seen from here."""
 
     def __init__(self, out):
         self.path = Path(out) / LOCK
         self.mine = {"pid": os.getpid(), "host": socket.gethostname(),
                      "started": time.strftime("%Y-%m-%d %H:%M:%S")}
-        self.held = False
+        self.fd: int | None = None
+
+    @property
+    def held(self) -> bool:
+        return self.fd is not None
 
     def acquire(self) -> None:
         """Hold the folder (made if new); a second call does nothing."""
         if self.held:
             return
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        for _ in range(3):
+        while True:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
             try:
-                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-            except FileExistsError:
-                self._take_over_if_dead()
-                continue
-            with os.fdopen(fd, "w") as fh:
-                json.dump(self.mine, fh)
-            self.held = True
-            return
-        raise FolderLocked(f"{self.path.parent}: could not take its lock ({self.path})")
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = _holder(fd)
+                os.close(fd)
+                raise FolderLocked(f"{self.path.parent} is held by {_name(holder)}; one run "
+                                   "per folder: wait for it, stop it, or give this run "
+                                   "another --out") from None
+            try:  # the file we locked is still the lock (not one a finishing run removed)
+                same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)
+        holder = _holder(fd)
+        if holder.get("host") not in (None, self.mine["host"]):
+            os.close(fd)
+            raise FolderLocked(f"{self.path.parent} is held by {_name(holder)}, another "
+                               f"host; if that run is gone, remove {self.path} and run again")
+        if holder.get("pid") not in (None, self.mine["pid"]):
+            print(f"rotor-ensemble: note: {self.path.parent} was held by pid "
+                  f"{holder['pid']}, which is gone (a killed run): its lock is taken over",
+                  file=sys.stderr, flush=True)
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, json.dumps(self.mine).encode(), 0)
+        self.fd = fd
 
     def release(self) -> None:
-        if not self.held:
+        if self.fd is None:
             return
-        self.held = False
+        fd, self.fd = self.fd, None
         try:
-            if json.loads(self.path.read_text()).get("pid") == self.mine["pid"]:
-                self.path.unlink()
-        except (OSError, ValueError):
+            self.path.unlink()  # (before the unlock: a waiting run then re-opens anew)
+        except FileNotFoundError:
             pass
+        os.close(fd)
 
     def __enter__(self) -> RunLock:
         self.acquire()
@@ -138,42 +167,34 @@ class RunLock:
     def __exit__(self, *exc) -> None:
         self.release()
 
-    def _take_over_if_dead(self) -> None:
-        try:
-            holder = json.loads(self.path.read_text())
-        except FileNotFoundError:
-            return  # released meanwhile: try again
-        except (OSError, ValueError):
-            holder = {}
-        pid, host = holder.get("pid"), holder.get("host")
-        where = (f"{self.path.parent} is held by pid {pid} on {host}, running since "
-                 f"{holder.get('started', '?')}")
-        if host != self.mine["host"]:
-            raise FolderLocked(f"{where}: another host; if that run is gone, remove "
-                               f"{self.path} and run again")
-        if isinstance(pid, int) and _alive(pid):
-            raise FolderLocked(f"{where}; one run per folder: wait for it, stop it, or "
-                               "give this run another --out")
-        # the holder is gone (killed): take its lock over, atomically against a third run
-        stale = self.path.with_name(f"{LOCK}.{os.getpid()}.stale")
-        try:
-            os.replace(self.path, stale)
-            stale.unlink()
-        except FileNotFoundError:
-            return
-        print(f"rotor-ensemble: note: {self.path.parent} was held by pid {pid}, which is "
-              "gone (a killed run): its lock is taken over", file=sys.stderr, flush=True)
 
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
+def _lock_held(out) -> bool:
+    """A live process holds run folder ``out`` (its ``flock``)."""
+    path = Path(out) / LOCK
+    if not path.exists():
         return False
-    except PermissionError:  # a live process of another user
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
         return True
-    return True
+    finally:
+        os.close(fd)
+    return False
+
+
+def _holder(fd: int) -> dict:
+    """What a lock file says of its holder ({} for an empty or unreadable one)."""
+    try:
+        data = json.loads(os.pread(fd, 4096, 0) or b"{}")
+    except ValueError:
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+def _name(holder: dict) -> str:
+    return (f"pid {holder.get('pid', '?')} on {holder.get('host', '?')}, running since "
+            f"{holder.get('started', '?')}")
 
 
 # Written in this order: the variants table last, as the chunk's done-marker.
@@ -256,9 +277,13 @@ class RunDir:
         except (OSError, ValueError) as exc:
             return [f"manifest unreadable: {exc}"]
         problems = []
+        for name, sha in (m.get("files") or {}).items():
+            f = self.chunks / name
+            if not f.exists() or file_sha256(f) != sha:
+                problems.append(f"{name}: {'missing' if not f.exists() else 'checksum differs'}")
         for name in TABLES:
             path = self._path(index, h, name)
-            want = m["tables"].get(name, {})
+            want = (m.get("tables") or {}).get(name, {})
             if not path.exists():
                 problems.append(f"{name} table missing")
             elif file_sha256(path) != want.get("sha256"):
@@ -276,10 +301,11 @@ class RunDir:
         return {int(p.name[1:p.name.index("-")])
                 for p in self.chunks.glob("c*.variants.parquet")}
 
-    def write_chunk(self, index: int, h: str, tables: Tables) -> None:
+    def write_chunk(self, index: int, h: str, tables: Tables, extra: tuple = ()) -> None:
         """Write the chunk's tables (the variants table last), then its manifest: the row
-        count and SHA-256 of each file. A disk that fills up stops the run with a
-        ``DiskFull`` error; the chunk has no manifest then and is computed again."""
+        count and SHA-256 of each file, and the SHA-256 of the ``extra`` files written
+        beside them before (a continuation point's final state). A disk that fills up
+        stops the run with a ``DiskFull`` error; the chunk has no manifest then."""
         for old in self.chunks.glob(f"c{index:05d}-*"):  # results of an older sweep
             if f"-{h}." not in old.name:
                 old.unlink()
@@ -290,7 +316,9 @@ class RunDir:
                 write_parquet(getattr(tables, name), path, tables.meta)
                 record[name] = {"rows": len(getattr(tables, name)),
                                 "sha256": file_sha256(path)}
-            text = json.dumps({"chunk": index, "hash": h, "tables": record}, indent=1)
+            files = {Path(f).name: file_sha256(Path(f)) for f in extra}
+            text = json.dumps({"chunk": index, "hash": h, "tables": record, "files": files},
+                              indent=1)
             _atomic(self._manifest(index, h), lambda tmp: tmp.write_text(text))
         except OSError as exc:
             if exc.errno in (errno.ENOSPC, errno.EDQUOT):
@@ -312,6 +340,8 @@ class RunDir:
         a chunk at a time."""
         first = provenance(pq.read_schema(self._path(*keys[0], "variants")))
         run_meta = {**first, **(meta or {})}
+        text = json.dumps({"chunks": [[int(i), h] for i, h in keys]})
+        _atomic(self.chunks / ASSEMBLED, lambda tmp: tmp.write_text(text))
         for name in TABLES:  # the variants table last: the run's done-marker
             concat_parquet([self._path(i, h, name) for i, h in keys],
                            self.out / f"{name}.parquet", run_meta)
@@ -390,9 +420,18 @@ def check_run(out) -> tuple[list[str], list[str]]:
     run = RunDir(out)
     if not run.chunks.is_dir():
         raise RunDirError(f"{out}: no chunks folder (not a run folder)")
-    keys = sorted({(int(p.name[1:6]), p.name[7:p.name.index(".")])
-                   for p in run.chunks.glob("c*-*.*.parquet")})
+    found = sorted({(int(m.group(1)), m.group(2)) for p in run.chunks.iterdir()
+                    if (m := CHUNK_FILE.fullmatch(p.name))})
+    index = run.chunks / ASSEMBLED
+    keys = ([tuple(k) for k in json.loads(index.read_text())["chunks"]] if index.exists()
+            else found)  # an unfinished run: every chunk there is
     ok, bad = [], []
+    stale = sorted(set(found) - set(keys))
+    if stale:
+        ok.append(f"{len(stale)} chunk(s) of an earlier sweep, not part of the tables "
+                  f"(first: c{stale[0][0]:05d}-{stale[0][1]})")
+    if _lock_held(run.out):
+        ok.append("a run holds the folder now (.run.lock): what it writes may be partial")
     rows = dict.fromkeys(TABLES, 0)
     for i, h in keys:
         problems = run.verify(i, h)

@@ -145,7 +145,10 @@ def _axis_values(key: str, spec) -> Axis:
         extra = set(spec) - {"start", "stop", "step"}
         if extra or not {"start", "stop", "step"} <= set(spec):
             raise SweepError(f"[axes].{key}: a range needs exactly start, stop, step")
-        start, stop, step = (float(spec[k]) for k in ("start", "stop", "step"))
+        try:
+            start, stop, step = (float(spec[k]) for k in ("start", "stop", "step"))
+        except (TypeError, ValueError):
+            raise SweepError(f"[axes].{key}: start, stop and step must be numbers") from None
         if step <= 0 or stop < start:
             raise SweepError(f"[axes].{key}: need step > 0 and stop >= start")
         n = int(np.floor((stop - start) / step + 1e-9)) + 1
