@@ -127,8 +127,10 @@ def test_the_atlas_answers_hover_click_and_facet_from_the_run_tables(atlas_run, 
         assert len(source_data(page, "atlas_points")["y"]) == 80  # the Poincare samples
         assert "recorded in the run" in page.locator(".atlas-info").inner_text()
         page.screenshot(path=str(shots / "atlas_panel.png"))
+        assert source_data(page, "atlas_mark_atlas_map_coupled") == {"x": [1.0], "y": [1.0]}
         # the facet selector: delta_1 = inf; the same cell is now that facet's variant
         _select_facet(page, 1)
+        assert source_data(page, "atlas_mark_atlas_map_coupled")["x"] == []  # not its cell
         page.mouse.move(10, 10)
         page.mouse.move(*screen_xy(page, "atlas_map_coupled", 1, 1))
         other = v[(v.gamma == 3.0) & (v.kappa == 6.0) & np.isinf(v.delta_1)].iloc[0]

@@ -187,13 +187,13 @@ class _Detail:
         o, s, sp, w, f = self.figures
         return column(self.div, row(o, s), row(sp, w), f, self.key)
 
-    def tap(self, fig, renderers: list, hover: Hover, ctx: dict, gap=None, glyph="rect"):
+    def tap(self, fig, renderers: list, hover: Hover, ctx: dict, gap=None, glyph="rect"):  # noqa: PLR0913
         """A tap tool on ``renderers`` of ``fig`` that shows the tapped row in the panel and
         outlines it. It inspects, not selects: a selection would redraw every cell of a
         large map, and a second click on a cell shown before another one shows it again."""
         from bokeh.models import ColumnDataSource, TapTool
 
-        mark = ColumnDataSource({"x": [], "y": []})
+        mark = ColumnDataSource({"x": [], "y": []}, name=f"atlas_mark_{fig.name}")
         if glyph == "rect":
             fig.rect("x", "y", 1, 1, source=mark, fill_color=None, line_color="black",
                      line_width=2.5, level="overlay")
@@ -202,6 +202,7 @@ class _Detail:
                         line_width=2, level="overlay")
         fig.add_tools(TapTool(renderers=renderers, behavior="inspect",
                               callback=self.callback(hover, ctx, gap, mark)))
+        return mark
 
     def callback(self, hover: Hover, ctx: dict, gap=None, mark=None):
         """The CustomJS of ``tap``."""
@@ -343,7 +344,7 @@ def _map_tab(panels: list[MapPanel], detail: _Detail, ctx: dict):
     tips, formatters = _tooltips(first.hover)
     gap = "p_gap" if "p_gap" in first.hover.numbers else None
     fig.add_tools(HoverTool(renderers=cell_renderers, tooltips=tips, formatters=formatters))
-    detail.tap(fig, cell_renderers, first.hover, ctx, gap)
+    mark = detail.tap(fig, cell_renderers, first.hover, ctx, gap)
     _legend(fig, panels)
     if first.facet is None:
         return TabPanel(child=fig, title=f"Map: {CASE_NAMES.get(first.case, first.case)}")
@@ -351,9 +352,10 @@ def _map_tab(panels: list[MapPanel], detail: _Detail, ctx: dict):
     select = Select(title=f"Facet: {plain_label(first.facet)}", value=labels[0],
                     options=labels, width=320, name=f"atlas_facet_{first.case}")
     select.js_on_change("value", CustomJS(args=dict(layers=layers, labels=labels, fig=fig,
-                                                    title=title), code="""
+                                                    title=title, mark=mark), code="""
 const k = labels.indexOf(cb_obj.value);
 layers.forEach((rs, i) => rs.forEach((r) => { r.visible = i === k; }));
+mark.data = {x: [], y: []};  // the outlined cell was another facet's
 fig.title.text = title + ", " + cb_obj.value;
 """))
     fig.title.text = f"{title}, {labels[0]}"
