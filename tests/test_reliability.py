@@ -13,23 +13,11 @@ import time
 
 import pandas as pd
 import pytest
+from test_runner import TINY  # the tiny sweep of the run folder's tests (chunks of 1)
 
 from ensemble.cli import main
 from ensemble.study.store import load_run
 
-TINY = """
-name = "tiny"
-cases = ["rub", "coupled"]
-record = false
-chunk_size = 1
-[fixed]
-gap = 60e-6
-[axes]
-gamma = [{gammas}]
-[settings]
-transient_revs = {transient}
-record_revs = 8
-"""
 # Eight variants at gamma = 1 (about 0.3 s each): long enough to be caught mid-run.
 SLOW = ", ".join(["1.0", "1.05", "1.1", "1.15"])
 
