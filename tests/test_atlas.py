@@ -284,6 +284,7 @@ def test_a_multistart_cell_hover_gives_its_attractors_and_the_map_its_first_star
     (panel,) = map_panels(v.assign(kappa=[4.0, 4.0, 4.0, 4.0]), {"axes": {}}, "gamma",
                           "kappa", attractors=att)
     assert panel.cells["variant_id"].tolist() == [0, 2]  # start 0 of each cell
+    assert panel.cells["multistable"].tolist() == [True, False]  # dotted on the map
 
 
 def test_report_serve_serves_the_run_folder_on_loopback(tmp_path):

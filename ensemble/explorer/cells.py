@@ -131,7 +131,7 @@ class MapPanel:
     y: str
     xs: np.ndarray  # the sorted axis values of the whole map (SI)
     ys: np.ndarray
-    cells: pd.DataFrame  # computed cells: i, j, variant_id, code, contact, shaky
+    cells: pd.DataFrame  # i, j, variant_id, code, contact, shaky, multistable
     missing: pd.DataFrame  # grid points without a variant: i, j
     boundary: list  # rub boundary segments in cell coordinates
     hover: Hover
@@ -199,9 +199,12 @@ def _panel(v, hover, case, x, y, xs, ys, facet=None, value=None) -> MapPanel:  #
     j = pd.Index(ys).get_indexer(v[y])
     contact = (v["rub_contact"].fillna(False).astype(bool) if "rub_contact" in v
                else pd.Series(False, index=v.index))
+    n_att = hover.numbers.get("n_attractors")  # a multi-start run's cells
     cells = pd.DataFrame({"i": i, "j": j, "variant_id": v["variant_id"].to_numpy(np.int64),
                           "code": motion_codes(v["motion"]), "contact": contact.to_numpy(),
-                          "shaky": not_robust(v).to_numpy()})
+                          "shaky": not_robust(v).to_numpy(),
+                          "multistable": (n_att > 1) if n_att is not None
+                          else np.zeros(len(v), dtype=bool)})
     computed = cells[cells["code"] >= 0]
     known = np.zeros((len(ys), len(xs)), dtype=bool)
     known[computed["j"], computed["i"]] = True

@@ -277,6 +277,11 @@ def _draw_panel(fig, panel: MapPanel, source, mapper) -> list:
                             fill_color="#808080", fill_alpha=0.55, line_color=None,
                             hatch_pattern="x", hatch_color="black", hatch_alpha=0.7,
                             hatch_scale=6))
+    multi = c[c["multistable"]]
+    if len(multi):  # as the static multistability map: outlined and dotted
+        out.append(fig.rect("i", "j", 1, 1, source=ColumnDataSource(_columns(multi[["i", "j"]])),
+                            fill_alpha=0, line_color="black", line_width=1.2,
+                            hatch_pattern=".", hatch_color="black", hatch_scale=6))
     if panel.boundary:
         xs = [[a[0], b[0]] for a, b in panel.boundary]
         ys = [[a[1], b[1]] for a, b in panel.boundary]
@@ -304,12 +309,16 @@ def _legend(fig, panels: list[MapPanel]) -> None:
         (any(p.cells["shaky"].any() for p in panels), "label not robust",
          dict(fill_color="#808080", fill_alpha=0.55, hatch_pattern="x", hatch_color="black")),
         (any(len(p.missing) for p in panels), "not computed",
-         dict(fill_color=MISSING_COLOUR, hatch_pattern="x", hatch_color="#bbbbbb")))
+         dict(fill_color=MISSING_COLOUR, hatch_pattern="x", hatch_color="#bbbbbb")),
+        (any(p.cells["multistable"].any() for p in panels), "more than one attractor",
+         dict(fill_color="white", line_color="black", hatch_pattern=".",
+              hatch_color="black")))
     for shown, label, style in marks:
         if not shown:
             continue
         r = (fig.multi_line([nan], [nan], line_color="black", line_width=2.5) if style is None
-             else fig.scatter(nan, nan, marker="square", size=12, line_color=None, **style))
+             else fig.scatter(nan, nan, marker="square", size=12,
+                              **{"line_color": None, **style}))
         items.append(LegendItem(label=label, renderers=[r]))
     fig.add_layout(Legend(items=items, title="Motion", label_text_font_size="9pt",
                           click_policy="none"), "right")
