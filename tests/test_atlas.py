@@ -43,9 +43,8 @@ verify = true
 regime = { x = "gamma", y = "kappa", facet = "delta_1" }
 swept = "gamma"
 """
-# The largest time from opening the 100 000-cell page to its first hover answer. Measured
-# (benchmarks/atlas_page.py) at a few seconds on 2 cores; the bound leaves room for a slow
-# host and is no benchmark.
+# The largest time from opening the 100 000-cell page to its first hover answer: a loose
+# bound that leaves room for a slow host; the time itself is benchmarks/atlas_page.py's.
 LARGE_OPEN_AND_HOVER_S = 30.0
 
 
@@ -183,10 +182,7 @@ def test_inspect_reruns_a_variant_with_the_run_bits_and_the_panel_shows_it(atlas
 
 
 def _entry(out: Path, vid: int) -> dict:
-    import json
-
-    text = details.chunk_file(out, details.chunk_of(vid)).read_text()
-    return json.loads(text[text.index(",") + 1:text.rindex(")")])[str(vid)]
+    return details.read_chunk(out, details.chunk_of(vid))[str(vid)]
 
 
 def test_a_100000_cell_atlas_opens_and_answers_a_hover(tmp_path):

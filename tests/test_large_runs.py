@@ -170,7 +170,9 @@ def test_a_run_too_large_to_hold_gets_a_report_from_its_variants_table(tmp_path,
     for name in maps:  # the same regime maps as the whole run's report, byte for byte
         assert (big / "figures" / name).read_bytes() == (whole / "figures" / name).read_bytes()
     # its atlas: the same cells, the Poincare samples streamed a chunk at a time
-    a, b = (_atlas_entries(d / "atlas_data" / "c00000.js") for d in (whole, big))
+    from ensemble.explorer.details import read_chunk
+
+    a, b = (read_chunk(d, 0) for d in (whole, big))
     assert a.keys() == b.keys() == {str(i) for i in range(12)}
     assert all(a[i]["poincare"] == b[i]["poincare"] for i in a)
     small = report.report_tables(big)
@@ -182,10 +184,3 @@ def test_a_run_too_large_to_hold_gets_a_report_from_its_variants_table(tmp_path,
     assert "no report: it is drawn for at most 10 variants" in capsys.readouterr().out
     with pytest.raises(ValueError, match="12 variants; a report is drawn for at most 10"):
         main(["report", str(big)])
-
-
-def _atlas_entries(path) -> dict:
-    import json
-
-    text = path.read_text()
-    return json.loads(text[text.index(",") + 1:text.rindex(")")])

@@ -108,6 +108,12 @@ def write_chunk(out, k: int, entries: dict[int, dict]) -> Path:
     return path
 
 
+def read_chunk(out, k: int) -> dict:
+    """The entries of detail file k, by variant_id (as text, as the page keys them)."""
+    text = chunk_file(out, k).read_text()
+    return json.loads(text[text.index(",") + 1:text.rindex(")")])
+
+
 def inspected(out) -> dict[int, Path]:
     """The variants re-run by ``rotor-ensemble inspect``: variant_id -> their folder."""
     root = Path(out) / INSPECT_DIR

@@ -252,36 +252,50 @@ def _colour_mapper():
                              high=len(order) - 0.5, low_color=MISSING_COLOUR)
 
 
+# The marks drawn over a map's cells, as the static maps draw them (ensemble.figures.regime,
+# .basins): cell column (None: the grid points without a label) and glyph style; and what
+# a legend swatch adds so that a mark over no cell colour still shows.
+MARKS = {
+    "not computed": (None, dict(fill_color=MISSING_COLOUR, line_color=None,
+                                hatch_pattern="x", hatch_color="#bbbbbb")),
+    "rotor touches the stop": ("contact", dict(fill_alpha=0, line_color=None,
+                                               hatch_pattern="/", hatch_color="white",
+                                               hatch_alpha=0.55)),
+    "label not robust": ("shaky", dict(fill_color="#808080", fill_alpha=0.55,
+                                       line_color=None, hatch_pattern="x",
+                                       hatch_color="black", hatch_alpha=0.7)),
+    "more than one attractor": ("multistable", dict(fill_alpha=0, line_color="black",
+                                                    line_width=1.2, hatch_pattern=".",
+                                                    hatch_color="black")),
+}
+LEGEND_ORDER = ("rotor touches the stop", "rub boundary", "label not robust", "not computed",
+                "more than one attractor")
+SWATCH = {"rotor touches the stop": dict(fill_color="#737373", fill_alpha=1.0),
+          "more than one attractor": dict(fill_color="white", fill_alpha=1.0)}
+
+
+def _marked(panel: MapPanel, column: str | None) -> pd.DataFrame:
+    """The (i, j) cells of ``panel`` that carry a mark (``MARKS``): the computed cells
+    where ``column`` is true, or the grid points without a label."""
+    if column is None:
+        return panel.missing
+    c = panel.cells
+    return c.loc[c[column] & (c["code"] >= 0), ["i", "j"]]
+
+
 def _draw_panel(fig, panel: MapPanel, source, mapper) -> list:
     """Cells, marks and rub boundary of one panel; returns its renderers (the cells'
     first)."""
     from bokeh.models import ColumnDataSource
     from bokeh.transform import transform
 
-    c = panel.cells
-    cells = fig.rect("x", "y", 1, 1, source=source, fill_color=transform("code", mapper),
-                     line_color=None)
-    out = [cells]
-    if len(panel.missing):
-        out.append(fig.rect("i", "j", 1, 1, source=ColumnDataSource(_columns(panel.missing)),
-                            fill_color=MISSING_COLOUR, line_color=None, hatch_pattern="x",
-                            hatch_color="#bbbbbb", hatch_scale=6))
-    touch = c[c["contact"] & (c["code"] >= 0)]
-    if len(touch):
-        out.append(fig.rect("i", "j", 1, 1, source=ColumnDataSource(_columns(touch[["i", "j"]])),
-                            fill_alpha=0, line_color=None, hatch_pattern="/",
-                            hatch_color="white", hatch_alpha=0.55, hatch_scale=6))
-    shaky = c[c["shaky"] & (c["code"] >= 0)]
-    if len(shaky):
-        out.append(fig.rect("i", "j", 1, 1, source=ColumnDataSource(_columns(shaky[["i", "j"]])),
-                            fill_color="#808080", fill_alpha=0.55, line_color=None,
-                            hatch_pattern="x", hatch_color="black", hatch_alpha=0.7,
-                            hatch_scale=6))
-    multi = c[c["multistable"]]
-    if len(multi):  # as the static multistability map: outlined and dotted
-        out.append(fig.rect("i", "j", 1, 1, source=ColumnDataSource(_columns(multi[["i", "j"]])),
-                            fill_alpha=0, line_color="black", line_width=1.2,
-                            hatch_pattern=".", hatch_color="black", hatch_scale=6))
+    out = [fig.rect("x", "y", 1, 1, source=source, fill_color=transform("code", mapper),
+                    line_color=None)]
+    for column, style in MARKS.values():
+        cells = _marked(panel, column)
+        if len(cells):
+            out.append(fig.rect("i", "j", 1, 1, source=ColumnDataSource(_columns(cells)),
+                                hatch_scale=6, **style))
     if panel.boundary:
         xs = [[a[0], b[0]] for a, b in panel.boundary]
         ys = [[a[1], b[1]] for a, b in panel.boundary]
@@ -302,24 +316,17 @@ def _legend(fig, panels: list[MapPanel]) -> None:
     items = [LegendItem(label=_legend_label(order[k]), renderers=[fig.scatter(
         nan, nan, marker="square", size=12, fill_color=MOTION_COLOURS[order[k]],
         line_color=None)]) for k in sorted(present)]
-    marks = (
-        (any(p.cells["contact"].any() for p in panels), "rotor touches the stop",
-         dict(fill_color="#737373", hatch_pattern="/", hatch_color="white")),
-        (any(bool(p.boundary) for p in panels), "rub boundary", None),
-        (any(p.cells["shaky"].any() for p in panels), "label not robust",
-         dict(fill_color="#808080", fill_alpha=0.55, hatch_pattern="x", hatch_color="black")),
-        (any(len(p.missing) for p in panels), "not computed",
-         dict(fill_color=MISSING_COLOUR, hatch_pattern="x", hatch_color="#bbbbbb")),
-        (any(p.cells["multistable"].any() for p in panels), "more than one attractor",
-         dict(fill_color="white", line_color="black", hatch_pattern=".",
-              hatch_color="black")))
-    for shown, label, style in marks:
-        if not shown:
+    for label in LEGEND_ORDER:
+        if label == "rub boundary":
+            if any(p.boundary for p in panels):
+                items.append(LegendItem(label=label, renderers=[fig.multi_line(
+                    [nan], [nan], line_color="black", line_width=2.5)]))
             continue
-        r = (fig.multi_line([nan], [nan], line_color="black", line_width=2.5) if style is None
-             else fig.scatter(nan, nan, marker="square", size=12,
-                              **{"line_color": None, **style}))
-        items.append(LegendItem(label=label, renderers=[r]))
+        column, style = MARKS[label]
+        if any(len(_marked(p, column)) for p in panels):
+            swatch = fig.scatter(nan, nan, marker="square", size=12,
+                                 **{**style, **SWATCH.get(label, {})})
+            items.append(LegendItem(label=label, renderers=[swatch]))
     fig.add_layout(Legend(items=items, title="Motion", label_text_font_size="9pt",
                           click_policy="none"), "right")
 
@@ -327,8 +334,8 @@ def _legend(fig, panels: list[MapPanel]) -> None:
 def _map_tab(panels: list[MapPanel], detail: _Detail, ctx: dict):
     """A case's regime map; with a facet axis, one layer per facet value, a selector and
     small multiples that pick it."""
-    from bokeh.layouts import column, row
-    from bokeh.models import CustomJS, HoverTool, Select, TabPanel, TapTool
+    from bokeh.layouts import column, gridplot, row
+    from bokeh.models import ColumnDataSource, CustomJS, HoverTool, Select, TabPanel, TapTool
     from bokeh.plotting import figure
 
     first = panels[0]
@@ -376,16 +383,12 @@ fig.title.text = title + ", " + cb_obj.value;
         t.axis.visible = False
         t.grid.visible = False
         t.title.text_font_size = "8pt"
-        from bokeh.models import ColumnDataSource
-
         c = panel.cells
         t.rect("i", "j", 1, 1, source=ColumnDataSource(_columns(c[["i", "j", "code"]])),
                fill_color={"field": "code", "transform": mapper}, line_color=None)
         t.add_tools(TapTool(behavior="inspect", callback=CustomJS(
             args=dict(select=select, value=label), code="select.value = value;")))
         thumbs.append(t)
-    from bokeh.layouts import gridplot
-
     per_row = max(1, MAP_SIZE[0] // THUMB_SIZE[0])
     small = gridplot([thumbs[i:i + per_row] for i in range(0, len(thumbs), per_row)],
                      toolbar_location=None)
@@ -498,10 +501,7 @@ def atlas(run_dir, inline: bool | None = None, base: str | None = None):
     if inline:  # one model holds them, however many callbacks refer to it
         from bokeh.models import Div
 
-        entries = {}
-        for k in ks:
-            text = details.chunk_file(out, k).read_text()
-            entries[k] = json.loads(text[text.index(",") + 1:text.rindex(")")])
+        entries = {k: details.read_chunk(out, k) for k in ks}
         ctx["store"] = Div(text=json.dumps(entries), visible=False)
     return build(tables, ctx, _attractors(out))
 

@@ -160,13 +160,6 @@ class RunLock:
             pass
         os.close(fd)
 
-    def __enter__(self) -> RunLock:
-        self.acquire()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.release()
-
 
 def _lock_held(out) -> bool:
     """A live process holds run folder ``out`` (its ``flock``)."""
@@ -288,8 +281,8 @@ class RunDir:
                 problems.append(f"{name} table missing")
             elif file_sha256(path) != want.get("sha256"):
                 problems.append(f"{name} table: checksum differs")
-            elif _rows(path) != want.get("rows"):
-                problems.append(f"{name} table: {_rows(path)} rows, manifest {want.get('rows')}")
+            elif (n := _rows(path)) != want.get("rows"):
+                problems.append(f"{name} table: {n} rows, manifest {want.get('rows')}")
         return problems
 
     def _legacy_readable(self, index: int, h: str) -> bool:
