@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 
 from ..engine.verify import not_robust
-from ..figures.regime import boundary_segments, category_order, motion_category
+from ..figures.regime import boundary_segments, category_codes
 from ..figures.waveforms import SWEEP_AXES, SWEEP_SHORT, case_name, sweep_factor
 
 # The indicators of the whole-state label (``ensemble.study.tables.INDICATORS``), in the
@@ -179,14 +179,9 @@ def map_panels(v: pd.DataFrame, meta: dict, x: str, y: str, facet: str | None = 
 
 
 def motion_codes(motion: pd.Series) -> np.ndarray:
-    """Index of each motion's colour category in ``category_order()``; -1 where missing."""
-    order = category_order()
-
-    def code(m) -> int:
-        c = motion_category(m)
-        return -1 if c is None else order.index(c)
-
-    return np.array([code(m) for m in motion], dtype=np.int32)
+    """Index of each motion's colour category in ``category_order()``; -1 where missing
+    (``ensemble.figures.regime.category_codes``, as the static maps colour it)."""
+    return category_codes(motion).astype(np.int32)
 
 
 def _panel(v, hover, case, x, y, xs, ys, facet=None, value=None) -> MapPanel:  # noqa: PLR0913

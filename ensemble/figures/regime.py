@@ -62,6 +62,19 @@ def category_order(group_high: bool = True) -> list[str]:
             + ["quasi-periodic", "chaotic", "transient", "diverged", "other"])
 
 
+def category_codes(motions, group_high: bool = True) -> np.ndarray:
+    """Index of each motion's category in ``category_order(group_high)``; -1 where the
+    label is missing. (A category per distinct motion, not per row: a million-cell atlas
+    has a few dozen.)"""
+    order = category_order(group_high)
+    motions = pd.Series(motions).astype(object)
+    distinct = pd.unique(motions)
+    per_motion = pd.Series([-1 if (c := motion_category(m, group_high)) is None
+                            else order.index(c) for m in distinct],
+                           index=pd.Index(distinct, dtype=object))
+    return motions.map(per_motion).to_numpy(dtype=int)
+
+
 DENSE = 15  # cells a side above which the cells carry no text and no white edges
 TICK_EVERY_CELL = 200  # cells a side up to which every cell has a tick mark
 
@@ -96,14 +109,9 @@ def _grid(variants, x, y, case, motion_col, group_high, contact_col, robust_col)
     xs, ys = np.sort(v[x].unique()), np.sort(v[y].unique())
     ix, iy = pd.Index(xs).get_indexer(v[x]), pd.Index(ys).get_indexer(v[y])
     order = category_order(group_high)
-    # (a category per distinct motion, not per row: a million-cell atlas has a few dozen)
-    motions = v[motion_col].astype(object)
-    distinct = pd.unique(motions)
-    cats = [motion_category(m, group_high) for m in distinct]
-    per_motion = pd.Series([order.index(c) if c is not None else -1 for c in cats],
-                           index=pd.Index(distinct, dtype=object))
+    codes = category_codes(v[motion_col], group_high)
     code = np.full((len(ys), len(xs)), -1)
-    code[iy, ix] = motions.map(per_motion).to_numpy(dtype=int)
+    code[iy, ix] = codes
     labels = np.full(code.shape, "", dtype=object)
     labels[iy, ix] = v[motion_col].to_numpy()
 
@@ -115,8 +123,9 @@ def _grid(variants, x, y, case, motion_col, group_high, contact_col, robust_col)
 
     shaky = np.zeros_like(code, dtype=bool)
     shaky[iy, ix] = not_robust(v, robust_col).to_numpy()
+    present = set(codes[codes >= 0].tolist())
     return _Grid(xs, ys, code, mask(contact_col, False), shaky, labels, order,
-                 [c for c in order if c in cats])
+                 [c for k, c in enumerate(order) if k in present])
 
 
 def regime_map(variants: pd.DataFrame, x: str = "gamma", y: str = "kappa",  # noqa: PLR0913
