@@ -41,7 +41,7 @@ from ..engine.integration import IntegrationSettings
 from ..model.rotor_file import load_rotor
 from ..model.rotor_keys import dumps, rotor_table, with_values
 from ..study.design import Design, Range
-from ..study.export import write_parquet
+from ..study.export import _atomic, write_parquet
 from ..study.grid import TableGrid
 from ..study.sweep import Sweep
 from .candidates import Check, check, resolve
@@ -149,10 +149,9 @@ class Calibrator:
                            else None], default=_plain)
 
     def _write_checks(self) -> None:
-        tmp = self._checks_file.with_name(f".{self._checks_file.name}.tmp")
-        tmp.write_text(json.dumps({"checked": self._checked_by(), "rotor": self.base,
-                                   "checks": self._checks}, default=_plain))
-        tmp.replace(self._checks_file)
+        text = json.dumps({"checked": self._checked_by(), "rotor": self.base,
+                           "checks": self._checks}, default=_plain)
+        _atomic(self._checks_file, lambda tmp: tmp.write_text(text))
 
     def say(self, text: str) -> None:
         if self.progress:
