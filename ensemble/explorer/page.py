@@ -420,7 +420,9 @@ def _bifurcation_tab(panel: BifurcationPanel, detail: _Detail, ctx: dict):
                     color=transform("code", _colour_mapper()))
     tips, formatters = _tooltips(panel.hover)
     gap = "p_gap" if "p_gap" in data else None
-    fig.add_tools(HoverTool(renderers=[r], tooltips=tips, formatters=formatters))
+    # one tooltip: the samples of a chaotic variant lie closer than a marker, and all of
+    # them would stack their (same) tooltip
+    fig.add_tools(HoverTool(renderers=[r], tooltips=tips, formatters=formatters, limit=1))
     detail.tap(fig, [r], panel.hover, ctx, gap, glyph="circle")
     return TabPanel(child=fig, title=f"{panel.case} {panel.dof}")  # (short: a tab a DOF)
 
