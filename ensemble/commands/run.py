@@ -106,7 +106,9 @@ def _run_sweeps(args: argparse.Namespace, sweeps: list, out: Path, reports) -> l
         if args.chunk_size:
             sw.chunk_size = args.chunk_size
         target = out / sw.name if len(sweeps) > 1 else out
-        print(f"{sw.name}: {sw.title} ({len(sw):,} variants) -> {target}")
+        size = (f"{len(sw):,} coarse variants, refined to {sw.refine.levels} levels"
+                if sw.refine else f"{len(sw):,} variants")
+        print(f"{sw.name}: {sw.title} ({size}) -> {target}")
         if sw.continue_axis:
             from ..study.continuation import JUMPS_FILE, print_jumps, run_continuation
 

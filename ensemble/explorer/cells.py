@@ -109,6 +109,10 @@ def hover_values(v: pd.DataFrame, meta: dict, attractors: pd.DataFrame | None = 
         h.text("verification", "note", v["robust_note"].fillna(""))
     if "decided_by" in v:
         h.text("decided by", "decided", v["decided_by"].fillna(""))
+    if "computed" in v:  # an adaptive map's cell (ensemble.study.refine.finest_map)
+        source = ("filled from variant " + v["variant_id"].astype(str) + " (level "
+                  + v["level"].astype(int).astype(str) + ")")
+        h.text("cell", "cell", source.where(~v["computed"].astype(bool), "computed"))
     for label, col in INDICATORS:
         if col in v:
             h.number(label, col, v[col])

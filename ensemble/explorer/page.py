@@ -23,6 +23,7 @@ import pandas as pd
 from ..figures.regime import MISSING_COLOUR, MOTION_COLOURS, _legend_label, category_order
 from ..figures.waveforms import CASE_NAMES
 from ..model.channels import Channels
+from ..study.refine import map_rows
 from . import details
 from .cells import (
     BifurcationPanel,
@@ -456,7 +457,7 @@ def build(tables, ctx: dict, attractors: pd.DataFrame | None = None):
     reg = cfg.get("regime")
     if reg and {reg["x"], reg["y"]} <= set(v.columns):
         facet = reg.get("facet") if reg.get("facet") in v else None
-        panels = map_panels(v, meta, reg["x"], reg["y"], facet, attractors)
+        panels = map_panels(map_rows(v, meta), meta, reg["x"], reg["y"], facet, attractors)
         for case in dict.fromkeys(p.case for p in panels):
             tabs.append(_map_tab([p for p in panels if p.case == case], detail, ctx))
     sweep = cfg["swept"]

@@ -28,6 +28,7 @@ from .regime import (
     _ticks,
     category_order,
     motion_category,
+    refined_patch,
 )
 from .style import RC, new_figure
 from .waveforms import SWEEP_SHORT, case_name, sweep_factor, sweep_label
@@ -80,6 +81,7 @@ def regime_facets(variants: pd.DataFrame, x: str, y: str, facet: str,  # noqa: P
             marks |= {"touch"} if g.contact.any() else set()
             marks |= {"shaky"} if (g.shaky & known).any() else set()
             marks |= {"missing"} if (~known).any() else set()
+            marks |= {"finest"} if g.finest.any() else set()
         for k, ax in enumerate(axes.flat):
             ax.set_visible(k < len(values))
             if k % ncols:  # inner panels: the left column carries the y labels
@@ -120,6 +122,8 @@ def _legend(present: set, marks: set, contact_mark) -> list:
     if "missing" in marks:
         handles.append(Patch(facecolor=MISSING_COLOUR, edgecolor="#bbbbbb", hatch="xx",
                              label="not computed"))
+    if "finest" in marks:
+        handles.append(refined_patch())
     return handles
 
 

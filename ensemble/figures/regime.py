@@ -16,7 +16,8 @@ rotor touches the stop (``rub_contact``) can be hatched, and the rub boundary (e
 touching and free cells) is drawn as a thick line. Cells whose label is not robust
 (``label_robust`` false: a copy at half the step or from a nudged start got another label,
 ``ensemble.engine.verify``) are greyed and cross-hatched in black, so that a reader sees which cells
-of the map are claims and which are not.
+of the map are claims and which are not. An adaptive map (``ensemble.study.refine``) outlines
+the cells computed at its finest level: a reader sees where it was refined.
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ MOTION_COLOURS = {"P1": "#1f77b4", "P2": "#2ca02c", "P3": "#ff7f0e", "P4": "#946
                   "quasi-periodic": "#17becf", "chaotic": "#d62728", "transient": "#b0b0b0",
                   "diverged": "#000000", "other": "#f0e442"}
 MISSING_COLOUR = "#eeeeee"
+REFINED_STYLE = {"edgecolor": (0, 0, 0, 0.45), "linewidth": 0.3}  # finest-level outlines
 
 
 def motion_category(motion, group_high: bool = True) -> str | None:
@@ -96,6 +98,7 @@ class _Grid:
     labels: np.ndarray  # the motion label of each cell ('' missing)
     order: list[str]
     present: list[str]
+    finest: np.ndarray  # an adaptive map's cells computed at its finest level
 
 
 def _grid(variants, x, y, case, motion_col, group_high, contact_col, robust_col) -> _Grid:
@@ -125,7 +128,7 @@ def _grid(variants, x, y, case, motion_col, group_high, contact_col, robust_col)
     shaky[iy, ix] = not_robust(v, robust_col).to_numpy()
     present = set(codes[codes >= 0].tolist())
     return _Grid(xs, ys, code, mask(contact_col, False), shaky, labels, order,
-                 [c for k, c in enumerate(order) if k in present])
+                 [c for k, c in enumerate(order) if k in present], mask("finest", False))
 
 
 def regime_map(variants: pd.DataFrame, x: str = "gamma", y: str = "kappa",  # noqa: PLR0913
@@ -208,6 +211,11 @@ def _marks(ax, g: _Grid, contact_mark, boundary: bool) -> None:
              edgecolor=(0, 0, 0, 0.7), hatch="xxx")
     if boundary:
         _boundary(ax, g.contact, g.code >= 0)
+    j, i = np.nonzero(g.finest)
+    if len(j):  # an adaptive map: where it was refined to the finest level
+        ax.add_collection(PatchCollection(
+            [Rectangle((a - 0.5, b - 0.5), 1, 1) for b, a in zip(j, i, strict=True)],
+            facecolor="none", **REFINED_STYLE), autolim=False)
 
 
 def _cell_text(ax, g: _Grid, contact_mark) -> None:
@@ -259,10 +267,18 @@ def _legends(ax, g: _Grid, contact_mark, boundary: bool) -> None:
     if (~known).any():
         extra.append(Patch(facecolor=MISSING_COLOUR, edgecolor="#bbbbbb", hatch="xx",
                            label="not computed"))
+    if g.finest.any():
+        extra.append(refined_patch())
     if extra:
         ax.add_artist(leg)
         ax.legend(handles=extra, loc="lower left", bbox_to_anchor=(1.02, 0.0),
                   borderaxespad=0, frameon=False)
+
+
+def refined_patch() -> Patch:
+    """The legend entry of an adaptive map's finest-level outlines."""
+    return Patch(facecolor="white", edgecolor=REFINED_STYLE["edgecolor"], linewidth=0.6,
+                 label="computed at the\nfinest level\n(others filled)")
 
 
 def _legend_label(category: str) -> str:

@@ -177,10 +177,12 @@ def _run_figures(out: Path, tables: Tables, cfg: dict, cases: list[str], add) ->
     """The figures of the run as a whole: regime maps (or a multi-start run's multistable
     cells and basins), a continuation's hysteresis, a sampled design's sensitivity. Of the
     variants table alone (a run too large to hold): the regime maps only."""
+    from ..study.refine import map_rows
+
     meta = tables.meta
     whole = not meta.get("variants_only")
     if (meta.get("starts") or 1) == 1:
-        _regimes(tables.variants, cfg.get("regime"), cases, add)
+        _regimes(map_rows(tables.variants, meta), cfg.get("regime"), cases, add)
     elif whole:
         _multistart(out, tables, cfg, cases, add)
     if whole and meta.get("continue_axis"):
@@ -204,7 +206,13 @@ def _regimes(v, reg: dict | None, cases: list[str], add) -> None:
                 f"Regime map: {waveforms.case_name(case)}",
                 "Motion type over the two swept axes; hatched cells touch the stop; grey "
                 "cross-hatched cells have a label that is not robust (another label at half "
-                "the step or from a nudged start).")
+                "the step or from a nudged start)." + _REFINED_NOTE * ("finest" in v))
+
+_REFINED_NOTE = (" An adaptive map: each cell is filled from the smallest computed cell "
+                 "that covers it; thin outlines mark the cells computed at the finest level "
+                 "(where the watched labels change). A region smaller than the coarse "
+                 "spacing can be missed.")
+
 
 def _multistart(out: Path, tables: Tables, cfg: dict, cases: list[str], add) -> None:
     """Multistable cells on the regime map, and the basins of the most evenly split cells."""
@@ -263,7 +271,8 @@ def _facets(v, reg: dict, cases: list[str], add) -> None:
         add(facets.regime_facets(v, x, y, facet, case=case),
             f"regime_{case}_{x}_{y}_by_{facet}.png", f"Regime maps by {facet}: {name}",
             f"Motion type over {x} and {y}, one panel per value of {facet} (same axes and "
-            "colours); hatched cells touch the stop, the thick line is the rub boundary.")
+            "colours); hatched cells touch the stop, the thick line is the rub boundary."
+            + _REFINED_NOTE * ("finest" in v))
         add(facets.regime_shares(v, facet, case=case), f"regime_shares_{case}_{facet}.png",
             f"Regime shares against {facet}: {name}",
             f"Share of the {x}-{y} cells in each motion type for each {facet}; line: share "

@@ -38,8 +38,20 @@ from ..engine.integration import IntegrationSettings
 from ..engine.verify import COPIES, not_robust
 from ..model.modal import modes
 from ..model.rotor_file import load_rotor, parse_rotor
+from .export import write_parquet
+from .grid import TableGrid
 from .plan import IN_MEMORY_VARIANTS, PLAN_SAMPLE, PLAN_SCALED, WAVE_VARIANTS, plan, variant_work
-from .store import RunDir, RunLock, chunk_hash, load_run
+from .refine import (
+    ATLAS_FILE,
+    Lattice,
+    RefineError,
+    cell_columns,
+    finest_grid,
+    finest_map,
+    lattice_meta,
+    refine,
+)
+from .store import RunDir, RunLock, chunk_hash, load_run, run_rows
 from .sweep import Sweep
 from .tables import Tables, analyse
 
@@ -265,31 +277,47 @@ def _run_tasks(tasks: Iterable[Task], submit, first_done, limit: int, on_part) -
 class Chunks:
     """The sweep's chunks, made as they come (``ensemble.study.grid``): prepared rows and
     hash of each, the keys of all seen so far, and the pending ones in waves of about
-    ``WAVE_VARIANTS`` variants with their planned work."""
+    ``WAVE_VARIANTS`` variants with their planned work. ``grid``: the rows (default: the
+    sweep's), numbered in the run folder from ``offset`` (a refinement's waves follow one
+    another there, ``ensemble.study.refine``)."""
 
-    def __init__(self, sweep: Sweep, ens: Ensemble, settings: dict, run: RunDir):
+    def __init__(self, sweep: Sweep, ens: Ensemble, settings: dict, run: RunDir,  # noqa: PLR0913
+                 grid=None, offset: int = 0):
         self.sweep, self.ens, self.settings, self.run = sweep, ens, settings, run
-        self.n = -(-len(sweep.grid) // sweep.chunk_size)
+        self.grid = sweep.grid if grid is None else grid
+        self.offset = offset
+        self.n = -(-len(self.grid) // sweep.chunk_size)
         self.keys: list[tuple[int, str]] = []
-        self.ran: list[int] = []  # chunks run now
+        self.ran: list[int] = []  # chunks run now (their index in the run folder)
         self._finished: dict[int, str] = {}  # hashes of the chunks found written
+        self._checked = False
 
     def chunk(self, i: int) -> tuple[str, pd.DataFrame]:
-        """Hash and prepared rows of chunk i."""
-        size = self.sweep.chunk_size
-        rows = self.ens.prepare(self.sweep.grid.rows(i * size, (i + 1) * size))
+        """Hash and prepared rows of chunk i (its index in the run folder)."""
+        size, k = self.sweep.chunk_size, i - self.offset
+        rows = self.ens.prepare(self.grid.rows(k * size, (k + 1) * size))
         return chunk_hash(rows, self.settings, self.ens.model.spec.text), rows
 
     def finished(self) -> list[int]:
         """The chunks already written for this sweep as it is now (their hash matches);
-        iterating then skips them without making their rows again."""
+        iterating then skips them without making their rows again. Checked once."""
+        if self._checked:
+            return sorted(self._finished)
+        self._checked = True
         for i in sorted(self.run.finished()):
-            if i < self.n and self.run.done(i, h := self.chunk(i)[0]):
+            if self.offset <= i < self.offset + self.n and self.run.done(
+                    i, h := self.chunk(i)[0]):
                 self._finished[i] = h
         return sorted(self._finished)
 
+    def done_variants(self) -> int:
+        """Variants in the chunks found written."""
+        size = self.sweep.chunk_size
+        return sum(min(size, len(self.grid) - (i - self.offset) * size)
+                   for i in self._finished)
+
     def __iter__(self) -> Iterator[tuple[int, str, pd.DataFrame]]:
-        for i in range(self.n):
+        for i in range(self.offset, self.offset + self.n):
             if i in self._finished:
                 self.keys.append((i, self._finished[i]))
                 continue
@@ -346,77 +374,187 @@ def _run_sweep(sweep: Sweep, out, dask, progress, threads, workers,  # noqa: PLR
     # anything runs (ensemble.study.grid.VariantGrid.probe).
     variant_work(ens, ens.prepare(grid.probe()))
     settings = dataclasses.asdict(sweep.settings)
-    rotor_text = ens.model.spec.text
-    _WORKER_ENGINES[_key(rotor_text, settings, threads)] = ens
+    _WORKER_ENGINES[_key(ens.model.spec.text, settings, threads)] = ens
     run = RunDir(out)
+    if sweep.refine is not None:
+        return _run_refined(sweep, ens, run, lock, t0, (dask, workers, threads), progress)
     chunks = Chunks(sweep, ens, settings, run)
-    finished = chunks.finished()
-    done_variants = sum(min(sweep.chunk_size, len(grid) - i * sweep.chunk_size)
-                        for i in finished)
     sample = ens.prepare(grid.take(grid.sample_index(
         PLAN_SAMPLE if len(grid) <= PLAN_SAMPLE else PLAN_SCALED)))
-    cost = plan(ens, sample, sweep.chunk_size, chunks.n - len(finished), out,  # refuses
-                variants=len(grid))  # what cannot fit
+    cost = plan(ens, sample, sweep.chunk_size, chunks.n - len(chunks.finished()), out,
+                variants=len(grid))  # refuses what cannot fit
     lock.acquire()
     run.prepare(sweep.text)
-    cores = os.cpu_count() or 1
-    n_workers = max(1, min(workers or cores, cores))
-    client = cluster = worker_threads = None
-    if dask:
-        client, cluster, worker_threads = _client(dask)
-        n_workers = max(1, sum(client.nthreads().values()))  # the cluster's task slots
-    waves = chunks.waves()
-    first = next(waves, ([], []))
-    tasks = split_tasks(*first, n_workers) if (dask or n_workers > 1) else []
-    parallel = bool(dask) or len(tasks) > 1 or (
-        n_workers > 1 and chunks.n - len(finished) > len(first[0]))
-    if progress:
-        how = (f"on the Dask cluster ({n_workers} slots)" if dask else
-               f"{n_workers} worker processes" if parallel else "this process")
-        print(f"  {cost.describe()}; {how}", flush=True)
-    bar = Progress(cost.variant_steps, cost.variant_steps * done_variants / len(grid),
-                   len(grid), done_variants, progress, sweep.name)
-    job = (rotor_text, settings)
-    try:
+    with Workers(dask, workers, threads) as pool:
+        pool.run(chunks, run, lambda tab, i: _with_sweep(tab, sweep), progress,
+                 cost.describe(), cost.variant_steps)
+    return _finish(sweep, run, chunks, settings, t0)
+
+
+class Workers:
+    """Who runs a sweep's tasks: this process, worker processes on this machine (default:
+    one per core), or a Dask cluster's workers (``dask``: an address or ``"local:N"``),
+    opened for the block."""
+
+    def __init__(self, dask: str | None, workers: int | None, threads: int | None):
+        self.dask, self.threads = dask, threads
+        self.cores = os.cpu_count() or 1
+        self.n = max(1, min(workers or self.cores, self.cores))
+        self.client = self.cluster = self.worker_threads = None
+
+    def __enter__(self) -> Workers:
+        if self.dask:
+            self.client, self.cluster, self.worker_threads = _client(self.dask)
+            self.n = max(1, sum(self.client.nthreads().values()))  # the cluster's slots
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.client is not None:
+            self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+    # Many arguments on purpose: what runs, where it is written, and what is shown.
+    def run(self, chunks: Chunks, run: RunDir, decorate, progress: bool,  # noqa: PLR0913
+            plan_line: str, planned_steps: float, name: str | None = None) -> None:
+        """Run the pending chunks of ``chunks`` and write each (``decorate(tables,
+        index)`` first) as its last task is back; a single small chunk runs here."""
+        sweep, ens = chunks.sweep, chunks.ens
+        job = (ens.model.spec.text, chunks.settings)
+        n_grid, done = len(chunks.grid), chunks.done_variants()
+        pending = chunks.n - len(chunks.finished())
+        waves = chunks.waves()
+        first = next(waves, ([], []))
+        tasks = split_tasks(*first, self.n) if (self.dask or self.n > 1) else []
+        parallel = bool(self.dask) or len(tasks) > 1 or (self.n > 1 and pending > len(first[0]))
+        if progress:
+            how = (f"on the Dask cluster ({self.n} slots)" if self.dask else
+                   f"{self.n} worker processes" if parallel else "this process")
+            print(f"  {plan_line}; {how}", flush=True)
+        bar = Progress(planned_steps, planned_steps * done / max(n_grid, 1), n_grid, done,
+                       progress, name or sweep.name)
         if parallel:
-            more = (t for wave in waves for t in split_tasks(*wave, n_workers))
-            _run_parallel(job, run, sweep, itertools.chain(tasks, more), bar, client,
-                          worker_threads if dask else (threads or max(1, cores // n_workers)),
-                          n_workers, bool(dask))
+            more = (t for wave in waves for t in split_tasks(*wave, self.n))
+            threads = (self.worker_threads if self.dask
+                       else (self.threads or max(1, self.cores // self.n)))
+            _run_parallel(job, run, decorate, itertools.chain(tasks, more), bar, self.client,
+                          threads, self.n, bool(self.dask))
         else:
             for wave, works in itertools.chain([first], waves):
                 for (i, h, rows), work in zip(wave, works, strict=True):
                     tick = _ticker(bar, float(work.sum()), len(rows))
-                    tab = run_chunk(rotor_text, settings, rows, threads, progress=tick)
-                    run.write_chunk(i, h, _with_sweep(tab, sweep))
+                    tab = run_chunk(*job, rows, self.threads, progress=tick)
+                    run.write_chunk(i, h, decorate(tab, i))
                     tick(1, 1)
-    finally:
-        if client is not None:
-            client.close()
-        if cluster is not None:
-            cluster.close()
-    bar.close()
-    return _finish(sweep, run, chunks, settings, t0)
+        bar.close()
+
+
+def _run_refined(sweep: Sweep, ens: Ensemble, run: RunDir, lock: RunLock,  # noqa: PLR0913
+                 t0: float, how: tuple, progress: bool) -> tuple[Tables | None, dict]:
+    """A sweep with ``[refine]`` (``ensemble.study.refine``): the coarse grid, then wave
+    after wave the nodes where the watched labels change. Each wave's rows are cut into
+    chunks numbered on from the last wave's and run as any sweep's, so a stopped
+    refinement resumes at its first unfinished wave (the waves before it are derived
+    again from their written chunks, which are not run twice)."""
+    ref = sweep.refine
+    lattice = Lattice(sweep.grid, ref)
+    fine = finest_grid(sweep.grid, ref)
+    most = min(lattice.n, ref.budget or lattice.n)
+    settings = dataclasses.asdict(sweep.settings)
+    bound = plan(ens, _plan_sample(ens, fine), sweep.chunk_size, 1, run.out, variants=most)
+    lock.acquire()
+    run.prepare(sweep.text)
+    if progress:
+        print(f"  refined on {', '.join(ref.axes)} to {ref.levels} levels: at most "
+              f"{most:,} of the {lattice.n:,} finest nodes, planned "
+              f"{bound.variant_steps:.3g} variant-steps at most", flush=True)
+    keys: list[tuple[int, str]] = []
+    ran: list[np.ndarray] = []  # the nodes of the chunks run now
+    n_ran = 0
+    offset = 0
+    wanted = ["variant_id", "motion", "label_robust", *ref.watched]
+
+    def evaluate(nodes: np.ndarray, wave: int) -> pd.DataFrame:
+        nonlocal offset, n_ran
+        grid = TableGrid(fine.take(nodes))
+        chunks = Chunks(sweep, ens, settings, run, grid=grid, offset=offset)
+        cost = plan(ens, _plan_sample(ens, grid), sweep.chunk_size,
+                    chunks.n - len(chunks.finished()), run.out, variants=len(grid))
+
+        def decorate(tab: Tables, _i: int) -> Tables:
+            tab = _with_sweep(tab, sweep)
+            cells = cell_columns(lattice, tab.variants["variant_id"].to_numpy(np.int64))
+            tab.variants = tab.variants.assign(wave=wave, **cells)
+            return tab
+
+        pool.run(chunks, run, decorate, progress, f"wave {wave}: {cost.describe()}",
+                 cost.variant_steps, name=f"{sweep.name} wave {wave}")
+        keys.extend(chunks.keys)
+        size = sweep.chunk_size
+        ran.extend(nodes[(i - offset) * size:(i - offset + 1) * size] for i in chunks.ran)
+        n_ran += len(chunks.ran)
+        offset += chunks.n
+        got = pd.concat([run.read_variants(i, h, wanted) for i, h in chunks.keys],
+                        ignore_index=True)
+        missing = [c for c in ref.watched if c not in got]
+        if missing:
+            raise RefineError(f"[refine]: {missing[0]!r} is not a column of this sweep's "
+                              "variants table (a channel the rotor file does not name?)")
+        return got
+
+    with Workers(*how) as pool:
+        _, log = refine(lattice, evaluate)
+    meta = {**_sweep_meta(sweep), "refine": lattice_meta(lattice, log)}
+    run.assemble(keys, meta=meta)
+    now = np.concatenate(ran) if ran else np.zeros(0, np.int64)
+    tables, out_summary = _tables_and_summary(
+        sweep, run, meta, settings, t0, (n_ran, len(keys)),
+        lambda v: np.isin(v.variant_id.to_numpy(), now))
+    write_parquet(finest_map(tables.variants if tables is not None
+                             else pd.read_parquet(run.out / "variants.parquet"), meta["refine"]),
+                  run.out / ATLAS_FILE, meta)
+    computed = sum(w["variants"] for w in log)
+    out_summary["refine"] = {"waves": log, "computed": computed, "finest": lattice.n,
+                             "axes": list(ref.axes), "levels": ref.levels}
+    return tables, out_summary
+
+
+def _plan_sample(ens: Ensemble, grid) -> pd.DataFrame:
+    """Prepared rows of ``grid`` that stand for it in a plan (all, or a sample)."""
+    size = PLAN_SAMPLE if len(grid) <= PLAN_SAMPLE else PLAN_SCALED
+    return ens.prepare(grid.take(grid.sample_index(size)))
 
 
 def _finish(sweep: Sweep, run: RunDir, chunks: Chunks, settings: dict, t0: float
             ) -> tuple[Tables | None, dict]:
     """Assemble the run's tables (a chunk at a time), read them back if the run is small
     enough to hold, the attractor table of a multi-start run, and the summary."""
-    out = run.out
     run.assemble(chunks.keys, meta=_sweep_meta(sweep))
-    held = len(sweep.grid) <= IN_MEMORY_VARIANTS
+    ran = np.asarray(chunks.ran, dtype=np.int64)  # chunk i: ids i x chunk_size ...
+    return _tables_and_summary(
+        sweep, run, _sweep_meta(sweep), settings, t0, (len(ran), chunks.n),
+        lambda v: np.isin(v.variant_id.to_numpy() // sweep.chunk_size, ran))
+
+
+# Many arguments on purpose: the run, its provenance and what was run now.
+def _tables_and_summary(sweep: Sweep, run: RunDir, meta: dict, settings: dict,  # noqa: PLR0913
+                        t0: float, chunks: tuple[int, int], run_now: Callable
+                        ) -> tuple[Tables | None, dict]:
+    """The assembled tables (if the run is small enough to hold), the attractor table of a
+    multi-start run, and the summary. ``chunks``: (run now, in all); ``run_now(variants)``:
+    which rows were run now."""
+    out = run.out
+    n = run_rows(out)
+    held = n <= IN_MEMORY_VARIANTS
     tables = load_run(out) if held else None
     att = None
     if sweep.starts > 1 and held:
         from .attractors import write_attractors
 
         att = write_attractors(out, tables)
-    meta = tables.meta if held else {**_sweep_meta(sweep), "settings": settings}
+    meta = tables.meta if held else {**meta, "settings": settings}
     frames = [tables.variants] if held else variant_batches(out, list(sweep.axes))
-    ran = np.asarray(chunks.ran, dtype=np.int64)  # chunk i: ids i x chunk_size ...
-    out_summary = summary(frames, meta, time.perf_counter() - t0, len(ran), chunks.n,
-                          lambda v: np.isin(v.variant_id.to_numpy() // sweep.chunk_size, ran))
+    out_summary = summary(frames, meta, time.perf_counter() - t0, *chunks, run_now)
     out_summary["tables_in_memory"] = held
     if att is not None:
         from .attractors import cells
@@ -426,10 +564,10 @@ def _finish(sweep: Sweep, run: RunDir, chunks: Chunks, settings: dict, t0: float
 
 
 # Many arguments on purpose: what the run is, where it goes, and who runs it.
-def _run_parallel(job, run, sweep, tasks, bar, client, threads,  # noqa: PLR0913
+def _run_parallel(job, run, decorate, tasks, bar, client, threads,  # noqa: PLR0913
                   n_workers: int, dask: bool) -> None:
     """Run the tasks on worker processes (or the Dask client), a few per slot in flight,
-    and write each chunk when its last task is back."""
+    and write each chunk (``decorate(tables, index)`` first) when its last task is back."""
     rotor_text, settings = job
     parts: dict[int, list] = {}
 
@@ -437,7 +575,7 @@ def _run_parallel(job, run, sweep, tasks, bar, client, threads,  # noqa: PLR0913
         done = parts.setdefault(task.chunk, [None] * task.parts)
         done[task.part] = tab
         if all(p is not None for p in done):
-            run.write_chunk(task.chunk, task.key, _with_sweep(Tables.concat(done), sweep))
+            run.write_chunk(task.chunk, task.key, decorate(Tables.concat(done), task.chunk))
             del parts[task.chunk]
         bar.advance(task.cost, len(task.rows))
 
@@ -472,6 +610,7 @@ def _ticker(bar, work: float, n: int) -> Callable[[int, int], None]:
 def _sweep_meta(sweep: Sweep) -> dict:
     return dict(sweep=sweep.name, sweep_title=sweep.title, sweep_toml=sweep.text,
                 axes={k: v.describe() for k, v in sweep.axes.items()}, report=sweep.report,
+                refine=sweep.refine.to_dict() if sweep.refine else None,
                 design=sweep.design.to_dict() if sweep.design else None,
                 starts=sweep.starts, continue_axis=sweep.continue_axis)
 
@@ -589,6 +728,18 @@ def print_summary(s: dict, out: Path) -> None:
         if c.multistable.any():
             print("    " + c[c.multistable].drop(columns=["multistable"]).to_string(
                 index=False).replace("\n", "\n    "))
+    if "refine" in s:
+        r = s["refine"]
+        print(f"  refined on {', '.join(r['axes'])}: {r['computed']:,} of the {r['finest']:,} "
+              f"finest nodes computed ({100 * r['computed'] / r['finest']:.1f} %) in "
+              f"{sum(1 for w in r['waves'] if w['variants'])} waves: "
+              + ", ".join(f"{w['variants']:,}" for w in r["waves"] if w["variants"]))
+        left = r["waves"][-1].get("budget_left_out", 0)
+        if left:
+            print(f"    the budget left {left} differing cells unsplit: the map is coarser there")
+        print("    a region smaller than the coarse spacing that touches no computed node "
+              "can be missed (ensemble.study.refine)")
     print("  motion types by case:")
     print("    " + s["motion_counts"].to_string().replace("\n", "\n    "))
-    print(f"  tables: {Path(out) / 'variants.parquet'} (+ poincare, peaks, histories)")
+    print(f"  tables: {Path(out) / 'variants.parquet'} (+ poincare, peaks, histories"
+          f"{'; the finest-level map: ' + ATLAS_FILE if 'refine' in s else ''})")

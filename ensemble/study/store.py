@@ -327,6 +327,15 @@ class RunDir:
             parts[name], meta = read_parquet(self._path(index, h, name))
         return Tables(**parts, meta=meta)
 
+    def read_variants(self, index: int, h: str, columns: list[str] | None = None
+                      ) -> pd.DataFrame:
+        """The variants table of chunk ``index`` of hash ``h``: its ``columns`` that it has
+        (default: all)."""
+        path = self._path(index, h, "variants")
+        names = pq.read_schema(path).names
+        cols = None if columns is None else [c for c in dict.fromkeys(columns) if c in names]
+        return pq.read_table(path, columns=cols).to_pandas()
+
     def assemble(self, keys: list[tuple[int, str]], meta: dict | None = None) -> None:
         """Concatenate the chunks ``keys`` into the run's tables (in their order), with the
         chunks' provenance updated by ``meta`` (the sweep as run now: title, report...),

@@ -23,6 +23,9 @@
     continue = "gamma"                # or: each gamma starts where the last one ended,
                                       # up and down (ensemble.study.continuation)
 
+A ``[refine]`` table makes the grid adaptive: the axes give the coarse grid, which is
+refined wave after wave where the watched labels change (``ensemble.study.refine``).
+
 Instead of (or besides) ``[axes]``, a ``[design]`` table samples parameter ranges (Sobol,
 Morris, Latin hypercube, random: ``ensemble.study.design``); the axes then repeat the whole
 design at each of their combinations, and every row records its ``design_row``.
@@ -35,6 +38,7 @@ axis's extremes (``ensemble.study.grid``), then each chunk as it is made.
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import tomllib
 from dataclasses import dataclass, field, fields
@@ -50,12 +54,13 @@ from ..engine.variants import CASES, KNOWN, RANGES, ROTOR_PREFIX
 from ..model.rotor_file import BUILTIN_ROTORS
 from .design import Design, DesignError, parse_design
 from .grid import Axis, VariantGrid
+from .refine import RefineError, Refinement, finest_grid, parse_refine
 
 NUMERIC = set(RANGES) | {"speed_rpm"}  # the parameters whose values are numbers
 
 TOP_KEYS = {"name", "title", "rotor", "grid", "chunk_size", "record", "settings", "fixed",
             "cases", "axes", "report", "description", "design", "starts", "start_seed",
-            "start_box", "continue"}
+            "start_box", "continue", "refine"}
 # A table held whole (``Sweep.variants``) has at most this many rows; a run never holds one
 # (``ensemble.study.runner`` makes its rows a chunk at a time).
 MAX_IN_MEMORY = 1_000_000
@@ -80,6 +85,7 @@ class Sweep:
     design: Design | None = None  # a sampled design (``[design]``), else a grid
     starts: int = 1  # starts per cell (``ensemble.engine.starts``)
     continue_axis: str | None = None  # continuation along this axis (run-up and run-down)
+    refine: Refinement | None = None  # an adaptive grid (``ensemble.study.refine``)
 
     def __len__(self) -> int:
         return len(self.grid)
@@ -244,9 +250,43 @@ def _build(data: dict, path: Path, text: str) -> Sweep:
     if not isinstance(chunk, int) or chunk < 1:
         raise SweepError(f"chunk_size: {chunk!r}; allowed integers >= 1")
     rotor_path = rotor_of(data.get("rotor", "default"), path)
+    refinement = _refinement(data, axes, settings, grid)
     return Sweep(data.get("name", path.stem), data.get("title", path.stem), rotor_path,
                  settings, rows, axes, chunk, data.get("report", {}), str(path), text, design,
-                 starts["starts"], starts["continue"])
+                 starts["starts"], starts["continue"], refinement)
+
+
+def _refinement(data: dict, axes: dict, settings: IntegrationSettings, grid: str
+                ) -> Refinement | None:
+    """The sweep's ``[refine]``: on a full grid of single starts, without a design or a
+    continuation."""
+    if "refine" not in data:
+        return None
+    for key, bad, allowed in (("grid", grid != "full", "'full'"),
+                              ("design", "design" in data, "none"),
+                              ("starts", data.get("starts", 1) != 1, "1"),
+                              ("continue", "continue" in data, "none")):
+        if bad:
+            raise SweepError(f"{key}: not with [refine] (an adaptive grid refines a full grid "
+                             f"of one start per cell); allowed {allowed}")
+    try:
+        return parse_refine(data["refine"], axes, settings.verify)
+    except RefineError as exc:
+        raise SweepError(str(exc)) from None
+
+
+def finest_sweep(sweep: Sweep) -> Sweep:
+    """The uniform sweep of a refined sweep's finest lattice (``ensemble.study.refine``):
+    every node the refinement may compute, with the same variant ids, for a comparison
+    against the refined run at the same resolution."""
+    if sweep.refine is None:
+        raise SweepError(f"{sweep.name}: not a refined sweep (no [refine])")
+    grid = finest_grid(sweep.grid, sweep.refine)
+    text = (f"# The uniform finest grid of the refined sweep {sweep.name!r}: its axes "
+            f"{', '.join(sweep.refine.axes)} at step / {2 ** sweep.refine.levels}.\n"
+            + sweep.text)
+    return dataclasses.replace(sweep, name=f"{sweep.name}_uniform", grid=grid,
+                               axes=grid.axes, refine=None, text=text)
 
 
 def rotor_of(rotor, path: Path) -> str | None:
