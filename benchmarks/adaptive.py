@@ -21,7 +21,10 @@ the smallest computed cell that covers it. Each differing cell is named with why
 - ``filled``: another difference in a cell filled from a coarser one.
 
 The last line reads ``RESULT cells_equal=<share> variant_steps_ratio=<refined / uniform>
-wall_ratio=<refined / uniform> refined_variants=<n> uniform_variants=<n>``.
+wall_ratio=<refined / uniform> refined_variants=<n> uniform_variants=<n>
+boundary_share=<share>``; ``boundary_share`` is the share of the uniform map's cells beside
+a boundary (a neighbour along a refined axis has another label): no method that gives the
+map cell for cell computes fewer.
 """
 
 from __future__ import annotations
@@ -91,6 +94,30 @@ def _why(diff: pd.DataFrame, refined: pd.DataFrame, meta: dict) -> pd.Series:
     return pd.Series(out, index=diff.index, dtype=object)
 
 
+def boundary_share(uni: pd.DataFrame, meta: dict, facets: list[str]) -> float:
+    """Share of the uniform map's cells whose label differs from a neighbour's along a
+    refined axis: the least share of the cells that any method must compute to give the
+    map cell for cell (a cell beside a boundary cannot be known without computing it)."""
+    fin = meta["finest"]
+    names = list(fin)
+    on = 0
+    groups = uni.groupby(facets, dropna=False) if facets else [((), uni)]
+    for _, g in groups:
+        label = np.full(tuple(fin[a]["n"] for a in names), "", dtype=object)
+        idx = tuple(np.round((g[a].to_numpy(float) - fin[a]["start"]) / fin[a]["step"])
+                    .astype(int) for a in names)
+        label[idx] = g.motion.to_numpy()
+        edge = np.zeros(label.shape, dtype=bool)
+        for k in range(len(names)):
+            a, b = [slice(None)] * len(names), [slice(None)] * len(names)
+            a[k], b[k] = slice(1, None), slice(None, -1)
+            differ = label[tuple(a)] != label[tuple(b)]
+            edge[tuple(a)] |= differ
+            edge[tuple(b)] |= differ
+        on += int(edge.sum())
+    return on / len(uni)
+
+
 def compare(uniform_dir: Path, refined_dir: Path) -> dict:
     from ensemble.engine.verify import not_robust
     from ensemble.study.export import read_parquet
@@ -116,7 +143,9 @@ def compare(uniform_dir: Path, refined_dir: Path) -> dict:
     equal = m.motion == m.motion_uniform
     diff = m[~equal].copy()
     diff["why"] = _why(diff, ref, rmeta)
+    facets = ["case", *(rmeta.get("facets") or [])]
     return {"cells_equal": float(equal.mean()), "computed_equal": computed_equal,
+            "boundary_share": boundary_share(uni, rmeta, facets),
             "cells": len(m), "diff": diff[[*axes, "motion_uniform", "motion", "computed",
                                           "why"]]}
 
@@ -150,13 +179,16 @@ def main(argv=None) -> int:
     print(f"refined: {n_r} variants ({100 * n_r / n_u:.1f} %), {steps_r:.4g} variant-steps, "
           f"{wall_r:.1f} s wall, {100 * cpu_r / wall_r:.0f} % CPU")
     print(f"computed nodes whose label equals the uniform run's: {100 * c['computed_equal']:.2f} %")
+    print(f"cells of the uniform map beside a boundary (the least any method computes for "
+          f"the map cell for cell): {100 * c['boundary_share']:.1f} %")
     d = c["diff"]
     print(f"cells that differ: {len(d)} of {c['cells']}")
     if len(d):
         print("  by reason: " + ", ".join(f"{k} {v}" for k, v in d.why.value_counts().items()))
         print("  " + d.to_string(index=False).replace("\n", "\n  "))
     print(f"RESULT cells_equal={c['cells_equal']:.4f} variant_steps_ratio={steps_r / steps_u:.3f}"
-          f" wall_ratio={wall_r / wall_u:.3f} refined_variants={n_r} uniform_variants={n_u}")
+          f" wall_ratio={wall_r / wall_u:.3f} refined_variants={n_r} uniform_variants={n_u}"
+          f" boundary_share={c['boundary_share']:.3f}")
     return 0
 
 

@@ -240,6 +240,10 @@ kappa = [1.0, 2.0]
     p.write_text(base.format(extra="starts = 4", refine="levels = 2"))
     with pytest.raises(SweepError, match="starts: not with \\[refine\\]"):
         load_sweep(str(p))
+    p.write_text(base.replace("kappa = [1.0, 2.0]", "kappa = {{ start = 0, stop = 100, step = 1 }}")
+                 .replace("step = 0.5 }}", "step = 0.02 }}").format(extra="", refine="levels = 7"))
+    with pytest.raises(SweepError, match="levels: 7 makes a finest lattice of 163,865,601 nodes; allowed at most"):
+        load_sweep(str(p))
     p.write_text(base.format(extra="", refine="levels = 2"))
     sweep = load_sweep(str(p))
     assert sweep.refine.axes == ("gamma",) and len(sweep) == 10

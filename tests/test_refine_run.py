@@ -75,7 +75,8 @@ def test_a_refined_run_equals_the_uniform_finest_run_where_it_computed(tmp_path,
     # the report draws the filled map
     assert main(["report", str(tmp_path / "refined")]) == 0
     assert (tmp_path / "refined" / "figures" / "regime_coupled_gamma_kappa.png").exists()
-    assert (tmp_path / "refined" / "atlas.html").exists()
+    page = (tmp_path / "refined" / "atlas.html").read_text()
+    assert "filled from variant" in page  # the hover names a filled cell's source
 
 
 def test_a_refinement_killed_in_a_wave_resumes_there_and_runs_nothing_twice(tmp_path,

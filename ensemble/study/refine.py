@@ -55,6 +55,7 @@ WATCHABLE = ("motion", "period", "rub_contact", "label_robust", "decided_by", "d
              "transient_converged")
 _PER_CHANNEL = re.compile(r"(motion|period)_[a-z]\w*")
 MAX_LEVELS = 8
+MAX_FINEST = 50_000_000  # finest-lattice nodes: the waves are worked out on dense arrays
 ATLAS_FILE = "atlas.parquet"  # a refined run's finest-level map (finest_map)
 ALWAYS = -2  # a node code: transient or not robust, a difference of its own
 UNKNOWN = -1  # a node code: not computed
@@ -181,14 +182,13 @@ class Lattice:
         return np.sort(self.node[sl].ravel())
 
     def level(self, nodes: np.ndarray) -> np.ndarray:
-        """Lattice level of each node: the coarsest level whose grid has it (0: coarse)."""
-        pos = self.position(nodes)
+        """Lattice level of each node: the coarsest level whose grid has it (0: coarse).
+        A finest index k is on the level-l grid when 2**(levels - l) divides it."""
         lev = np.zeros(len(nodes), dtype=np.int64)
-        for k in pos.T:
-            tz = np.full(len(k), self.levels, dtype=np.int64)  # trailing zero bits, capped
-            for b in range(self.levels):
-                tz = np.where((k % (2 ** (b + 1)) != 0) & (tz == self.levels), b, tz)
-            lev = np.maximum(lev, self.levels - tz)
+        for k in self.position(nodes).T:
+            low = np.where(k == 0, 2 ** self.levels, k & -k)  # the largest power of 2 in k
+            twos = np.minimum(np.log2(low).round().astype(np.int64), self.levels)
+            lev = np.maximum(lev, self.levels - twos)
         return lev
 
     def position(self, nodes: np.ndarray) -> np.ndarray:

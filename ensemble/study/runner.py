@@ -26,7 +26,7 @@ import weakref
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor
 from concurrent.futures import wait as wait_futures
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -502,7 +502,8 @@ def _run_refined(sweep: Sweep, ens: Ensemble, run: RunDir, lock: RunLock,  # noq
                               "variants table (a channel the rotor file does not name?)")
         return got
 
-    with Workers(*how) as pool:
+    # The waves share one pool of worker processes (started once, not once a wave).
+    with (nullcontext() if _SHARED.get("on") else shared_pool()), Workers(*how) as pool:
         _, log = refine(lattice, evaluate)
     meta = {**_sweep_meta(sweep), "refine": lattice_meta(lattice, log)}
     run.assemble(keys, meta=meta)

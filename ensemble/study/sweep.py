@@ -39,6 +39,7 @@ axis's extremes (``ensemble.study.grid``), then each chunk as it is made.
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
 import tomllib
 from dataclasses import dataclass, field, fields
@@ -54,7 +55,14 @@ from ..engine.variants import CASES, KNOWN, RANGES, ROTOR_PREFIX
 from ..model.rotor_file import BUILTIN_ROTORS
 from .design import Design, DesignError, parse_design
 from .grid import Axis, VariantGrid
-from .refine import RefineError, Refinement, finest_grid, parse_refine
+from .refine import (
+    MAX_FINEST,
+    RefineError,
+    Refinement,
+    finest_axes,
+    finest_grid,
+    parse_refine,
+)
 
 NUMERIC = set(RANGES) | {"speed_rpm"}  # the parameters whose values are numbers
 
@@ -270,9 +278,15 @@ def _refinement(data: dict, axes: dict, settings: IntegrationSettings, grid: str
             raise SweepError(f"{key}: not with [refine] (an adaptive grid refines a full grid "
                              f"of one start per cell); allowed {allowed}")
     try:
-        return parse_refine(data["refine"], axes, settings.verify)
+        ref = parse_refine(data["refine"], axes, settings.verify)
     except RefineError as exc:
         raise SweepError(str(exc)) from None
+    n = max(1, len(data.get("cases") or [None])) * math.prod(
+        len(a) for a in finest_axes(axes, ref).values())
+    if n > MAX_FINEST:
+        raise SweepError(f"levels: {ref.levels} makes a finest lattice of {n:,} nodes; allowed "
+                         f"at most {MAX_FINEST:,} (fewer levels, or a coarser or shorter grid)")
+    return ref
 
 
 def finest_sweep(sweep: Sweep) -> Sweep:
