@@ -24,9 +24,9 @@ import time
 import numpy as np
 
 from ensemble.engine.driver import Ensemble
-from ensemble.study.runner import natural_frequencies
 from ensemble.study.sweep import load_sweep
 from ensemble.study.tables import analyse
+from ensemble.study.workers import natural_frequencies
 
 
 def _run(sweep, rows, tol, threads):

@@ -23,9 +23,9 @@ import numpy as np
 import pandas as pd
 
 from ensemble.engine.driver import Ensemble
-from ensemble.study.runner import natural_frequencies
 from ensemble.study.sweep import load_sweep
 from ensemble.study.tables import analyse
+from ensemble.study.workers import natural_frequencies
 
 
 def main(argv=None) -> int:

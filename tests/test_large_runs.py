@@ -8,7 +8,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ensemble.study import runner
+from ensemble.study import chunks as chunks_module
+from ensemble.study import runner, workers
 from ensemble.study.store import concat_parquet, load_run
 from ensemble.study.sweep import load_sweep
 
@@ -33,11 +34,11 @@ def test_a_streamed_run_writes_the_tables_of_a_whole_one(tmp_path, monkeypatch):
     p.write_text(SWEEP)
     sweep = load_sweep(str(p))
     whole, s_whole = runner.run_sweep(sweep, tmp_path / "whole", progress=False, workers=1)
-    monkeypatch.setattr(runner, "WAVE_VARIANTS", 7)  # waves of 2 chunks
+    monkeypatch.setattr(chunks_module, "WAVE_VARIANTS", 7)  # waves of 2 chunks
     monkeypatch.setattr(runner, "IN_MEMORY_VARIANTS", 10)  # 22 variants: left on disk
-    monkeypatch.setattr(runner, "IN_FLIGHT_PER_SLOT", 1)
+    monkeypatch.setattr(workers, "IN_FLIGHT_PER_SLOT", 1)
     submitted, running, most = [], [0], [0]
-    real = runner._run_tasks
+    real = workers._run_tasks
 
     def watched(tasks, submit, first_done, limit, on_part):
         def count(t):
@@ -52,7 +53,7 @@ def test_a_streamed_run_writes_the_tables_of_a_whole_one(tmp_path, monkeypatch):
 
         real(tasks, count, first_done, limit, done)
 
-    monkeypatch.setattr(runner, "_run_tasks", watched)
+    monkeypatch.setattr(workers, "_run_tasks", watched)
     none, s_streamed = runner.run_sweep(sweep, tmp_path / "streamed", progress=False,
                                         workers=2)
     assert none is None and not s_streamed["tables_in_memory"]
@@ -98,7 +99,7 @@ def test_only_chunks_of_the_sweep_as_it_is_count_as_finished(tmp_path):
     ens = Ensemble(None, sweep.settings)
     run = RunDir(tmp_path / "run")
     run.chunks.mkdir(parents=True)
-    chunks = runner.Chunks(sweep, ens, dataclasses.asdict(sweep.settings), run)
+    chunks = chunks_module.Chunks(sweep, ens, dataclasses.asdict(sweep.settings), run)
     h0, _ = chunks.chunk(0)
     h1, _ = chunks.chunk(1)
     from ensemble.study.tables import TABLE_NAMES, Tables

@@ -242,7 +242,8 @@ kappa = [1.0, 2.0]
         load_sweep(str(p))
     p.write_text(base.replace("kappa = [1.0, 2.0]", "kappa = {{ start = 0, stop = 100, step = 1 }}")
                  .replace("step = 0.5 }}", "step = 0.02 }}").format(extra="", refine="levels = 7"))
-    with pytest.raises(SweepError, match="levels: 7 makes a finest lattice of 163,865,601 nodes; allowed at most"):
+    with pytest.raises(SweepError, match="levels: 7 makes a finest lattice of 163,865,601 "
+                                         "nodes; allowed at most"):
         load_sweep(str(p))
     p.write_text(base.format(extra="", refine="levels = 2"))
     sweep = load_sweep(str(p))

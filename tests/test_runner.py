@@ -152,7 +152,7 @@ def test_sweeps_in_a_shared_pool_use_one_set_of_workers(tmp_path):
     """``shared_pool`` (what ``rotor-ensemble run`` opens around its sweeps): the second
     sweep runs on the first one's worker processes, which end with the block, and each
     sweep's tables are those of a run with workers of its own."""
-    from ensemble.study import runner
+    from ensemble.study import runner, workers
     from ensemble.study.sweep import load_sweep
 
     other = tmp_path / "other.toml"
@@ -161,12 +161,12 @@ def test_sweeps_in_a_shared_pool_use_one_set_of_workers(tmp_path):
     alone = [runner.run_sweep(s, tmp_path / f"alone_{s.name}", progress=False)[0]
              for s in sweeps]
     pids, shared = [], []
-    with runner.shared_pool():
+    with workers.shared_pool():
         for s in sweeps:
             shared.append(runner.run_sweep(s, tmp_path / f"shared_{s.name}", progress=False)[0])
-            pids.append(sorted(runner._SHARED["pool"][1]._processes))
+            pids.append(sorted(workers._SHARED["pool"][1]._processes))
     assert len(pids[0]) == 2 and pids[1] == pids[0]
-    assert "pool" not in runner._SHARED and not any(_alive(p) for p in pids[0])
+    assert "pool" not in workers._SHARED and not any(_alive(p) for p in pids[0])
     for a, b in zip(alone, shared, strict=True):
         pd.testing.assert_frame_equal(a.variants, b.variants)
         pd.testing.assert_frame_equal(a.poincare, b.poincare)
@@ -186,7 +186,7 @@ def test_forked_workers_give_the_tables_of_one_process(tmp_path):
     from ensemble.study.runner import run_sweep
     from ensemble.study.sweep import load_sweep
 
-    code = ("from ensemble.study.runner import start_method; print(start_method()); "
+    code = ("from ensemble.study.workers import start_method; print(start_method()); "
             "from kernels.runtime import ensure_init; ensure_init('cpu', 1); "
             "print(start_method())")
     said = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

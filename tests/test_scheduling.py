@@ -7,7 +7,7 @@ import pytest
 
 from ensemble.engine.driver import RUN_AHEAD_REVS, Ensemble
 from ensemble.engine.integration import IntegrationSettings
-from ensemble.study.runner import MIN_TASK, split_tasks
+from ensemble.study.workers import MIN_TASK, split_tasks
 
 SWEEP = """
 name = "spread"

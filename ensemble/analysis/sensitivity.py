@@ -12,8 +12,20 @@ The method follows the design (``ensemble.study.design``), and SALib does the es
   Plischke 2010): the rows are re-ordered along each input in turn and the power of the
   output at the first M = 10 harmonics of that ordering is V[E(Y|X_i)].
 
+Binary outputs (0/1: periodic, chaotic, rubs, lifts) and the heavy-tailed Lyapunov exponent
+also get PAWN (SALib ``analyze.pawn``: the median over slices of each input of the
+Kolmogorov-Smirnov distance between the output's conditional and unconditional CDFs), a
+moment-independent measure that neither a 0/1 output's variance nor a heavy tail misleads;
+with a Sobol design it is computed from the 2N independent base rows (A and B), and its
+interval is a bootstrap of SALib's estimate over ``PAWN_RESAMPLES`` resamples of those rows.
+``estimator`` says which were computed.
+
 Confidence intervals are 95 % bootstrap intervals (half-widths, as SALib gives them), from
-``RESAMPLES`` resamples seeded with the design's seed. Rows whose output is missing (a
+``RESAMPLES`` resamples seeded with the design's seed. An index is *trusted* when its
+half-width is at most the design's ``target_halfwidth`` (``TRUST_HALFWIDTH`` without one) and
+it lies in [0, 1] within its interval (:func:`trust`: ``S1_trusted``, ``ST_trusted``,
+``pawn_trusted``, ``trusted`` and a ``trust_note``); :func:`ranking` ranks trusted indices
+only. Rows whose output is missing (a
 diverged variant, a Lyapunov exponent that could not be estimated) are dropped where the
 method allows (lhs / random: the row; morris: its trajectory); a Sobol design with a missing
 output gives no indices for it, and the ``note`` says why. So does an output that is
@@ -32,9 +44,21 @@ from ..model.channels import Channels
 from ..study.design import Design
 
 RESAMPLES = 500
+PAWN_RESAMPLES = 100
+PAWN_SLICES = 10  # slices of each input (SALib's S)
 CONF_LEVEL = 0.95
-COLUMNS = ["output", "parameter", "method", "S1", "S1_conf", "ST", "ST_conf", "mu_star",
-           "sigma", "mu_star_conf", "n_used", "n_design", "note"]
+Z95 = 1.959963984540054  # the normal quantile of a 95 % interval's half-width
+TRUST_HALFWIDTH = 0.1  # an index is trusted up to this half-width without a design target
+COLUMNS = ["output", "parameter", "method", "estimator", "S1", "S1_conf", "ST", "ST_conf",
+           "pawn", "pawn_conf", "mu_star", "sigma", "mu_star_conf", "n_used", "n_design",
+           "note"]
+# Outputs served by PAWN beside the variance-based indices: 0/1 outputs and heavy tails.
+HEAVY_TAILED = ("lyapunov_per_rev",)
+
+
+def moment_free(name: str, unit: str) -> bool:
+    """Whether an output also gets PAWN (module docstring)."""
+    return unit == "0/1" or name in HEAVY_TAILED
 
 
 def outputs(variants: pd.DataFrame) -> dict[str, tuple[np.ndarray, str]]:
@@ -76,18 +100,65 @@ def _rows(design: Design, method: str, res: dict | None, n_used: int, note: str)
         def get(key, i=i):
             return float(np.asarray(res[key])[i]) if res is not None and key in res else np.nan
 
-        out.append({"parameter": name, "method": method, "S1": get("S1"),
-                    "S1_conf": get("S1_conf"), "ST": get("ST"), "ST_conf": get("ST_conf"),
+        out.append({"parameter": name, "method": method, "estimator": method,
+                    "S1": get("S1"), "S1_conf": get("S1_conf"), "ST": get("ST"),
+                    "ST_conf": get("ST_conf"), "pawn": np.nan, "pawn_conf": np.nan,
                     "mu_star": get("mu_star"), "sigma": get("sigma"),
                     "mu_star_conf": get("mu_star_conf"), "n_used": n_used,
                     "n_design": design.rows, "note": note})
     return out
 
 
-def indices(design: Design, x: np.ndarray, y: np.ndarray) -> pd.DataFrame:
+def base_rows(design: Design) -> np.ndarray:
+    """Positions of the independent rows of a design: a Sobol design's A and B base rows
+    (SALib's layout: blocks of D + 2 rows A_j, AB_j^1 ... AB_j^D, B_j), else every row."""
+    if design.method != "sobol":
+        return np.arange(design.rows)
+    d = len(design.names)
+    starts = np.arange(design.n) * (d + 2)
+    return np.sort(np.r_[starts, starts + d + 1])
+
+
+def pawn_indices(design: Design, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """PAWN medians of each parameter (SALib) over the independent rows with an output, and
+    their 95 % half-widths from a bootstrap of those rows (seeded with the design's)."""
+    from SALib.analyze import pawn
+
+    rows = base_rows(design)
+    rows = rows[np.isfinite(y[rows])]
+    xs, ys = x[rows], y[rows]
+    problem = design.problem
+
+    def estimate(ix: np.ndarray) -> np.ndarray:
+        return np.asarray(pawn.analyze(problem, xs[ix], ys[ix], S=PAWN_SLICES,
+                                       seed=design.seed)["median"], float)
+
+    point = estimate(np.arange(len(rows)))
+    rng = np.random.default_rng(design.seed)
+    boot = np.array([estimate(rng.integers(0, len(rows), len(rows)))
+                     for _ in range(PAWN_RESAMPLES)])
+    return point, Z95 * np.nanstd(boot, axis=0, ddof=1)
+
+
+def indices(design: Design, x: np.ndarray, y: np.ndarray, moment_free: bool = False
+            ) -> pd.DataFrame:
     """Indices of one output ``y`` over the design rows ``x`` (rows in ``design_row``
     order, columns ``design.names``): one row per parameter, columns of COLUMNS but
-    ``output``."""
+    ``output``; ``moment_free``: PAWN beside (module docstring)."""
+    table = _indices(design, x, y)
+    y = np.asarray(y, dtype=float)
+    base = base_rows(design)
+    ok = np.isfinite(y[base])
+    if moment_free and ok.sum() >= 4 * PAWN_SLICES and np.ptp(y[base][ok]) > 0:
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore")
+            table["pawn"], table["pawn_conf"] = pawn_indices(design, np.asarray(x, float), y)
+        table["estimator"] = table["method"] + "+pawn"
+    return table
+
+
+def _indices(design: Design, x: np.ndarray, y: np.ndarray) -> pd.DataFrame:
+    """The indices of the design's own method (``indices``)."""
     from SALib.analyze import morris, rbd_fast, sobol
 
     problem = design.problem
@@ -137,23 +208,56 @@ def sensitivity_table(variants: pd.DataFrame, design: Design, axes=()) -> pd.Dat
                              f"design's {design.rows} rows; run the whole design first")
         x = g[design.names].to_numpy(float)
         for name, (y, unit) in outputs(g).items():
-            t = indices(design, x, y)
+            t = indices(design, x, y, moment_free(name, unit))
             t.insert(0, "output", name)
             t.insert(1, "unit", unit)
             for col, val in zip(groups, key, strict=True):
                 t.insert(groups.index(col), col, val)
             parts.append(t)
-    return pd.concat(parts, ignore_index=True)
+    target = design.target_halfwidth or TRUST_HALFWIDTH
+    return trust(pd.concat(parts, ignore_index=True), target)
 
 
-def ranking(table: pd.DataFrame, output: str, **where) -> pd.Series:
-    """Parameters of ``output`` (in the group ``where``) ranked by ST, else mu*, else S1."""
+def trust(table: pd.DataFrame, target: float) -> pd.DataFrame:
+    """``table`` with ``S1_trusted``, ``ST_trusted``, ``pawn_trusted``, ``trusted`` (every
+    index the row has is trusted) and ``trust_note``: an index is trusted when its 95 %
+    half-width is at most ``target`` and it lies in [0, 1] within its interval (a Sobol
+    or PAWN index lives in [0, 1]; one outside by more than its interval is an estimator
+    failing, not a value). A missing index is neither."""
+    t = table.copy()
+    notes = [[] for _ in range(len(t))]
+    trusted = np.ones(len(t), dtype=bool)
+    for col in ("S1", "ST", "pawn"):
+        v, c = t[col].to_numpy(float), t[f"{col}_conf"].to_numpy(float)
+        have = np.isfinite(v)
+        wide = have & ~(c <= target)
+        outside = have & ((v < -c) | (v > 1 + c))
+        ok = have & ~wide & ~outside
+        t[f"{col}_trusted"] = np.where(have, ok, False)
+        trusted &= ok | ~have
+        for i in np.flatnonzero(wide):
+            notes[i].append(f"{col} +-{c[i]:.2f} wider than {target:g}")
+        for i in np.flatnonzero(outside):
+            notes[i].append(f"{col} = {v[i]:.2f} outside [0, 1] beyond its interval")
+    has_any = np.isfinite(t[["S1", "ST", "pawn"]].to_numpy(float)).any(axis=1)
+    t["trusted"] = trusted & has_any
+    t["trust_note"] = ["; ".join(n) for n in notes]
+    return t
+
+
+def ranking(table: pd.DataFrame, output: str, trusted_only: bool = True, **where
+            ) -> pd.Series:
+    """Parameters of ``output`` (in the group ``where``) ranked by ST, else PAWN, else mu*,
+    else S1: the trusted values only (``trust``), unless ``trusted_only`` is false."""
     t = table[table.output == output]
     for k, v in where.items():
         t = t[np.isclose(t[k], v)] if np.issubdtype(t[k].dtype, np.number) else t[t[k] == v]
-    for col in ("ST", "mu_star", "S1"):
-        if t[col].notna().any():
-            return t.set_index("parameter")[col].sort_values(ascending=False)
+    for col in ("ST", "pawn", "mu_star", "S1"):
+        vals = t[col].where(t[f"{col}_trusted"]) if trusted_only and f"{col}_trusted" in t \
+            else t[col]
+        if vals.notna().any():
+            return pd.Series(vals.to_numpy(), index=t["parameter"]).dropna().sort_values(
+                ascending=False)
     return pd.Series(dtype=float)
 
 

@@ -211,7 +211,8 @@ class Calibrator:
                    settings=None) -> pd.DataFrame:
         """Run the candidates' ``rows`` as one sweep into ``waves/<folder>`` (``settings``:
         default the candidates') and return their labels at every target entry."""
-        from ..study.runner import print_summary, run_sweep
+        from ..study.runner import run_sweep
+        from ..study.summary import print_summary
 
         out = self.out / "waves" / folder
         tables, summary = run_sweep(self._wave_sweep(rows, name, settings), out,

@@ -33,9 +33,11 @@ def run(args: argparse.Namespace) -> int:
     from ..calibration.spec import load_calibration
     from ..calibration.target import agreement, run_labels
     from ..study.export import write_parquet
-    from ..study.runner import print_summary, run_sweep, shared_pool
+    from ..study.runner import run_sweep
     from ..study.store import check_out_dir
+    from ..study.summary import print_summary
     from ..study.sweep import load_sweep
+    from ..study.workers import shared_pool
 
     out = check_out_dir(args.out)
     cal = load_calibration(args.calibration)

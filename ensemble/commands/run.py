@@ -31,9 +31,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..study.runner import shared_pool
     from ..study.store import check_out_dir
     from ..study.sweep import load_sweep
+    from ..study.workers import shared_pool
 
     out = check_out_dir(args.out)
     sweeps = [load_sweep(s) for s in args.sweeps]  # every file checked before any runs
@@ -71,7 +71,7 @@ class _Reports:
             self.pending.append(_write_report(target, tables))
             return
         if self.pool is None:
-            from ..study.runner import process_pool
+            from ..study.workers import process_pool
 
             self.pool = process_pool(1)
         self.pending.append(self.pool.submit(_write_report, target, tables))
@@ -99,7 +99,8 @@ def _run_all(args: argparse.Namespace, sweeps: list, out: Path) -> list[str]:
 
 
 def _run_sweeps(args: argparse.Namespace, sweeps: list, out: Path, reports) -> list[str]:
-    from ..study.runner import print_summary, run_sweep
+    from ..study.runner import run_sweep
+    from ..study.summary import print_summary
 
     reported = []
     for i, sw in enumerate(sweeps):

@@ -60,7 +60,7 @@ def inputs(v: pd.DataFrame) -> pd.DataFrame:
 def inspect_variant(out, variant_id: int, threads: int | None = None) -> Inspection:
     """Re-run ``variant_id`` of run folder ``out`` alone with its histories (module
     docstring)."""
-    from ..study.runner import run_chunk
+    from ..study.workers import run_chunk
 
     out = Path(out)
     v, meta = _row(out, variant_id)

@@ -29,10 +29,11 @@ from ..engine.starts import States
 from ..model.channels import Channels
 from ..model.rotor_file import load_rotor
 from .export import write_parquet
-from .runner import Progress, _sweep_meta, natural_frequencies, summary
 from .store import RunDir, RunLock, chunk_hash, load_run
+from .summary import summary
 from .sweep import Sweep
 from .tables import analyse
+from .workers import Progress, natural_frequencies
 
 JUMPS_FILE = "jumps.parquet"
 JUMP_REL = 0.2  # an amplitude jump: > 20 % of the larger amplitude ...
@@ -192,7 +193,7 @@ def _continue(sweep, out, ens, table, keys, points, run, progress, t0):  # noqa:
             return States.load(state_path)
         res = ens.run(rows, starts=state)
         tab = analyse(res, natural_hz=natural)
-        tab.meta.update(_sweep_meta(sweep))
+        tab.meta.update(sweep.meta())
         for old in run.chunks.glob(f"c{index:05d}-*.state.npz"):
             old.unlink()
         res.final.save(state_path)
@@ -203,7 +204,7 @@ def _continue(sweep, out, ens, table, keys, points, run, progress, t0):  # noqa:
 
     march(len(points), integrate)
     bar.close()
-    run.assemble(done_keys, meta={**_sweep_meta(sweep), "chain_keys": keys})
+    run.assemble(done_keys, meta={**sweep.meta(), "chain_keys": keys})
     tables = load_run(out)
     pp = f"pp_{Channels.of_table(tables.variants).rub_y}_m"
     jumps = find_jumps(tables.variants, axis, keys, pp)

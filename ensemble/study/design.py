@@ -6,6 +6,9 @@
                               # -> n (D + 1) rows; lhs / random: n rows
     seed = 2026               # the design is a function of the seed (and of the file)
     levels = 4                # morris only: grid levels
+    target_halfwidth = 0.1    # sobol only: grow N (64, 128, ...) until the leading indices'
+    max_n = 1024              # 95 % half-widths are at most this, or N reaches max_n
+    outputs = ["pp_y23_um", "contact_fraction"]   # whose leading indices the target is on
     [design.ranges]           # one entry per sampled parameter (any numeric variant column)
     gap = { low = 40e-6, high = 120e-6 }
     eps_N = { low = 2e7, high = 3.2e8, scale = "log" }   # "linear" (default) or "log"
@@ -16,19 +19,26 @@ matches each method is in :mod:`ensemble.analysis.sensitivity`. Every row carrie
 ``design_row`` (0 ... rows - 1); a sweep's ``[axes]`` and ``[[cases]]`` then repeat the whole
 design at each of their combinations (each design at gamma = 1 and at gamma = 3, ...), and
 the indices are computed per combination.
+
+A Sobol design with ``target_halfwidth`` grows in waves: N, 2N, 4N ... up to ``max_n``. The
+scrambled Sobol sequence and SALib's Saltelli layout (one block of D + 2 rows per base point)
+make the design of N base points the first N (D + 2) rows of the design of 2N, so a wave
+reuses every earlier row; the design's rows are those of ``max_n`` and a wave runs the next
+block of them (``ensemble.study.sensitivity_waves``).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pandas as pd
 
 METHODS = ("sobol", "morris", "lhs", "random")
 SCALES = ("linear", "log")
-DESIGN_KEYS = {"method", "n", "seed", "levels", "ranges", "second_order"}
+DESIGN_KEYS = {"method", "n", "seed", "levels", "ranges", "second_order", "target_halfwidth",
+               "max_n", "outputs"}
 
 
 class DesignError(ValueError):
@@ -50,6 +60,29 @@ class Design:
     seed: int
     ranges: tuple[Range, ...]
     levels: int = 4
+    target_halfwidth: float | None = None  # grow a Sobol design to this 95 % half-width
+    max_n: int | None = None  # ... at most to this base sample
+    outputs: tuple[str, ...] | None = None  # whose leading indices the target is on
+
+    @property
+    def grows(self) -> bool:
+        return self.target_halfwidth is not None
+
+    @property
+    def largest(self) -> int:
+        """The base sample of the whole design: ``max_n`` for a growing one, else ``n``."""
+        return self.max_n if self.grows else self.n
+
+    def at(self, n: int) -> Design:
+        """The same design at base sample ``n`` (its rows: the first of this one's)."""
+        return replace(self, n=n)
+
+    def waves(self) -> list[int]:
+        """Base samples of the waves: n, 2n, ... max_n (one wave: n)."""
+        out = [self.n]
+        while self.grows and out[-1] < self.max_n:
+            out.append(out[-1] * 2)
+        return out
 
     @property
     def names(self) -> list[str]:
@@ -64,17 +97,19 @@ class Design:
 
     @property
     def rows(self) -> int:
+        """Rows at base sample ``n`` (a growing design's first wave)."""
         d = len(self.ranges)
         return {"sobol": self.n * (d + 2), "morris": self.n * (d + 1)}.get(self.method, self.n)
 
     def sample(self) -> pd.DataFrame:
         """The design's rows (parameter values, SI), with ``design_row``; same seed, same
-        rows."""
+        rows. A growing design: the rows of ``max_n``, whose first ``rows`` are those of
+        ``n``."""
         problem = self.problem
         if self.method == "sobol":
             from SALib.sample import sobol
 
-            x = sobol.sample(problem, self.n, calc_second_order=False, seed=self.seed)
+            x = sobol.sample(problem, self.largest, calc_second_order=False, seed=self.seed)
         elif self.method == "morris":
             from SALib.sample import morris
 
@@ -95,7 +130,9 @@ class Design:
     def to_dict(self) -> dict:
         return {"method": self.method, "n": self.n, "seed": self.seed, "levels": self.levels,
                 "ranges": {r.name: {"low": r.low, "high": r.high, "scale": r.scale}
-                           for r in self.ranges}}
+                           for r in self.ranges},
+                "target_halfwidth": self.target_halfwidth, "max_n": self.max_n,
+                "outputs": list(self.outputs) if self.outputs else None}
 
 
 def _range(name: str, spec) -> Range:
@@ -156,8 +193,34 @@ def parse_design(raw, known: set[str]) -> Design:
     levels = _int(raw, "levels", 4, 2)
     if method == "morris" and levels % 2:
         raise DesignError(f"[design].levels: {levels}; Morris needs an even number of levels")
+    target, max_n, outs = _growth(raw, method, n)
     return Design(method, n, _int(raw, "seed", None, 0),
-                  tuple(_range(k, v) for k, v in ranges.items()), levels)
+                  tuple(_range(k, v) for k, v in ranges.items()), levels, target, max_n, outs)
+
+
+def _growth(raw: dict, method: str, n: int) -> tuple:
+    """``target_halfwidth``, ``max_n`` and ``outputs`` of a growing Sobol design."""
+    target = raw.get("target_halfwidth")
+    if target is None:
+        for key in ("max_n", "outputs"):
+            if key in raw:
+                raise DesignError(f"[design].{key}: only with target_halfwidth")
+        return None, None, None
+    if method != "sobol":
+        raise DesignError(f"[design].target_halfwidth: a Sobol design grows; allowed with "
+                          f"method = 'sobol' (got {method!r})")
+    if isinstance(target, bool) or not isinstance(target, (int, float)) or not 0 < target < 1:
+        raise DesignError(f"[design].target_halfwidth: {target!r}; allowed numbers in (0, 1) "
+                          "(the 95 % half-width of the leading indices)")
+    max_n = _int(raw, "max_n", None, n)
+    if max_n & (max_n - 1):
+        raise DesignError(f"[design].max_n: {max_n}; a power of 2 >= n (the waves double N)")
+    outs = raw.get("outputs")
+    if outs is not None and (not isinstance(outs, list) or not outs
+                             or not all(isinstance(o, str) for o in outs)):
+        raise DesignError("[design].outputs: a list of output names (the sensitivity "
+                          "table's 'output' column)")
+    return float(target), max_n, tuple(outs) if outs else None
 
 
 def design_of_meta(meta: dict) -> Design | None:
@@ -167,4 +230,6 @@ def design_of_meta(meta: dict) -> Design | None:
         return None
     ranges = tuple(Range(k, float(v["low"]), float(v["high"]), v.get("scale", "linear"))
                    for k, v in d["ranges"].items())
-    return Design(d["method"], int(d["n"]), int(d["seed"]), ranges, int(d.get("levels", 4)))
+    outs = d.get("outputs")
+    return Design(d["method"], int(d["n"]), int(d["seed"]), ranges, int(d.get("levels", 4)),
+                  d.get("target_halfwidth"), d.get("max_n"), tuple(outs) if outs else None)

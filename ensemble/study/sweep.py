@@ -98,6 +98,14 @@ class Sweep:
     def __len__(self) -> int:
         return len(self.grid)
 
+    def meta(self) -> dict:
+        """What the run's tables keep of the sweep (their provenance)."""
+        return dict(sweep=self.name, sweep_title=self.title, sweep_toml=self.text,
+                    axes={k: v.describe() for k, v in self.axes.items()}, report=self.report,
+                    refine=self.refine.to_dict() if self.refine else None,
+                    design=self.design.to_dict() if self.design else None,
+                    starts=self.starts, continue_axis=self.continue_axis)
+
     @property
     def variants(self) -> pd.DataFrame:
         """The whole raw variant table (for sweeps of up to MAX_IN_MEMORY variants; a run
