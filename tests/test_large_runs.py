@@ -10,6 +10,7 @@ import pytest
 
 from ensemble.study import chunks as chunks_module
 from ensemble.study import runner, workers
+from ensemble.study import summary as summary_module
 from ensemble.study.store import concat_parquet, load_run
 from ensemble.study.sweep import load_sweep
 
@@ -35,7 +36,7 @@ def test_a_streamed_run_writes_the_tables_of_a_whole_one(tmp_path, monkeypatch):
     sweep = load_sweep(str(p))
     whole, s_whole = runner.run_sweep(sweep, tmp_path / "whole", progress=False, workers=1)
     monkeypatch.setattr(chunks_module, "WAVE_VARIANTS", 7)  # waves of 2 chunks
-    monkeypatch.setattr(runner, "IN_MEMORY_VARIANTS", 10)  # 22 variants: left on disk
+    monkeypatch.setattr(summary_module, "IN_MEMORY_VARIANTS", 10)  # 22 variants: left on disk
     monkeypatch.setattr(workers, "IN_FLIGHT_PER_SLOT", 1)
     submitted, running, most = [], [0], [0]
     real = workers._run_tasks
@@ -148,7 +149,7 @@ def test_a_run_too_large_to_hold_gets_a_report_from_its_variants_table(tmp_path,
     p.write_text(GRID)
     whole = tmp_path / "whole"
     assert main(["run", str(p), "--out", str(whole), "--workers", "1", "--quiet"]) == 0
-    monkeypatch.setattr(runner, "IN_MEMORY_VARIANTS", 5)
+    monkeypatch.setattr(summary_module, "IN_MEMORY_VARIANTS", 5)
     monkeypatch.setattr(plan, "IN_MEMORY_VARIANTS", 5)
     monkeypatch.setattr(html, "TABLE_ROWS", 5)
     big = tmp_path / "big"

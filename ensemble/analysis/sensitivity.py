@@ -257,7 +257,7 @@ def ranking(table: pd.DataFrame, output: str, trusted_only: bool = True, **where
             else t[col]
         if vals.notna().any():
             return pd.Series(vals.to_numpy(), index=t["parameter"]).dropna().sort_values(
-                ascending=False)
+                ascending=False, kind="stable")
     return pd.Series(dtype=float)
 
 

@@ -108,7 +108,8 @@ def _run_sweeps(args: argparse.Namespace, sweeps: list, out: Path, reports) -> l
             sw.chunk_size = args.chunk_size
         target = out / sw.name if len(sweeps) > 1 else out
         size = (f"{len(sw):,} coarse variants, refined to {sw.refine.levels} levels"
-                if sw.refine else f"{len(sw):,} variants")
+                if sw.refine else f"at most {len(sw):,} variants, the design grown in waves"
+                if sw.design is not None and sw.design.grows else f"{len(sw):,} variants")
         print(f"{sw.name}: {sw.title} ({size}) -> {target}")
         if sw.continue_axis:
             from ..study.continuation import JUMPS_FILE, print_jumps, run_continuation

@@ -24,7 +24,7 @@ A Sobol design with ``target_halfwidth`` grows in waves: N, 2N, 4N ... up to ``m
 scrambled Sobol sequence and SALib's Saltelli layout (one block of D + 2 rows per base point)
 make the design of N base points the first N (D + 2) rows of the design of 2N, so a wave
 reuses every earlier row; the design's rows are those of ``max_n`` and a wave runs the next
-block of them (``ensemble.study.sensitivity_waves``).
+block of them (``ensemble.study.sequential``, ``ensemble.study.grown``).
 """
 
 from __future__ import annotations

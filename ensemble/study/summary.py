@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import time
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
@@ -9,9 +11,11 @@ import numpy as np
 import pandas as pd
 
 from ..engine.verify import COPIES, not_robust
+from .plan import IN_MEMORY_VARIANTS
 from .refine import (
     ATLAS_FILE,
 )
+from .store import load_run, run_rows
 
 SUMMARY_COLUMNS = ("variant_id", "case", "motion", "steps_per_rev", "transient_revs",
                    "record_revs", "transient_planned_revs", "diverged", "newton_failures",
@@ -107,3 +111,32 @@ def print_summary(s: dict, out: Path) -> None:
     print(f"  tables: {Path(out) / 'variants.parquet'} (+ poincare, peaks, histories"
           f"{'; the finest-level map: ' + ATLAS_FILE if 'refine' in s else ''})")
 
+
+
+# Many arguments on purpose: the run, its provenance and what was run now.
+def finish_run(sweep, run, keys: list[tuple[int, str]], meta: dict, t0: float,  # noqa: PLR0913
+               chunks_run: int, run_now: Callable) -> tuple:
+    """Assemble the chunks ``keys`` into the run's tables (a chunk at a time, with ``meta``
+    as their provenance), read them back if the run is small enough to hold, the attractor
+    table of a multi-start run, and the summary; ``run_now(variants)``: which rows were run
+    now. Returns (tables or None, summary)."""
+    run.assemble(keys, meta=meta)
+    out = run.out
+    held = run_rows(out) <= IN_MEMORY_VARIANTS
+    tables = load_run(out) if held else None
+    att = None
+    if sweep.starts > 1 and held:
+        from .attractors import write_attractors
+
+        att = write_attractors(out, tables)
+    settings = dataclasses.asdict(sweep.settings)
+    meta = tables.meta if held else {**meta, "settings": settings}
+    frames = [tables.variants] if held else variant_batches(out, list(sweep.axes))
+    out_summary = summary(frames, meta, time.perf_counter() - t0, chunks_run, len(keys),
+                          run_now)
+    out_summary["tables_in_memory"] = held
+    if att is not None:
+        from .attractors import cells
+
+        out_summary["attractors"] = cells(att)
+    return tables, out_summary
