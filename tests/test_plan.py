@@ -27,11 +27,46 @@ def _sweep(tmp_path):
     return load_sweep(str(p))
 
 
-def test_the_plan_counts_every_copy_and_every_table():
+# A Sobol design with twins at two speeds: 32 x (6 + 2) rows at each.
+TWINNED = """name = "sensitivity_coupled"
+title = "Sensitivity of the coupled fault: Sobol indices at gamma = 1 and 3"
+rotor = "default"
+cases = ["coupled"]
+record = false
+chunk_size = 128
+
+[axes]
+gamma = [1.0, 3.0]
+
+[design]
+method = "sobol"
+n = 32
+seed = 2026
+
+[design.ranges]
+gap = { low = 40e-6, high = 120e-6 }                    # m, rub clearance g_0
+mu = { low = 0.1, high = 0.4 }                          # Coulomb friction coefficient
+eps_N = { low = 2e7, high = 3.2e8, scale = "log" }      # N/m, contact stiffness
+kappa = { low = 2.0, high = 6.0 }                       # k_b1 = 2 x 10^kappa N/m, c_b1 tied
+delta_1 = { low = 0.05e-3, high = 1.0e-3, scale = "log" }  # m, loosened-bolt clearance
+unbalance_scale = { low = 0.5, high = 2.0, scale = "log" }  # x the rotor file's unbalance
+
+[settings]
+record_revs = 128
+twin = true        # the largest Lyapunov exponent from a perturbed twin
+
+[report]
+swept = "gamma"
+"""
+
+
+def test_the_plan_counts_every_copy_and_every_table(tmp_path):
     from ensemble.engine.batch import planned_transient, steps_and_dt
     from ensemble.engine.driver import Ensemble
 
-    sw = load_sweep("sensitivity_coupled")
+    p = tmp_path / "twinned.toml"
+    p.write_text(TWINNED)
+    sw = load_sweep(str(p))
     ens = Ensemble(settings=sw.settings)
     table = ens.prepare(sw.variants)
     p = plan_mod.plan(ens, table, sw.chunk_size, 4, "/tmp")

@@ -28,18 +28,20 @@ def run(args: argparse.Namespace) -> int:
 
 
 def print_ranking(table) -> None:
-    """The parameters of each output in each group, most influential first."""
-    import pandas as pd
+    """The parameters of each output in each group, most influential first, by their
+    trusted indices only (``ensemble.analysis.sensitivity.ranking``); an output without
+    one says why."""
+    from ..analysis.sensitivity import ranking
 
-    key = "ST" if table.ST.notna().any() else ("mu_star" if table.mu_star.notna().any()
-                                               else "S1")
     groups = list(table.columns[: list(table.columns).index("output")])  # case, gamma...
     for gkey, g in table.groupby(groups, sort=True) if groups else [((), table)]:
         gkey = gkey if isinstance(gkey, tuple) else (gkey,)
         print("  " + ", ".join(f"{k} = {v}" for k, v in zip(groups, gkey, strict=True))
-              + f" (ranked by {key}):")
+              + " (trusted indices only: ST, else PAWN, else mu*, else S1):")
         for out, o in g.groupby("output", sort=False):
-            o = o.sort_values(key, ascending=False)
-            ranked = ", ".join(f"{p} {v:.2f}" for p, v in zip(o.parameter, o[key],
-                                                              strict=True) if pd.notna(v))
-            print(f"    {out:<22} {ranked or o.note.iloc[0]}")
+            ranked = ranking(o, out)
+            text = ", ".join(f"{p} {v:.2f}" for p, v in ranked.items())
+            if not text:
+                notes = [n for n in o.get("trust_note", o.note) if n] or list(o.note)
+                text = "no trusted index" + (f" ({notes[0]})" if notes and notes[0] else "")
+            print(f"    {out:<22} {text}")

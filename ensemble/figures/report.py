@@ -284,7 +284,9 @@ def _sensitivity(out: Path, tables: Tables, add) -> None:
     set per copy of the design (case x fixed axis values)."""
     from ..analysis.sensitivity import group_columns
     from ..study.design import design_of_meta
+    from ..study.export import read_parquet
     from ..study.sensitivity import load_sensitivity, sensitivity, write_sensitivity
+    from ..study.sequential import CONVERGENCE_FILE
     from . import sensitivity as fig
 
     design = design_of_meta(tables.meta)
@@ -295,6 +297,8 @@ def _sensitivity(out: Path, tables: Tables, add) -> None:
         table = (write_sensitivity(out, tables) if (out / "variants.parquet").exists()
                  else sensitivity(tables))
     groups = group_columns(tables.variants, design, tables.meta.get("axes") or ())
+    conv_path = out / CONVERGENCE_FILE
+    conv = read_parquet(conv_path)[0] if design.grows and conv_path.exists() else None
     for key, _ in table.groupby(groups, sort=True) if groups else [((), table)]:
         key = key if isinstance(key, tuple) else (key,)
         group = dict(zip(groups, key, strict=True))
@@ -303,7 +307,14 @@ def _sensitivity(out: Path, tables: Tables, add) -> None:
         add(fig.index_bars(table, group, design), f"sensitivity_bars_{tag}.png",
             f"Sensitivity indices: {title}",
             f"{fig.METHOD_INDICES[design.method]} of each output, per sampled parameter; "
-            "error bars are 95 % bootstrap intervals. Table: sensitivity.parquet.")
+            "error bars are 95 % bootstrap intervals; pale hatched bars are not trusted "
+            "(interval wider than the target, or outside [0, 1] beyond it). Table: "
+            "sensitivity.parquet.")
+        if conv is not None:
+            outs = list(design.outputs or dict.fromkeys(conv.output))
+            add(fig.convergence(conv, group, design, outs), f"sensitivity_convergence_{tag}.png",
+                f"Indices against N: {title}", "The leading indices of each watched output "
+                "at each wave of the growing design (sensitivity_convergence.parquet).")
         if design.method == "morris":
             add(fig.morris_plane(table, group, design), f"sensitivity_morris_{tag}.png",
                 f"Morris mu*-sigma plane: {title}",

@@ -18,7 +18,10 @@ from .regime import MOTION_COLOURS, category_order, motion_category
 from .style import new_figure
 from .waveforms import SWEEP_SHORT, case_name, sweep_factor
 
-BAR_COLOURS = {"S1": "#1f77b4", "ST": "#ff7f0e", "mu_star": "#2ca02c"}
+BAR_COLOURS = {"S1": "#1f77b4", "ST": "#ff7f0e", "mu_star": "#2ca02c", "pawn": "#9467bd"}
+BAR_LABELS = {"S1": "first order $S_1$", "ST": "total $S_T$", "mu_star": r"$\mu^*$ / max",
+              "pawn": "PAWN (median KS)"}
+UNTRUSTED_HATCH = "////"  # bars of indices that are not trusted (ensemble.analysis.sensitivity)
 # What each design's bars show (figure titles and report captions).
 METHOD_INDICES = {"sobol": "Sobol first-order (S1) and total (ST) indices",
                   "morris": "Morris mu* (normalised by the largest)",
@@ -59,10 +62,14 @@ def _panels(n: int, ncols: int = 5, size=(2.4, 2.2)):
 
 def index_bars(table: pd.DataFrame, group: dict, design: Design):
     """One panel per output: S1 and ST (Sobol), S1 (LHS / random) or mu* normalised by its
-    largest (Morris), per parameter, with the 95 % bootstrap interval as error bars."""
+    largest (Morris), and PAWN where the output has it, per parameter, with the 95 %
+    bootstrap interval as error bars; an index that is not trusted (too wide an interval,
+    or outside [0, 1] beyond it) is drawn pale and hatched."""
     t = _select(table, group)
     cols = ["mu_star"] if design.method == "morris" else (
         ["S1", "ST"] if design.method == "sobol" else ["S1"])
+    if "pawn" in t and t["pawn"].notna().any():
+        cols = [*cols, "pawn"]
     every = list(dict.fromkeys(t.output))
     names = [n for n in every if t[t.output == n][cols[0]].notna().any()]
     empty = {n: t[t.output == n].note.iloc[0] for n in every if n not in names}
@@ -78,18 +85,28 @@ def index_bars(table: pd.DataFrame, group: dict, design: Design):
             scale = 1.0 / top if np.isfinite(top) and top > 0 else 1.0
         for k, col in enumerate(cols):
             conf = o["mu_star_conf" if col == "mu_star" else f"{col}_conf"] * scale
-            ax.bar(x + (k - (len(cols) - 1) / 2) * width, o[col] * scale, width,
-                   yerr=conf, capsize=2, color=BAR_COLOURS[col], ecolor="#333333",
-                   error_kw={"linewidth": 0.8},
-                   label={"S1": "first order $S_1$", "ST": "total $S_T$",
-                          "mu_star": r"$\mu^*$ / max"}[col])
+            flag = f"{col}_trusted"
+            ok = (o[flag].fillna(False).astype(bool).to_numpy() if flag in o
+                  else np.ones(len(o), dtype=bool))
+            bars = ax.bar(x + (k - (len(cols) - 1) / 2) * width, o[col] * scale, width,
+                          yerr=conf, capsize=2, color=BAR_COLOURS[col], ecolor="#333333",
+                          error_kw={"linewidth": 0.8}, label=BAR_LABELS[col])
+            for bar, trusted in zip(bars, ok, strict=True):
+                if not trusted:
+                    bar.set_alpha(0.45)
+                    bar.set_hatch(UNTRUSTED_HATCH)
+                    bar.set_edgecolor("#333333")
         ax.set_xticks(x, [_param_label(p) for p in params], rotation=45, ha="right")
         ax.set_title(output_label(name, o["unit"].iloc[0]))
         ax.axhline(0, color="k", linewidth=0.6)
         ax.set_ylim(min(-0.05, ax.get_ylim()[0]), max(1.05, ax.get_ylim()[1]))
         ax.grid(axis="x", visible=False)
     axes[0].set_ylabel("index (-)")
-    axes[0].legend(loc="upper left", fontsize=7.5)
+    handles, _ = axes[0].get_legend_handles_labels()
+    if any(f"{c}_trusted" in t and not t[f"{c}_trusted"].all() for c in cols):
+        handles.append(Patch(facecolor="white", edgecolor="#333333", hatch=UNTRUSTED_HATCH,
+                             label="not trusted"))
+    axes[0].legend(handles=handles, loc="upper left", fontsize=7.5)
     fig.suptitle(f"{METHOD_INDICES[design.method]}, {group_title(group)}; error bars: 95 % "
                  f"bootstrap interval, {int(t.n_used.max())} runs", y=1.0)
     fig.tight_layout()
@@ -163,4 +180,39 @@ def scatter_grid(variants: pd.DataFrame, group: dict, design: Design):
                bbox_to_anchor=(0.5, 0.935), frameon=False)
     fig.suptitle(f"Outputs against the sampled parameters, {group_title(group)} (colour: "
                  "motion type)", y=0.995)
+    return fig
+
+
+def convergence(conv: pd.DataFrame, group: dict, design: Design, outs: list[str]):
+    """Each watched output's leading indices (S1 and ST of the parameters that lead it at
+    the last wave) against the base sample N, with their 95 % intervals as bands, and the
+    target half-width about the last estimate."""
+    from ..study.sequential import leading
+
+    c = _select(conv, group)
+    names = [o for o in outs if c[c.output == o].ST.notna().any()]
+    fig, axes = _panels(max(len(names), 1), ncols=3, size=(3.3, 2.6))
+    last_n = c.n_base.max()
+    for ax, name in zip(axes, names, strict=False):
+        o = c[c.output == name]
+        last = o[o.n_base == last_n]
+        lead = last.parameter[leading(last)].tolist()
+        for k, p in enumerate(lead):
+            r = o[o.parameter == p].sort_values("n_base")
+            colour = f"C{k}"
+            for col, style in (("S1", "--"), ("ST", "-")):
+                ax.plot(r.n_base, r[col], style, color=colour, marker="o", ms=3,
+                        label=f"{_param_label(p)} {col[0]}$_{col[1]}$")
+                ax.fill_between(r.n_base, r[col] - r[f"{col}_conf"], r[col] + r[f"{col}_conf"],
+                                color=colour, alpha=0.12, linewidth=0)
+        ax.set_xscale("log", base=2)
+        ax.set_xticks(sorted(o.n_base.unique()), [str(int(n)) for n in sorted(o.n_base.unique())])
+        ax.set_title(output_label(name, o.unit.iloc[0]))
+        ax.set_xlabel("base sample N")
+        ax.axhline(0, color="k", linewidth=0.6)
+        ax.legend(fontsize=6.5, loc="best")
+    axes[0].set_ylabel("index (-)")
+    fig.suptitle(f"Leading Sobol indices against N, {group_title(group)}; bands: 95 % "
+                 f"interval, target half-width {design.target_halfwidth:g}", y=1.0)
+    fig.tight_layout()
     return fig

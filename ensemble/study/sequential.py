@@ -20,7 +20,7 @@ from collections.abc import Callable
 import numpy as np
 import pandas as pd
 
-from .design import Design
+from .design import Design, DesignError
 
 LEADING = 0.1  # an index at least this large leads its output
 CONVERGENCE_FILE = "sensitivity_convergence.parquet"
@@ -79,6 +79,10 @@ def grow(design: Design, evaluate: Callable, table_of: Callable, on_wave=None
         at = design.at(n)
         variants = evaluate(wave, at.rows)
         table = table_of(variants, at)
+        unknown = sorted(set(design.outputs or ()) - set(table["output"]))
+        if unknown:
+            raise DesignError(f"[design].outputs: {unknown[0]!r} is not an output of this "
+                              f"run; allowed {', '.join(dict.fromkeys(table['output']))}")
         conv.append(table.assign(n_base=n, wave=wave))
         status = target_status(table, design)
         computable = status[status["computable"]]

@@ -17,6 +17,7 @@ from .refine import (
 )
 from .store import load_run, run_rows
 
+STATUS_FIELDS = ("output", "met", "computable", "widest", "leading", "why")
 SUMMARY_COLUMNS = ("variant_id", "case", "motion", "steps_per_rev", "transient_revs",
                    "record_revs", "transient_planned_revs", "diverged", "newton_failures",
                    "label_robust", "robust_note")
@@ -106,6 +107,17 @@ def print_summary(s: dict, out: Path) -> None:
             print(f"    the budget left {left} differing cells unsplit: the map is coarser there")
         print("    a region smaller than the coarse spacing that touches no computed node "
               "can be missed (ensemble.study.refine)")
+    for w in s.get("sequential") or []:
+        met = sum(1 for x in w["status"] if x["met"])
+        print(f"  N = {w['n_base']} ({w['rows']} design rows a copy): "
+              + ("every watched output meets the target" if w["met"] else
+                 f"{met} of {len(w['status'])} (copy, output) pairs meet the target"))
+    for x in (s.get("sequential") or [{}])[-1].get("status", []):
+        copy = ", ".join(f"{k} = {v}" for k, v in x.items()
+                         if k not in STATUS_FIELDS)
+        print(f"    {copy}, {x['output']}: "
+              + (f"met (leading: {x['leading']}; widest +-{x['widest']:.3f})" if x["met"]
+                 else f"not met: {x['why']}"))
     print("  motion types by case:")
     print("    " + s["motion_counts"].to_string().replace("\n", "\n    "))
     print(f"  tables: {Path(out) / 'variants.parquet'} (+ poincare, peaks, histories"
