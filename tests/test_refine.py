@@ -12,6 +12,7 @@ import pytest
 from ensemble.study.grid import Axis, VariantGrid
 from ensemble.study.refine import (
     Lattice,
+    RefineError,
     cell_columns,
     finest_grid,
     finest_map,
@@ -265,3 +266,28 @@ def test_the_refined_rows_are_the_uniform_finest_sweeps_rows():
     nodes = lattice.coarse()
     pd.testing.assert_frame_equal(fine.take(nodes), uniform.take(nodes))
     assert np.allclose(fine.take(nodes).gamma.unique(), np.round(0.25 + 0.2 * np.arange(33), 12))
+
+
+def test_two_cases_of_one_name_are_two_facets_of_the_map():
+    """Cases are told apart by their place in the sweep, not their name: two coupled cases
+    at another bolt stiffness each get their own finest-level map."""
+    axes = _unit_axes("xy", 5)
+    grid = VariantGrid({}, [{"case": "coupled", "kappa": 2.0}, {"case": "coupled",
+                                                                "kappa": 4.0}], axes)
+    ref = parse_refine({"levels": 1}, axes, verify=False, cases=2)
+    lattice, fine = Lattice(grid, ref), finest_grid(grid, ref)
+
+    def evaluate(nodes, wave):
+        r = fine.take(nodes)
+        motion = np.where((r.x > 0.4) & (r.kappa > 3), "P2", "P1").astype(object)
+        return pd.DataFrame({"variant_id": nodes, "case": r.case, "kappa": r.kappa,
+                             "x": r.x, "y": r.y, "motion": motion,
+                             **cell_columns(lattice, nodes)})
+
+    rows, log = refine(lattice, evaluate)
+    filled = finest_map(rows, lattice_meta(lattice, log))
+    assert len(filled) == 2 * 81 and not filled.duplicated(["kappa", "x", "y"]).any()
+    weak = filled[filled.kappa == 2.0]
+    assert (weak.motion == "P1").all() and len(weak) == 81
+    with pytest.raises(RefineError, match="budget: 40 is less than the coarse grid.s 50"):
+        parse_refine({"levels": 1, "budget": 40}, axes, verify=False, cases=2)

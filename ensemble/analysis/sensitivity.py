@@ -17,7 +17,10 @@ also get PAWN (SALib ``analyze.pawn``: the median over slices of each input of t
 Kolmogorov-Smirnov distance between the output's conditional and unconditional CDFs), a
 moment-independent measure that neither a 0/1 output's variance nor a heavy tail misleads;
 with a Sobol design it is computed from the 2N independent base rows (A and B), and its
-interval is a bootstrap of SALib's estimate over ``PAWN_RESAMPLES`` resamples of those rows.
+half-width is 1.96 x the standard deviation of SALib's estimate over ``PAWN_RESAMPLES``
+bootstrap resamples of those rows (a normal approximation). A median of KS distances is
+biased upwards: ``pawn_null`` is the level no influence at all reaches, from permutations
+of the output (:func:`pawn_null`).
 ``estimator`` says which were computed.
 
 Confidence intervals are 95 % bootstrap intervals (half-widths, as SALib gives them), from
@@ -49,9 +52,10 @@ PAWN_SLICES = 10  # slices of each input (SALib's S)
 CONF_LEVEL = 0.95
 Z95 = 1.959963984540054  # the normal quantile of a 95 % interval's half-width
 TRUST_HALFWIDTH = 0.1  # an index is trusted up to this half-width without a design target
+PAWN_NULL_PERMUTATIONS = 20  # permutations of the output for PAWN's no-influence level
 COLUMNS = ["output", "parameter", "method", "estimator", "S1", "S1_conf", "ST", "ST_conf",
-           "pawn", "pawn_conf", "mu_star", "sigma", "mu_star_conf", "n_used", "n_design",
-           "note"]
+           "pawn", "pawn_conf", "pawn_null", "mu_star", "sigma", "mu_star_conf", "n_used",
+           "n_design", "note"]
 # Outputs served by PAWN beside the variance-based indices: 0/1 outputs and heavy tails.
 HEAVY_TAILED = ("lyapunov_per_rev",)
 
@@ -79,19 +83,27 @@ def outputs(variants: pd.DataFrame) -> dict[str, tuple[np.ndarray, str]]:
     def flag(x) -> np.ndarray:
         return np.where(diverged, np.nan, np.asarray(x, dtype=float))
 
-    return {
-        f"pp_{ch.rub_y}_um": (num(f"pp_{ch.rub_y}_m", 1e6), "um"),
-        f"pp_{ch.bearing_y}_um": (num(f"pp_{ch.bearing_y}_m", 1e6), "um"),
-        "contact_fraction": (num("contact_fraction"), "-"),
-        "max_normal_force_N": (num("max_normal_force_N"), "N"),
-        "liftoff_fraction": (num("liftoff_fraction"), "-"),
-        "lyapunov_per_rev": (num("lyapunov_twin_per_rev" if "lyapunov_twin_per_rev" in variants
-                                 else "motion_lyapunov_per_rev"), "1/rev"),
-        "periodic": (flag(motion.str.fullmatch(r"P\d+")), "0/1"),
-        "chaotic": (flag(motion == "chaotic"), "0/1"),
-        "rubs": (flag(variants["contact_fraction"].fillna(0) > 0), "0/1"),
-        "lifts": (flag(variants["liftoff_fraction"].fillna(0) > 0), "0/1"),
-    }
+    values = [
+        (num(f"pp_{ch.rub_y}_m", 1e6), "um"),
+        (num(f"pp_{ch.bearing_y}_m", 1e6), "um"),
+        (num("contact_fraction"), "-"),
+        (num("max_normal_force_N"), "N"),
+        (num("liftoff_fraction"), "-"),
+        (num("lyapunov_twin_per_rev" if "lyapunov_twin_per_rev" in variants
+             else "motion_lyapunov_per_rev"), "1/rev"),
+        (flag(motion.str.fullmatch(r"P\d+")), "0/1"),
+        (flag(motion == "chaotic"), "0/1"),
+        (flag(variants["contact_fraction"].fillna(0) > 0), "0/1"),
+        (flag(variants["liftoff_fraction"].fillna(0) > 0), "0/1"),
+    ]
+    return dict(zip(output_names(ch), values, strict=True))
+
+
+def output_names(ch: Channels) -> list[str]:
+    """The names of :func:`outputs`, for a rotor's channels (known before anything runs)."""
+    return [f"pp_{ch.rub_y}_um", f"pp_{ch.bearing_y}_um", "contact_fraction",
+            "max_normal_force_N", "liftoff_fraction", "lyapunov_per_rev", "periodic",
+            "chaotic", "rubs", "lifts"]
 
 
 def _rows(design: Design, method: str, res: dict | None, n_used: int, note: str) -> list:
@@ -103,6 +115,7 @@ def _rows(design: Design, method: str, res: dict | None, n_used: int, note: str)
         out.append({"parameter": name, "method": method, "estimator": method,
                     "S1": get("S1"), "S1_conf": get("S1_conf"), "ST": get("ST"),
                     "ST_conf": get("ST_conf"), "pawn": np.nan, "pawn_conf": np.nan,
+                    "pawn_null": np.nan,
                     "mu_star": get("mu_star"), "sigma": get("sigma"),
                     "mu_star_conf": get("mu_star_conf"), "n_used": n_used,
                     "n_design": design.rows, "note": note})
@@ -140,6 +153,23 @@ def pawn_indices(design: Design, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarr
     return point, Z95 * np.nanstd(boot, axis=0, ddof=1)
 
 
+def pawn_null(design: Design, x: np.ndarray, y: np.ndarray) -> float:
+    """The level a PAWN median reaches with no influence at all, as SALib's estimator
+    gives it: the 95th percentile, over ``PAWN_NULL_PERMUTATIONS`` random permutations of
+    the output against the inputs (which break every dependence) and over the parameters,
+    of the PAWN medians of the independent rows. A median of KS distances is biased
+    upwards; a parameter below this level is not told from one without influence."""
+    from SALib.analyze import pawn
+
+    rows = base_rows(design)
+    xs, ys = x[rows], y[rows]
+    rng = np.random.default_rng(design.seed + 1)
+    null = [np.asarray(pawn.analyze(design.problem, xs, rng.permutation(ys), S=PAWN_SLICES,
+                                    seed=design.seed)["median"], float)
+            for _ in range(PAWN_NULL_PERMUTATIONS)]
+    return float(np.percentile(np.concatenate(null), 95))
+
+
 def indices(design: Design, x: np.ndarray, y: np.ndarray, moment_free: bool = False
             ) -> pd.DataFrame:
     """Indices of one output ``y`` over the design rows ``x`` (rows in ``design_row``
@@ -147,12 +177,14 @@ def indices(design: Design, x: np.ndarray, y: np.ndarray, moment_free: bool = Fa
     ``output``; ``moment_free``: PAWN beside (module docstring)."""
     table = _indices(design, x, y)
     y = np.asarray(y, dtype=float)
-    base = base_rows(design)
-    ok = np.isfinite(y[base])
-    if moment_free and ok.sum() >= 4 * PAWN_SLICES and np.ptp(y[base][ok]) > 0:
+    base = y[base_rows(design)]
+    # PAWN on every base row or not at all: the rows with an output are a conditional
+    # sample otherwise (a Lyapunov exponent that only aperiodic runs have)
+    if moment_free and np.isfinite(base).all() and np.ptp(base) > 0:
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore")
             table["pawn"], table["pawn_conf"] = pawn_indices(design, np.asarray(x, float), y)
+        table["pawn_null"] = pawn_null(design, np.asarray(x, float), y)
         table["estimator"] = table["method"] + "+pawn"
     return table
 
@@ -223,22 +255,30 @@ def trust(table: pd.DataFrame, target: float) -> pd.DataFrame:
     index the row has is trusted) and ``trust_note``: an index is trusted when its 95 %
     half-width is at most ``target`` and it lies in [0, 1] within its interval (a Sobol
     or PAWN index lives in [0, 1]; one outside by more than its interval is an estimator
-    failing, not a value). A missing index is neither."""
+    failing, not a value). A PAWN median below its no-effect level (``pawn_null``) is not
+    ranked (``pawn_trusted`` false) without making the row untrusted: it says "no
+    influence seen". A missing index is neither; Morris mu* is not checked (it has units)."""
     t = table.copy()
     notes = [[] for _ in range(len(t))]
     trusted = np.ones(len(t), dtype=bool)
+    null = (t["pawn_null"].to_numpy(float) if "pawn_null" in t
+            else np.full(len(t), np.nan))
     for col in ("S1", "ST", "pawn"):
         v, c = t[col].to_numpy(float), t[f"{col}_conf"].to_numpy(float)
         have = np.isfinite(v)
         wide = have & ~(c <= target)
         outside = have & ((v < -c) | (v > 1 + c))
-        ok = have & ~wide & ~outside
+        noise = have & (col == "pawn") & (v <= null)
+        ok = have & ~wide & ~outside & ~noise
         t[f"{col}_trusted"] = np.where(have, ok, False)
-        trusted &= ok | ~have
+        trusted &= ok | ~have | noise
         for i in np.flatnonzero(wide):
-            notes[i].append(f"{col} +-{c[i]:.2f} wider than {target:g}")
+            notes[i].append(f"{col} has no interval" if not np.isfinite(c[i])
+                            else f"{col} +-{c[i]:.2f} wider than {target:g}")
         for i in np.flatnonzero(outside):
             notes[i].append(f"{col} = {v[i]:.2f} outside [0, 1] beyond its interval")
+        for i in np.flatnonzero(noise):
+            notes[i].append(f"pawn {v[i]:.2f} below its no-effect level {null[i]:.2f}")
     has_any = np.isfinite(t[["S1", "ST", "pawn"]].to_numpy(float)).any(axis=1)
     t["trusted"] = trusted & has_any
     t["trust_note"] = ["; ".join(n) for n in notes]
@@ -248,16 +288,22 @@ def trust(table: pd.DataFrame, target: float) -> pd.DataFrame:
 def ranking(table: pd.DataFrame, output: str, trusted_only: bool = True, **where
             ) -> pd.Series:
     """Parameters of ``output`` (in the group ``where``) ranked by ST, else PAWN, else mu*,
-    else S1: the trusted values only (``trust``), unless ``trusted_only`` is false."""
+    else S1 (an output with PAWN, a 0/1 or heavy-tailed one: by PAWN first): the trusted
+    values only (``trust``), unless ``trusted_only`` is false. The Series is named after the
+    index it ranks by."""
     t = table[table.output == output]
     for k, v in where.items():
         t = t[np.isclose(t[k], v)] if np.issubdtype(t[k].dtype, np.number) else t[t[k] == v]
-    for col in ("ST", "pawn", "mu_star", "S1"):
+    moment_free_first = "estimator" in t and t["estimator"].astype(str).str.contains(
+        "pawn").any()
+    order = ("pawn", "ST", "mu_star", "S1") if moment_free_first else ("ST", "pawn",
+                                                                       "mu_star", "S1")
+    for col in order:
         vals = t[col].where(t[f"{col}_trusted"]) if trusted_only and f"{col}_trusted" in t \
             else t[col]
         if vals.notna().any():
-            return pd.Series(vals.to_numpy(), index=t["parameter"]).dropna().sort_values(
-                ascending=False, kind="stable")
+            return pd.Series(vals.to_numpy(), index=t["parameter"], name=col).dropna(
+            ).sort_values(ascending=False, kind="stable")
     return pd.Series(dtype=float)
 
 

@@ -37,11 +37,23 @@ def print_ranking(table) -> None:
     for gkey, g in table.groupby(groups, sort=True) if groups else [((), table)]:
         gkey = gkey if isinstance(gkey, tuple) else (gkey,)
         print("  " + ", ".join(f"{k} = {v}" for k, v in zip(groups, gkey, strict=True))
-              + " (trusted indices only: ST, else PAWN, else mu*, else S1):")
+              + " (trusted indices only; by ST, or by PAWN for 0/1 and heavy-tailed outputs):")
         for out, o in g.groupby("output", sort=False):
             ranked = ranking(o, out)
-            text = ", ".join(f"{p} {v:.2f}" for p, v in ranked.items())
+            text = (f"{ranked.name} " + ", ".join(f"{p} {v:.2f}" for p, v in ranked.items())
+                    if len(ranked) else "")
+            notes = o.set_index("parameter").get("trust_note")
             if not text:
-                notes = [n for n in o.get("trust_note", o.note) if n] or list(o.note)
-                text = "no trusted index" + (f" ({notes[0]})" if notes and notes[0] else "")
+                first = [n for n in (notes if notes is not None else o.note) if n]
+                text = "no trusted index" + (f" ({first[0]})" if first else
+                                             f" ({o.note.iloc[0]})" if o.note.iloc[0] else "")
+            elif notes is not None:  # the parameters left out, and why
+                values = o.set_index("parameter")[ranked.name]
+                out_of = [p for p in values.dropna().index if p not in ranked.index]
+                quiet = [p for p in out_of if "no-effect" in notes[p]]
+                loud = [p for p in out_of if p not in quiet and values[p] > ranked.min()]
+                if loud:  # untrusted, but above a ranked one: it may lead
+                    text += "; not trusted: " + ", ".join(f"{p} ({notes[p]})" for p in loud)
+                if quiet:
+                    text += "; no influence seen: " + ", ".join(quiet)
             print(f"    {out:<22} {text}")

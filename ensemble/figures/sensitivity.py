@@ -91,8 +91,9 @@ def index_bars(table: pd.DataFrame, group: dict, design: Design):
             bars = ax.bar(x + (k - (len(cols) - 1) / 2) * width, o[col] * scale, width,
                           yerr=conf, capsize=2, color=BAR_COLOURS[col], ecolor="#333333",
                           error_kw={"linewidth": 0.8}, label=BAR_LABELS[col])
-            for bar, trusted in zip(bars, ok, strict=True):
-                if not trusted:
+            shown = np.isfinite(o[col].to_numpy(float))
+            for bar, trusted, drawn in zip(bars, ok, shown, strict=True):
+                if drawn and not trusted:
                     bar.set_alpha(0.45)
                     bar.set_hatch(UNTRUSTED_HATCH)
                     bar.set_edgecolor("#333333")
@@ -102,7 +103,7 @@ def index_bars(table: pd.DataFrame, group: dict, design: Design):
         ax.set_ylim(min(-0.05, ax.get_ylim()[0]), max(1.05, ax.get_ylim()[1]))
         ax.grid(axis="x", visible=False)
     axes[0].set_ylabel("index (-)")
-    handles, _ = axes[0].get_legend_handles_labels()
+    handles = [Patch(facecolor=BAR_COLOURS[c], label=BAR_LABELS[c]) for c in cols]
     if any(f"{c}_trusted" in t and not t[f"{c}_trusted"].all() for c in cols):
         handles.append(Patch(facecolor="white", edgecolor="#333333", hatch=UNTRUSTED_HATCH,
                              label="not trusted"))

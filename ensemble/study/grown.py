@@ -8,8 +8,10 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from ..analysis.sensitivity import sensitivity_table
+from ..analysis.sensitivity import output_names, sensitivity_table
 from ..engine.driver import Ensemble
+from ..model.channels import Channels
+from .design import DesignError
 from .export import write_parquet
 from .plan import plan
 from .sequential import CONVERGENCE_FILE, grow
@@ -36,6 +38,11 @@ def run_grown(sweep: Sweep, ens: Ensemble, run: RunDir, lock: RunLock,  # noqa: 
     tables (as ``run_sweep``, with the design of the last wave in their provenance) and
     the summary, with the waves under ``"sequential"``."""
     design = sweep.design
+    names = output_names(Channels.of_table(ens.prepare(sweep.grid.rows(0, 1))))
+    unknown = sorted(set(design.outputs or ()) - set(names))
+    if unknown:
+        raise DesignError(f"[design].outputs: {unknown[0]!r} is not an output of this run; "
+                          f"allowed {', '.join(names)}")
     most = len(sweep.grid)
     bound = plan(ens, plan_sample(ens, sweep.grid), sweep.chunk_size, 1, run.out,
                  variants=most)

@@ -96,9 +96,9 @@ def _columns(raw, key: str) -> tuple[str, ...]:
     return tuple(raw)
 
 
-def parse_refine(raw, axes: dict[str, Axis], verify: bool) -> Refinement:
-    """The ``[refine]`` table of a sweep with ``axes``, checked; ``verify``: the sweep's
-    labels are verified (``label_robust`` exists)."""
+def parse_refine(raw, axes: dict[str, Axis], verify: bool, cases: int = 1) -> Refinement:
+    """The ``[refine]`` table of a sweep with ``axes`` and ``cases`` cases, checked;
+    ``verify``: the sweep's labels are verified (``label_robust`` exists)."""
     if not isinstance(raw, dict):
         raise RefineError("[refine]: a table (levels, on, also, budget, axes)")
     bad = set(raw) - REFINE_KEYS
@@ -116,6 +116,9 @@ def parse_refine(raw, axes: dict[str, Axis], verify: bool) -> Refinement:
     if "label_robust" in (*on, *also) and not verify:
         raise RefineError("[refine].also: 'label_robust' needs [settings] verify = true")
     ranges = [k for k, a in axes.items() if a.series is None and len(a) >= 2]
+    if "axes" not in raw and not ranges:
+        raise RefineError("[refine]: no axis to refine; allowed [axes] given as {start, stop, "
+                          "step} with at least two values")
     names = raw.get("axes", ranges)
     if not isinstance(names, list) or not names or not all(isinstance(a, str) for a in names):
         raise RefineError("[refine].axes: a list of [axes] keys")
@@ -130,7 +133,7 @@ def parse_refine(raw, axes: dict[str, Axis], verify: bool) -> Refinement:
     if budget is not None:
         if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
             raise RefineError(f"budget: {budget!r}; allowed integers >= 1 (variants)")
-        coarse = math.prod(len(a) for a in axes.values())
+        coarse = cases * math.prod(len(a) for a in axes.values())
         if budget < coarse:
             raise RefineError(f"budget: {budget} is less than the coarse grid's {coarse} "
                               "variants; allowed at least that many")
@@ -217,7 +220,16 @@ class Lattice:
         for lev in range(self.levels):
             s = 2 ** (self.levels - lev)
             cells += [(c[0], lev, *c[1:]) for c in self._differing(code, code_on, s)]
+        # Under a budget the facets take turns (their k-th cells, then their k+1-th...),
+        # so no case or facet value is starved by the ones before it.
         cells.sort()
+        turn: dict[tuple, int] = {}
+        for i, c in enumerate(cells):
+            k = c[:3]
+            cells[i] = (c[0], c[1], turn.setdefault(k, 0), *c[2:])
+            turn[k] += 1
+        cells.sort()
+        cells = [(c[0], c[1], *c[3:]) for c in cells]
         chosen: set[int] = set()
         split = dict.fromkeys(range(self.levels), 0)
         left_out = 0
@@ -321,6 +333,8 @@ def refine(lattice: Lattice, evaluate, on_wave=None) -> tuple[pd.DataFrame, list
         nodes, decided = lattice.next_wave(done, left)
         wave += 1
     log.append({"wave": wave, "variants": 0, **decided})
+    if on_wave is not None:
+        on_wave(log[-1])
     return pd.concat(parts, ignore_index=True), log
 
 
@@ -329,6 +343,7 @@ def lattice_meta(lattice: Lattice, log: list[dict] | None = None) -> dict:
     each refined axis (start, step, n) and the record of its waves."""
     return {**lattice.ref.to_dict(),
             "facets": [a for a in lattice.axes if a not in lattice.ref.axes],
+            "shape": list(lattice.full_shape), "refined_dims": list(lattice.refined),
             "finest": {a: {"start": lattice.axes[a].start, "step": lattice.axes[a].step,
                            "n": len(lattice.axes[a])} for a in lattice.ref.axes},
             "waves": log or []}
@@ -343,14 +358,17 @@ def finest_map(variants: pd.DataFrame, refine_meta: dict) -> pd.DataFrame:
     Painting the rows coarse level first, finer over them, is that rule."""
     fin = refine_meta["finest"]
     names = list(fin)
-    facet_cols = [c for c in ("case", *(refine_meta.get("facets") or [])) if c in variants]
+    # The facet of a row (its case and the other axes' values) from its node number: two
+    # cases of one name (another kappa, say) are two facets.
+    shape = tuple(refine_meta["shape"])
+    idx = np.unravel_index(variants["variant_id"].to_numpy(np.int64), shape)
+    others = [d for d in range(len(shape)) if d not in refine_meta["refined_dims"]]
+    facet = np.ravel_multi_index([idx[d] for d in others], [shape[d] for d in others])
     out = []
-    groups = (variants.groupby(facet_cols, sort=True, dropna=False) if facet_cols
-              else [((), variants)])
-    for _key, g in groups:
+    for _key, g in variants.groupby(facet, sort=True):
         g = g.sort_values(["level", "variant_id"], kind="stable").reset_index(drop=True)
-        shape = tuple(fin[a]["n"] for a in names)
-        owner = np.full(shape, -1, dtype=np.int64)
+        grid_shape = tuple(fin[a]["n"] for a in names)
+        owner = np.full(grid_shape, -1, dtype=np.int64)
         spans = []
         for a in names:
             start, step, n = fin[a]["start"], fin[a]["step"], fin[a]["n"]
@@ -361,13 +379,13 @@ def finest_map(variants: pd.DataFrame, refine_meta: dict) -> pd.DataFrame:
             owner[tuple(slice(lo[r], hi[r]) for lo, hi in spans)] = r
         if (owner < 0).any():
             raise ValueError("finest_map: the coarse grid is not computed whole")
-        idx = np.indices(shape).reshape(len(shape), -1)
+        nodes = np.indices(grid_shape).reshape(len(grid_shape), -1)
         filled = g.iloc[owner.reshape(-1)].reset_index(drop=True)
         own = np.ones(len(filled), dtype=bool)
-        for a, k in zip(names, idx, strict=True):
-            x = np.round(fin[a]["start"] + k * fin[a]["step"], 12)
-            own &= np.isclose(filled[a].to_numpy(float), x, rtol=0, atol=1e-9 * fin[a]["step"])
-            filled[a] = x
+        for a, k in zip(names, nodes, strict=True):  # the source row is the node's own
+            start, step = fin[a]["start"], fin[a]["step"]
+            own &= np.round((filled[a].to_numpy(float) - start) / step).astype(int) == k
+            filled[a] = np.round(start + k * step, 12)
         filled["computed"] = own
         filled["finest"] = own & (filled["level"].to_numpy() == refine_meta["levels"])
         out.append(filled)
@@ -378,6 +396,6 @@ def map_rows(variants: pd.DataFrame, meta: dict) -> pd.DataFrame:
     """The rows a regime map draws: a refined run's finest-level map (``finest_map``),
     else the variants as they are."""
     ref = meta.get("refine")
-    if not ref or "finest" not in ref or "level" not in variants:
+    if not ref or "shape" not in ref or "level" not in variants:
         return variants
     return finest_map(variants, ref)

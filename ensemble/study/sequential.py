@@ -58,11 +58,13 @@ def target_status(table: pd.DataFrame, design: Design) -> pd.DataFrame:
                              "leading": "", "why": f"no Sobol indices ({note})"})
                 continue
             lead = t[leading(t)]
-            widest = float(np.nanmax(lead[["S1_conf", "ST_conf"]].to_numpy(float)))
+            conf = lead[["S1_conf", "ST_conf"]].to_numpy(float)
+            widest = float(np.max(conf)) if np.isfinite(conf).all() else np.inf
             met = widest <= target
             rows.append({**row, "met": met, "computable": True, "widest": widest,
                          "leading": ", ".join(lead["parameter"]),
-                         "why": "" if met else f"half-width {widest:.3f} > {target:g}"})
+                         "why": "" if met else "an interval is missing" if np.isinf(widest)
+                         else f"half-width {widest:.3f} > {target:g}"})
     return pd.DataFrame(rows)
 
 

@@ -286,10 +286,11 @@ def _refinement(data: dict, axes: dict, settings: IntegrationSettings, grid: str
             raise SweepError(f"{key}: not with [refine] (an adaptive grid refines a full grid "
                              f"of one start per cell); allowed {allowed}")
     try:
-        ref = parse_refine(data["refine"], axes, settings.verify)
+        cases = max(1, len(data.get("cases") or [None]))
+        ref = parse_refine(data["refine"], axes, settings.verify, cases)
     except RefineError as exc:
         raise SweepError(str(exc)) from None
-    n = max(1, len(data.get("cases") or [None])) * math.prod(
+    n = cases * math.prod(
         len(a) for a in finest_axes(axes, ref).values())
     if n > MAX_FINEST:
         raise SweepError(f"levels: {ref.levels} makes a finest lattice of {n:,} nodes; allowed "
