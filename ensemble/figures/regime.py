@@ -17,7 +17,7 @@ touching and free cells) is drawn as a thick line. Cells whose label is not robu
 (``label_robust`` false: a copy at half the step or from a nudged start got another label,
 ``ensemble.engine.verify``) are greyed and cross-hatched in black, so that a reader sees which cells
 of the map are claims and which are not. An adaptive map (``ensemble.study.refine``) outlines
-the cells computed at its finest level: a reader sees where it was refined.
+the cells it computed, the others being filled: dense outlines show where it was refined.
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ MOTION_COLOURS = {"P1": "#1f77b4", "P2": "#2ca02c", "P3": "#ff7f0e", "P4": "#946
                   "quasi-periodic": "#17becf", "chaotic": "#d62728", "transient": "#b0b0b0",
                   "diverged": "#000000", "other": "#f0e442"}
 MISSING_COLOUR = "#eeeeee"
-REFINED_STYLE = {"edgecolor": (0, 0, 0, 0.45), "linewidth": 0.3}  # finest-level outlines
+REFINED_STYLE = {"edgecolor": (0, 0, 0, 0.45), "linewidth": 0.3}  # an adaptive map's outlines
 
 
 def motion_category(motion, group_high: bool = True) -> str | None:
@@ -98,7 +98,7 @@ class _Grid:
     labels: np.ndarray  # the motion label of each cell ('' missing)
     order: list[str]
     present: list[str]
-    finest: np.ndarray  # an adaptive map's cells computed at its finest level
+    finest: np.ndarray  # an adaptive map's computed cells (the others are filled)
 
 
 def _grid(variants, x, y, case, motion_col, group_high, contact_col, robust_col) -> _Grid:
@@ -128,7 +128,8 @@ def _grid(variants, x, y, case, motion_col, group_high, contact_col, robust_col)
     shaky[iy, ix] = not_robust(v, robust_col).to_numpy()
     present = set(codes[codes >= 0].tolist())
     return _Grid(xs, ys, code, mask(contact_col, False), shaky, labels, order,
-                 [c for k, c in enumerate(order) if k in present], mask("finest", False))
+                 [c for k, c in enumerate(order) if k in present],
+                 mask("computed", False) if "level" in v else np.zeros_like(code, dtype=bool))
 
 
 def regime_map(variants: pd.DataFrame, x: str = "gamma", y: str = "kappa",  # noqa: PLR0913
@@ -212,7 +213,7 @@ def _marks(ax, g: _Grid, contact_mark, boundary: bool) -> None:
     if boundary:
         _boundary(ax, g.contact, g.code >= 0)
     j, i = np.nonzero(g.finest)
-    if len(j):  # an adaptive map: where it was refined to the finest level
+    if len(j):  # an adaptive map: the cells computed (dense where it was refined)
         ax.add_collection(PatchCollection(
             [Rectangle((a - 0.5, b - 0.5), 1, 1) for b, a in zip(j, i, strict=True)],
             facecolor="none", **REFINED_STYLE), autolim=False)
@@ -276,9 +277,10 @@ def _legends(ax, g: _Grid, contact_mark, boundary: bool) -> None:
 
 
 def refined_patch() -> Patch:
-    """The legend entry of an adaptive map's finest-level outlines."""
+    """The legend entry of an adaptive map's outlines."""
     return Patch(facecolor="white", edgecolor=REFINED_STYLE["edgecolor"], linewidth=0.6,
-                 label="computed at the\nfinest level\n(others filled)")
+                 label="computed here\n(others filled\nfrom the smallest\ncomputed cell\n"
+                       "covering them)")
 
 
 def _legend_label(category: str) -> str:

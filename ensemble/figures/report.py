@@ -206,12 +206,12 @@ def _regimes(v, reg: dict | None, cases: list[str], add) -> None:
                 f"Regime map: {waveforms.case_name(case)}",
                 "Motion type over the two swept axes; hatched cells touch the stop; grey "
                 "cross-hatched cells have a label that is not robust (another label at half "
-                "the step or from a nudged start)." + _REFINED_NOTE * ("finest" in v))
+                "the step or from a nudged start)." + _REFINED_NOTE * ("computed" in v))
 
-_REFINED_NOTE = (" An adaptive map: each cell is filled from the smallest computed cell "
-                 "that covers it; thin outlines mark the cells computed at the finest level "
-                 "(where the watched labels change). A region smaller than the coarse "
-                 "spacing can be missed.")
+_REFINED_NOTE = (" An adaptive map: thin outlines mark the cells computed, dense where the "
+                 "watched labels change; every other cell is filled from the smallest "
+                 "computed cell that covers it. A region smaller than the coarse spacing "
+                 "can be missed.")
 
 
 def _multistart(out: Path, tables: Tables, cfg: dict, cases: list[str], add) -> None:
@@ -272,7 +272,7 @@ def _facets(v, reg: dict, cases: list[str], add) -> None:
             f"regime_{case}_{x}_{y}_by_{facet}.png", f"Regime maps by {facet}: {name}",
             f"Motion type over {x} and {y}, one panel per value of {facet} (same axes and "
             "colours); hatched cells touch the stop, the thick line is the rub boundary."
-            + _REFINED_NOTE * ("finest" in v))
+            + _REFINED_NOTE * ("computed" in v))
         add(facets.regime_shares(v, facet, case=case), f"regime_shares_{case}_{facet}.png",
             f"Regime shares against {facet}: {name}",
             f"Share of the {x}-{y} cells in each motion type for each {facet}; line: share "
