@@ -38,7 +38,7 @@ def run_grown(sweep: Sweep, ens: Ensemble, run: RunDir, lock: RunLock,  # noqa: 
     tables (as ``run_sweep``, with the design of the last wave in their provenance) and
     the summary, with the waves under ``"sequential"``."""
     design = sweep.design
-    names = output_names(Channels.of_table(ens.prepare(sweep.grid.rows(0, 1))))
+    names = output_names(Channels.of_spec(ens.model.spec))
     unknown = sorted(set(design.outputs or ()) - set(names))
     if unknown:
         raise DesignError(f"[design].outputs: {unknown[0]!r} is not an output of this run; "
