@@ -2,11 +2,8 @@
 any others (resumable after SIGKILL, each row run once), the convergence table holds every
 wave, and the run's design is the one it reached."""
 
-import subprocess
-import sys
-import time
-
 import pandas as pd
+from killed import kill_run_when
 
 from ensemble.cli import main
 from ensemble.study.export import read_parquet
@@ -40,22 +37,8 @@ record_revs = 8
 def test_a_growing_design_killed_in_a_wave_resumes_there(tmp_path, capsys, taichi_cpu):
     path, out = tmp_path / "grown.toml", tmp_path / "run"
     path.write_text(GROWN)
-    proc = subprocess.Popen([sys.executable, "-m", "ensemble.cli", "run", str(path), "--out",
-                             str(out), "--workers", "1", "--quiet", "--no-report"],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    chunks = out / "chunks"
-    try:
-        deadline = time.time() + 180
-        # wave 0 is 16 rows in chunks 0 ... 3, wave 1 the next 16 in chunks 4 ... 7
-        while time.time() < deadline and not (chunks.is_dir() and any(
-                chunks.glob("c00004-*.done.json"))):
-            time.sleep(0.02)
-        assert any(chunks.glob("c00004-*.done.json")), proc.communicate()[0]
-        assert proc.poll() is None, "the run ended before it could be killed"
-        proc.kill()
-    finally:
-        proc.wait()
-    written = len(list(chunks.glob("*.done.json")))
+    # wave 0 is 16 rows in chunks 0 ... 3, wave 1 the next 16 in chunks 4 ... 7
+    written = kill_run_when(path, out, "c00004-*.done.json")
     capsys.readouterr()
     assert main(["run", str(path), "--out", str(out), "--workers", "1", "--quiet",
                  "--no-report"]) == 0

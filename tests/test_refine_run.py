@@ -2,12 +2,9 @@
 after SIGKILL, not run twice), its rows carry their level and cell bounds, its computed
 nodes equal the uniform finest run's bit for bit, and its report draws the finest-level map."""
 
-import subprocess
-import sys
-import time
-
 import numpy as np
 import pandas as pd
+from killed import kill_run_when
 
 from ensemble.cli import main
 from ensemble.study.export import read_parquet
@@ -83,21 +80,9 @@ def test_a_refinement_killed_in_a_wave_resumes_there_and_runs_nothing_twice(tmp_
                                                                             capsys,
                                                                             taichi_cpu):
     path, out = _sweep(tmp_path), tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-m", "ensemble.cli", "run", str(path), "--out",
-                             str(out), "--workers", "1", "--quiet", "--no-report"],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    # wave 0 is 9 nodes in 5 chunks (0 ... 4): killed once the first of wave 1 is written
+    kill_run_when(path, out, "c00005-*.done.json")
     chunks = out / "chunks"
-    try:
-        deadline = time.time() + 180
-        # wave 0 is 9 nodes in 5 chunks (0 ... 4): wait for the first chunk of wave 1
-        while time.time() < deadline and not (chunks.is_dir() and any(
-                chunks.glob("c00005-*.done.json"))):
-            time.sleep(0.05)
-        assert any(chunks.glob("c00005-*.done.json")), proc.communicate()[0]
-        assert proc.poll() is None, "the run ended before it could be killed"
-        proc.kill()  # SIGKILL, mid-wave 1
-    finally:
-        proc.wait()
     written = {p.name for p in chunks.glob("*.done.json")}
     assert 6 <= len(written)
     capsys.readouterr()
