@@ -142,7 +142,7 @@ def test_a_run_too_large_to_hold_gets_a_report_from_its_variants_table(tmp_path,
     REPORT_MAX_VARIANTS the run gets no report, and says why; ``rotor-ensemble report``
     draws the same variants-only report."""
     from ensemble.cli import main
-    from ensemble.figures import html, report
+    from ensemble.figures import contents, html
     from ensemble.study import plan
 
     p = tmp_path / "grid.toml"
@@ -177,10 +177,10 @@ def test_a_run_too_large_to_hold_gets_a_report_from_its_variants_table(tmp_path,
     a, b = (read_chunk(d, 0) for d in (whole, big))
     assert a.keys() == b.keys() == {str(i) for i in range(12)}
     assert all(a[i]["poincare"] == b[i]["poincare"] for i in a)
-    small = report.report_tables(big)
+    small = contents.report_tables(big)
     assert small.meta["variants_only"] and len(small.histories) == 0
     pd.testing.assert_frame_equal(small.variants, v[small.variants.columns])
-    monkeypatch.setattr(report, "REPORT_MAX_VARIANTS", 10)
+    monkeypatch.setattr(contents, "REPORT_MAX_VARIANTS", 10)
     capsys.readouterr()
     assert main(["run", str(p), "--out", str(big), "--workers", "1", "--quiet"]) == 0
     assert "no report: it is drawn for at most 10 variants" in capsys.readouterr().out

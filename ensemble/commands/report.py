@@ -17,7 +17,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..figures.report import report_tables, write_report
+    from ..figures.contents import report_tables
+    from ..figures.report import write_report
 
     print(write_report(args.run_dir, report_tables(args.run_dir)))
     if args.serve:

@@ -125,7 +125,7 @@ def _run_sweeps(args: argparse.Namespace, sweeps: list, out: Path, reports) -> l
                                         threads=args.threads, workers=args.workers)
             print_summary(summary, target)
         if tables is None:  # a run too large to hold: its tables stay on disk
-            from ..figures.report import REPORT_MAX_VARIANTS, report_tables
+            from ..figures.contents import REPORT_MAX_VARIANTS, report_tables
 
             print(f"  the tables ({summary['variants']:,} variants) stay on disk and are "
                   f"read in parts (pyarrow.parquet.ParquetFile.iter_batches); no "

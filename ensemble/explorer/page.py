@@ -447,11 +447,11 @@ def build(tables, ctx: dict, attractors: pd.DataFrame | None = None):
     from bokeh.layouts import column, row
     from bokeh.models import Div, Tabs
 
-    from ..figures.report import _config, is_one_axis
+    from ..figures.contents import is_one_axis, report_config
 
     v, meta = tables.variants, tables.meta
     ch = Channels.of_meta(meta)
-    cfg = _config(tables)
+    cfg = report_config(tables)
     detail = _Detail(ch, _stop_direction(meta))
     tabs = []
     reg = cfg.get("regime")
@@ -490,7 +490,7 @@ def atlas(run_dir, inline: bool | None = None, base: str | None = None):
     (``bokeh.io.save``) can load; from a notebook served over HTTP, serve the run folder
     (``rotor-ensemble report DIR --serve``) and pass its address,
     ``base="http://127.0.0.1:8000/atlas_data/"``."""
-    from ..figures.report import report_tables
+    from ..figures.contents import report_tables
 
     out = Path(run_dir)
     tables = _tables(out, report_tables(out))

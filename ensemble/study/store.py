@@ -396,7 +396,7 @@ def load_variants(out, columns) -> Tables:
     """The variants table of a finished run folder, its ``columns`` and swept axes only
     (those it has), with empty Poincare, peak and history tables and
     ``meta["variants_only"]`` set: what the report of a run too large to hold reads
-    (``ensemble.figures.report.report_tables``)."""
+    (``ensemble.figures.contents.report_tables``)."""
     f = pq.ParquetFile(_variants_file(out))
     meta = provenance(f.schema_arrow)
     wanted = dict.fromkeys([*columns, *(meta.get("axes") or {})])
