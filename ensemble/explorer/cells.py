@@ -111,8 +111,14 @@ def hover_values(v: pd.DataFrame, meta: dict, attractors: pd.DataFrame | None = 
         h.text("decided by", "decided", v["decided_by"].fillna(""))
     if "computed" in v:  # an adaptive map's cell (ensemble.study.refine.finest_map)
         source = ("filled from variant " + v["variant_id"].astype(str) + " (level "
-                  + v["level"].astype(int).astype(str) + ")")
-        h.text("cell", "cell", source.where(~v["computed"].astype(bool), "computed"))
+                  + v["level"].astype(int).astype(str))
+        for a in (meta.get("refine") or {}).get("axes", []):
+            k = sweep_factor(a)
+            mid = (v[f"{a}_lo"] + v[f"{a}_hi"]) / 2 * k  # the source's own value
+            sym, unit = SWEEP_SHORT.get(a, (a, ""))
+            source += (f", {plain_tex(sym)} = " + mid.map("{:.4g}".format)
+                       + plain_tex(unit).replace(" x", ""))
+        h.text("cell", "cell", (source + ")").where(~v["computed"].astype(bool), "computed"))
     for label, col in INDICATORS:
         if col in v:
             h.number(label, col, v[col])

@@ -57,6 +57,8 @@ _PER_CHANNEL = re.compile(r"(motion|period)_[a-z]\w*")
 MAX_LEVELS = 8
 MAX_FINEST = 50_000_000  # finest-lattice nodes: the waves are worked out on dense arrays
 ATLAS_FILE = "atlas.parquet"  # a refined run's finest-level map (finest_map)
+# Variant columns the engine derives from a parameter (ensemble.engine.variants.prepare)
+DERIVED = {"gamma": ("speed_rpm",), "speed_rpm": ("gamma",), "kappa": ("k_b1", "c_b1")}
 ALWAYS = -2  # a node code: transient or not robust, a difference of its own
 UNKNOWN = -1  # a node code: not computed
 
@@ -386,6 +388,13 @@ def finest_map(variants: pd.DataFrame, refine_meta: dict) -> pd.DataFrame:
             start, step = fin[a]["start"], fin[a]["step"]
             own &= np.round((filled[a].to_numpy(float) - start) / step).astype(int) == k
             filled[a] = np.round(start + k * step, 12)
+        # A filled cell carries its source's results, not its parameters: what the engine
+        # derived from a refined axis (the speed from gamma, the bolt from kappa) is not
+        # this cell's.
+        for a in names:
+            for col in DERIVED.get(a, ()):
+                if col in filled:
+                    filled[col] = filled[col].where(own)
         filled["computed"] = own
         filled["finest"] = own & (filled["level"].to_numpy() == refine_meta["levels"])
         out.append(filled)
