@@ -107,7 +107,8 @@ def _run_sweeps(args: argparse.Namespace, sweeps: list, out: Path, reports) -> l
         if args.chunk_size:
             sw.chunk_size = args.chunk_size
         target = out / sw.name if len(sweeps) > 1 else out
-        size = (f"{len(sw):,} coarse variants, refined to {sw.refine.levels} levels"
+        levels = sw.refine.levels if sw.refine else 0
+        size = (f"{len(sw):,} coarse variants, refined to {levels} level{'s' * (levels > 1)}"
                 if sw.refine else f"at most {len(sw):,} variants, the design grown in waves"
                 if sw.design is not None and sw.design.grows else f"{len(sw):,} variants")
         print(f"{sw.name}: {sw.title} ({size}) -> {target}")

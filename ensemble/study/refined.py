@@ -40,7 +40,8 @@ def run_refined(sweep: Sweep, ens: Ensemble, run: RunDir, lock: RunLock,  # noqa
     lock.acquire()
     run.prepare(sweep.text)
     if progress:
-        print(f"  refined on {', '.join(ref.axes)} to {ref.levels} levels: at most "
+        levels = f"{ref.levels} level{'s' * (ref.levels > 1)}"
+        print(f"  refined on {', '.join(ref.axes)} to {levels}: at most "
               f"{most:,} of the {lattice.n:,} finest nodes, planned "
               f"{bound.variant_steps:.3g} variant-steps at most", flush=True)
     wanted = ["variant_id", "motion", "label_robust", *ref.watched]
