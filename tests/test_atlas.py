@@ -83,6 +83,21 @@ def _select_facet(page, index: int) -> None:
                            ".title.text.endsWith(label)", arg=["atlas_map_coupled", label])
 
 
+def _click_until_shown(page, x: float, y: float, tries: int = 3) -> None:
+    """Click a map cell until the detail panel shows a variant: on a loaded machine a click
+    that lands while the map redraws after a facet change can be lost (seen once in CI)."""
+    for _ in range(tries - 1):
+        page.mouse.click(x, y)
+        try:
+            page.wait_for_function("() => window.rotorAtlas && rotorAtlas.shown >= 1",
+                                   timeout=8000)
+            return
+        except Exception:  # noqa: BLE001 (playwright's TimeoutError): click again
+            page.wait_for_timeout(600)
+    page.mouse.click(x, y)
+    page.wait_for_function("() => window.rotorAtlas && rotorAtlas.shown >= 1")
+
+
 def _close(shown: str, value: float) -> bool:
     if shown == "∞":
         return np.isinf(value)
@@ -171,8 +186,7 @@ def test_inspect_reruns_a_variant_with_the_run_bits_and_the_panel_shows_it(atlas
         page.goto((out / "atlas.html").as_uri())
         wait_ready(page)
         _select_facet(page, 1)
-        page.mouse.click(*screen_xy(page, "atlas_map_coupled", 0, 0))
-        page.wait_for_function("() => window.rotorAtlas && rotorAtlas.shown >= 1")
+        _click_until_shown(page, *screen_xy(page, "atlas_map_coupled", 0, 0))
         assert page.evaluate("() => rotorAtlas.current.variant_id") == vid
         assert len(source_data(page, "atlas_orbit")["y"]) >= 8 * 64
         assert "re-run of this variant alone" in page.locator(".atlas-info").inner_text()
