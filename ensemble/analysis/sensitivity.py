@@ -132,37 +132,32 @@ def base_rows(design: Design) -> np.ndarray:
     return np.sort(np.r_[starts, starts + d + 1])
 
 
-def pawn_indices(design: Design, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """PAWN medians of each parameter (SALib) over the independent rows with an output, and
-    their 95 % half-widths from a bootstrap of those rows (seeded with the design's)."""
+def pawn_indices(design: Design, xs: np.ndarray, ys: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """PAWN medians of each parameter (SALib) over the independent rows ``xs``, ``ys``
+    (``base_rows``), and their 95 % half-widths from a bootstrap of those rows (seeded
+    with the design's)."""
     from SALib.analyze import pawn
 
-    rows = base_rows(design)
-    rows = rows[np.isfinite(y[rows])]
-    xs, ys = x[rows], y[rows]
-    problem = design.problem
-
     def estimate(ix: np.ndarray) -> np.ndarray:
-        return np.asarray(pawn.analyze(problem, xs[ix], ys[ix], S=PAWN_SLICES,
+        return np.asarray(pawn.analyze(design.problem, xs[ix], ys[ix], S=PAWN_SLICES,
                                        seed=design.seed)["median"], float)
 
-    point = estimate(np.arange(len(rows)))
+    point = estimate(np.arange(len(ys)))
     rng = np.random.default_rng(design.seed)
-    boot = np.array([estimate(rng.integers(0, len(rows), len(rows)))
+    boot = np.array([estimate(rng.integers(0, len(ys), len(ys)))
                      for _ in range(PAWN_RESAMPLES)])
     return point, Z95 * np.nanstd(boot, axis=0, ddof=1)
 
 
-def pawn_null(design: Design, x: np.ndarray, y: np.ndarray) -> float:
+def pawn_null(design: Design, xs: np.ndarray, ys: np.ndarray) -> float:
     """The level a PAWN median reaches with no influence at all, as SALib's estimator
     gives it: the 95th percentile, over ``PAWN_NULL_PERMUTATIONS`` random permutations of
     the output against the inputs (which break every dependence) and over the parameters,
-    of the PAWN medians of the independent rows. A median of KS distances is biased
-    upwards; a parameter below this level is not told from one without influence."""
+    of the PAWN medians of the independent rows ``xs``, ``ys``. A median of KS distances is
+    biased upwards; a parameter below this level is not told from one without influence."""
     from SALib.analyze import pawn
 
-    rows = base_rows(design)
-    xs, ys = x[rows], y[rows]
     rng = np.random.default_rng(design.seed + 1)
     null = [np.asarray(pawn.analyze(design.problem, xs, rng.permutation(ys), S=PAWN_SLICES,
                                     seed=design.seed)["median"], float)
@@ -176,15 +171,15 @@ def indices(design: Design, x: np.ndarray, y: np.ndarray, moment_free: bool = Fa
     order, columns ``design.names``): one row per parameter, columns of COLUMNS but
     ``output``; ``moment_free``: PAWN beside (module docstring)."""
     table = _indices(design, x, y)
-    y = np.asarray(y, dtype=float)
-    base = y[base_rows(design)]
+    rows = base_rows(design)
+    xs, ys = np.asarray(x, dtype=float)[rows], np.asarray(y, dtype=float)[rows]
     # PAWN on every base row or not at all: the rows with an output are a conditional
     # sample otherwise (a Lyapunov exponent that only aperiodic runs have)
-    if moment_free and np.isfinite(base).all() and np.ptp(base) > 0:
+    if moment_free and np.isfinite(ys).all() and np.ptp(ys) > 0:
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore")
-            table["pawn"], table["pawn_conf"] = pawn_indices(design, np.asarray(x, float), y)
-        table["pawn_null"] = pawn_null(design, np.asarray(x, float), y)
+            table["pawn"], table["pawn_conf"] = pawn_indices(design, xs, ys)
+            table["pawn_null"] = pawn_null(design, xs, ys)
         table["estimator"] = table["method"] + "+pawn"
     return table
 

@@ -81,7 +81,7 @@ def regime_facets(variants: pd.DataFrame, x: str, y: str, facet: str,  # noqa: P
             marks |= {"touch"} if g.contact.any() else set()
             marks |= {"shaky"} if (g.shaky & known).any() else set()
             marks |= {"missing"} if (~known).any() else set()
-            marks |= {"finest"} if g.finest.any() else set()
+            marks |= {"computed"} if g.computed.any() else set()
         for k, ax in enumerate(axes.flat):
             ax.set_visible(k < len(values))
             if k % ncols:  # inner panels: the left column carries the y labels
@@ -122,7 +122,7 @@ def _legend(present: set, marks: set, contact_mark) -> list:
     if "missing" in marks:
         handles.append(Patch(facecolor=MISSING_COLOUR, edgecolor="#bbbbbb", hatch="xx",
                              label="not computed"))
-    if "finest" in marks:
+    if "computed" in marks:
         handles.append(refined_patch())
     return handles
 

@@ -98,7 +98,7 @@ class _Grid:
     labels: np.ndarray  # the motion label of each cell ('' missing)
     order: list[str]
     present: list[str]
-    finest: np.ndarray  # an adaptive map's computed cells (the others are filled)
+    computed: np.ndarray  # an adaptive map's computed cells (the others are filled)
 
 
 def _grid(variants, x, y, case, motion_col, group_high, contact_col, robust_col) -> _Grid:
@@ -212,7 +212,7 @@ def _marks(ax, g: _Grid, contact_mark, boundary: bool) -> None:
              edgecolor=(0, 0, 0, 0.7), hatch="xxx")
     if boundary:
         _boundary(ax, g.contact, g.code >= 0)
-    j, i = np.nonzero(g.finest)
+    j, i = np.nonzero(g.computed)
     if len(j):  # an adaptive map: the cells computed (dense where it was refined)
         ax.add_collection(PatchCollection(
             [Rectangle((a - 0.5, b - 0.5), 1, 1) for b, a in zip(j, i, strict=True)],
@@ -268,7 +268,7 @@ def _legends(ax, g: _Grid, contact_mark, boundary: bool) -> None:
     if (~known).any():
         extra.append(Patch(facecolor=MISSING_COLOUR, edgecolor="#bbbbbb", hatch="xx",
                            label="not computed"))
-    if g.finest.any():
+    if g.computed.any():
         extra.append(refined_patch())
     if extra:
         ax.add_artist(leg)

@@ -115,8 +115,9 @@ def parse_refine(raw, axes: dict[str, Axis], verify: bool, cases: int = 1) -> Re
     if not on:
         raise RefineError("on: at least one watched column")
     also = _columns(raw.get("also", []), "also")
-    if "label_robust" in (*on, *also) and not verify:
-        raise RefineError("[refine].also: 'label_robust' needs [settings] verify = true")
+    for key, cols in (("on", on), ("also", also)):
+        if "label_robust" in cols and not verify:
+            raise RefineError(f"[refine].{key}: 'label_robust' needs [settings] verify = true")
     ranges = [k for k, a in axes.items() if a.series is None and len(a) >= 2]
     if "axes" not in raw and not ranges:
         raise RefineError("[refine]: no axis to refine; allowed [axes] given as {start, stop, "
@@ -253,8 +254,6 @@ class Lattice:
         """The unsplit cells of side ``s`` (finest spacings) whose closed box differs:
         (priority 0 if it differs in ``on``, else 1; facet; lower corner...)."""
         d = self.dim
-        if any(n - 1 < s for n in self.shape):
-            return []
         known = code != UNKNOWN
         n_cells = [(n - 1) // s for n in self.shape]
         # Every corner computed (the cell exists) and its centre not (it is not split).
@@ -355,8 +354,7 @@ def finest_map(variants: pd.DataFrame, refine_meta: dict) -> pd.DataFrame:
     """The finest-level map of a refined run: one row per node of the finest lattice (per
     case and value of the other axes), each filled from the computed row of the highest
     ``level`` whose box (``<axis>_lo <= x < <axis>_hi``) holds it, with the node's own
-    axis values, ``computed`` (the row is that node's own), ``finest`` (computed at the
-    finest level: the map was refined there) and the source's ``variant_id``.
+    axis values, ``computed`` (the row is that node's own) and the source's ``variant_id``.
     Painting the rows coarse level first, finer over them, is that rule."""
     fin = refine_meta["finest"]
     names = list(fin)
@@ -396,7 +394,6 @@ def finest_map(variants: pd.DataFrame, refine_meta: dict) -> pd.DataFrame:
                 if col in filled:
                     filled[col] = filled[col].where(own)
         filled["computed"] = own
-        filled["finest"] = own & (filled["level"].to_numpy() == refine_meta["levels"])
         out.append(filled)
     return pd.concat(out, ignore_index=True)
 
