@@ -222,6 +222,12 @@ def group_columns(variants: pd.DataFrame, design: Design, axes=()) -> list[str]:
             and c not in design.names]
 
 
+def group_keys(table: pd.DataFrame) -> list[str]:
+    """The columns before ``output`` in a sensitivity table (``case``, ``gamma``...): which
+    copy of the design a row belongs to."""
+    return list(table.columns[: list(table.columns).index("output")])
+
+
 def sensitivity_table(variants: pd.DataFrame, design: Design, axes=()) -> pd.DataFrame:
     """Every output's indices for every copy of the design (case x axis values): the
     columns of COLUMNS, after the group columns (``case``, ``gamma``, ...)."""

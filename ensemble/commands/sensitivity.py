@@ -31,9 +31,9 @@ def print_ranking(table) -> None:
     """The parameters of each output in each group, most influential first, by their
     trusted indices only (``ensemble.analysis.sensitivity.ranking``); an output without
     one says why."""
-    from ..analysis.sensitivity import ranking
+    from ..analysis.sensitivity import group_keys, ranking
 
-    groups = list(table.columns[: list(table.columns).index("output")])  # case, gamma...
+    groups = group_keys(table)
     for gkey, g in table.groupby(groups, sort=True) if groups else [((), table)]:
         gkey = gkey if isinstance(gkey, tuple) else (gkey,)
         print("  " + ", ".join(f"{k} = {v}" for k, v in zip(groups, gkey, strict=True))

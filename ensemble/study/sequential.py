@@ -20,15 +20,11 @@ from collections.abc import Callable
 import numpy as np
 import pandas as pd
 
+from ..analysis.sensitivity import group_keys
 from .design import Design, DesignError
 
 LEADING = 0.1  # an index at least this large leads its output
 CONVERGENCE_FILE = "sensitivity_convergence.parquet"
-
-
-def group_keys(table: pd.DataFrame) -> list[str]:
-    """The columns before ``output`` in a sensitivity table: the copy of the design."""
-    return list(table.columns[: list(table.columns).index("output")])
 
 
 def leading(t: pd.DataFrame) -> np.ndarray:

@@ -12,9 +12,7 @@ import pandas as pd
 
 from ..engine.verify import COPIES, not_robust
 from .plan import IN_MEMORY_VARIANTS
-from .refine import (
-    ATLAS_FILE,
-)
+from .refine import ATLAS_FILE
 from .store import load_run, run_rows
 
 STATUS_FIELDS = ("output", "met", "computable", "widest", "leading", "why")
