@@ -80,7 +80,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     from ensemble.explorer.page import write_atlas
-    from ensemble.figures.contents import report_tables
+    from ensemble.study.contents import report_tables
     from ensemble.study.store import load_run
     from ensemble.testing import synthetic_run
 

@@ -4,7 +4,7 @@
 
 u_b = P1 u + P2 v for V variants of n = 19 reduced DOFs sharing one operator pair, then
 the velocity update (no fault forces, no Newton): what the predictor of
-``kernels.newmark`` costs at best. Layouts:
+``ensemble.kernels.newmark`` costs at best. Layouts:
 
 - ``rows``: state (V, n), n independent accumulators per variant (the kernel until
   2026-12-18);
@@ -13,7 +13,7 @@ the velocity update (no fault forces, no Newton): what the predictor of
   vector per column (LLVM gathers each column: Taichi addresses an ndarray's components
   through one flattened 32-bit index it cannot prove contiguous);
 - ``columns field``: the same columns in a Taichi field of vectors, loaded whole (today's
-  kernel, ``kernels.operators``);
+  kernel, ``ensemble.kernels.operators``);
 - ``lanes L``: state (V / L, n, L), L variants side by side in SIMD lanes (L = 4, 8).
 
 Prints variant-steps per second for each, measured in this run on this machine.

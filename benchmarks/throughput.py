@@ -36,7 +36,7 @@ from ensemble.engine.driver import Ensemble  # noqa: E402
 from ensemble.engine.integration import IntegrationSettings  # noqa: E402
 from ensemble.engine.numpy_step import revolution as numpy_revolution  # noqa: E402
 from ensemble.engine.reference import run_reference  # noqa: E402
-from kernels import layout as L  # noqa: E402
+from ensemble.kernels import layout as L  # noqa: E402
 
 
 def peak_mb() -> float:
@@ -89,7 +89,7 @@ def main(argv=None) -> int:
         taichi_step(b)  # settle the batch past the start-up
         el = time_revolutions(taichi_step, b, a.revs)
         rate_ti = n * steps * a.revs / el
-        # NumPy twin on a copy of the same state, fewer steps when the batch is large.
+        # NumPy step on a copy of the same state, fewer steps when the batch is large.
         _, bn = coupled_batch(ens, n, a.gamma)
         numpy_revs = 1
         bn.ipar[:, L.IPAR.steps] = steps if not a.quick else 128

@@ -43,11 +43,11 @@ _API = {
     "classify_motion": "analysis.classify",
     "load_sweep": "study.sweep", "Sweep": "study.sweep", "run_sweep": "study.runner",
     "load_run": "study.store", "sensitivity": "study.sensitivity",
-    "Design": "study.design",
+    "Design": "analysis.design",
     "load_calibration": "calibration.spec", "run_calibration": "calibration.search",
     "write_parquet": "study.export", "write_csv": "study.export",
     "read_parquet": "study.export",
-    "write_report": "figures.report", "regime_map": "figures.regime",
+    "write_report": "report", "regime_map": "figures.regime",
     "bifurcation_figure": "figures.bifurcation", "atlas": "explorer.page",
 }
 __all__ = ["__version__", *sorted(_API)]

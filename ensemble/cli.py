@@ -6,13 +6,13 @@ import argparse
 import sys
 
 from . import __version__
+from .analysis.design import DesignError
 from .calibration.spec import CalibrationError
 from .calibration.target import TargetError
 from .commands import calibrate, check, export, inspect, modal, report, run, sensitivity
 from .engine.variants import VariantError
 from .explorer.inspect import InspectError
 from .model.rotor_file import RotorFileError
-from .study.design import DesignError
 from .study.plan import PlanError
 from .study.store import RunDirError
 from .study.sweep import SweepError

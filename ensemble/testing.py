@@ -226,12 +226,13 @@ def step_oscillator(system, dt: float, t_end: float, switching: str = "located")
     pedestal. Returns (t, x, v, stats row) at the end (x, v of the switching DOF)."""
     import pandas as pd
 
-    from kernels import layout as L
-    from kernels.runtime import ensure_init
+    from ensemble.kernels import layout as L
+    from ensemble.kernels.runtime import ensure_init
 
-    from .engine.batch import LinearPart, build_batch
+    from .engine.batch import build_batch
     from .engine.driver import launch
     from .engine.integration import IntegrationSettings
+    from .engine.linear import LinearPart
     from .engine.variants import prepare
     from .model.assembly import RotorModel
 

@@ -10,7 +10,7 @@ a Taichi function it is a compile-time constant like any Python integer.
 - ``hist``: float64 (V, HIST.n), fault state carried from step to step;
 - ``fnl``: float64 (V, FNL.n), the fault forces g on q[0:3] of the last three steps
   (``FNL.g`` the last, then ``g1``, ``g2``): the carried f_n of the endpoint treatment, and
-  the Newton solve's start (``kernels.newmark.solve_fault_dofs``);
+  the Newton solve's start (``ensemble.kernels.newmark.solve_fault_dofs``);
 - ``stats``: float64 (V, STATS.n): the engine's Newton and divergence counts (always), the
   running minimum and maximum of the output DOFs and the faults' counts (over the recorded
   window, ``acc`` = 1; they restart with each window);
@@ -58,7 +58,7 @@ ENGINE_PAR = ("omega", "dt", "newton_tol", "div_limit")
 ENGINE_IPAR = ("steps", "rec", "decim", "active", "max_it", "acc", "switch",
                "op",  # op: the row of the shared step operators P1, P2, H (speed and step)
                "revs",  # revs: revolutions of this variant in the next launch
-               "angles")  # angles: its first row in the rotor-angle table (kernels.rotor_angle)
+               "angles")  # angles: its first row in the rotor-angle table (.rotor_angle)
 ENGINE_STATS = ("steps", "newton_fail", "newton_max_it", "diverged", "newton_iters",
                 "all_steps", ("min", N_OUT), ("max", N_OUT))  # min/max: in Q_OUT order
 ENGINE_REC = ("rub_y", "rub_z", "brg_y", "brg_z", "yp")  # Q_OUT order
@@ -84,5 +84,5 @@ SWITCH_ENDPOINT, SWITCH_LOCATED = 0, 1
 # Newton: smallest fraction of a step tried by the backtracking before a new full step
 BACKTRACK_MIN = 1e-3
 # Newton: the start (extrapolated forces) is accepted within FIRST_TOL x the tolerance only
-# (kernels.newmark.solve_fault_dofs)
+# (ensemble.kernels.newmark.solve_fault_dofs)
 FIRST_TOL = 1e-2

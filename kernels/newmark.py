@@ -32,8 +32,7 @@ between. The scratch rows ``work`` (``advance``) are written at constant indices
 at run-time ones, never the other way round. A variant's rows of par, ipar, hist and stats
 are read into locals at the start of ``advance`` (constant indices) and hist and stats
 written back at its end: the Newton solve and the fault laws read them at every iteration,
-and from locals that costs no address arithmetic (1.08x for par and ipar, 1.08x more for
-hist and stats on this machine, the same bits).
+and from locals that costs no address arithmetic (the same bits).
 
 The rows of the arrays a step writes (u, v, hist, stats) are padded to whole cache
 lines (``ensemble.engine.batch.padded``): two threads stepping neighbouring variants would otherwise
@@ -84,7 +83,7 @@ def predict(  # noqa: PLR0913
         P2c: ti.template(), Hc: ti.template(), wc: ti.template(), ws: ti.template(),
         wg: ti.template()):
     """u_b of the module doc from the state q = u_n, qd = v_n (vectors of lanes(n), zero
-    past n, as the operators' columns: ``kernels.operators``), whose fault DOFs are read
+    past n, as the operators' columns: ``ensemble.kernels.operators``), whose fault DOFs are read
     from xo = u_n[0:3], vo = v_n[0:3] (the same numbers, carried beside them: see
     ``advance``); cs, sn: cos th_n + cos th_n+1 and sin th_n + sin th_n+1; carried: 1 with
     the endpoint treatment (f_n = fp acts), else 0.
@@ -116,10 +115,9 @@ def solve_fault_dofs(  # noqa: PLR0913
 
     guess: g_n+1 extrapolated from the last three steps' (``advance``). The step's forces
     vary smoothly between the laws' switches, and there the quadratic extrapolation is good
-    to O(dt^3): more steps end at the first evaluation (on 1000 coupled variants, gamma
-    0.5 ... 6: 1.26 evaluations a step, against 1.61 from g_n alone, 1.16 if the start
-    were taken within tol itself). The start is accepted only within FIRST_TOL x tol
-    (``kernels.layout``): a root found by a Newton step is good to rounding between the
+    to O(dt^3): more steps end at the first evaluation than from g_n alone (the results'
+    ``newton_iters_mean`` counts them). The start is accepted only within FIRST_TOL x tol
+    (``ensemble.kernels.layout``): a root found by a Newton step is good to rounding between the
     laws' switches (they are piecewise linear), and a start taken within tol itself would
     leave up to tol (1e-12 m) of noise in every step, enough that a P1 orbit's
     once-a-revolution points no longer repeat to 1e-6 of its size
@@ -312,12 +310,10 @@ def advance(  # noqa: PLR0913
     or u_b is then taken out of its vector on its own, and LLVM's SLP vectoriser, which
     builds the vector code from Taichi's scalars, keeps every column of the predictor in
     whole AVX2 registers (5 multiplies and 5 adds per column at n = 19): taking lanes 0-2
-    out, as the solve did, made it split the first register into 1 + 2 + 1 lanes, 7
-    multiplies and 7 adds a column. On this machine (2 cores, 1000 coupled variants, gamma
-    0.5 ... 6) the step ran 1.10-1.14x faster for it (medians of 20 alternating launches in
-    one process, by wall and by CPU time), the same bits."""
-    # (read from the arrays, not from the rows par_k, ipar_k below: the same numbers, but
-    # taking them from the rows measured 0.95x, the register allocation being what it is)
+    out of the vector makes it split the first register into 1 + 2 + 1 lanes, 7 multiplies
+    and 7 adds a column. The same bits either way."""
+    # (read from the arrays, not from the rows par_k, ipar_k below: the same numbers, and
+    # the register allocation does better with these out of the rows)
     steps = ipar[k, IP.steps]
     dvdx = 2.0 / par[k, P.dt]
     acc = ipar[k, IP.acc]
@@ -348,7 +344,7 @@ def advance(  # noqa: PLR0913
         while s < steps:
             # th_n+1's cos and sin are th_n's at the next step (the same number:
             # 2 pi (s + 1) / N either way), so each step takes one pair, from the table
-            # (kernels.rotor_angle) where the variant's N is in it
+            # (ensemble.kernels.rotor_angle) where the variant's N is in it
             c1 = 0.0
             s1 = 0.0
             if angles >= 0:
@@ -448,9 +444,9 @@ def revolution(n: int):
             u: ND2, v: ND2, fnl: ND2, hist: ND2, stats: ND2, rec: ND3, work: row,
             twins: ti.i32, d0: F64):
         """Advance every active variant by its IPAR.revs revolutions (``advance``). P1c,
-        P2c, Hc: the shared operators by columns, in fields (``kernels.operators``); wc,
+        P2c, Hc: the shared operators by columns, in fields (``ensemble.kernels.operators``); wc,
         ws, wg: each variant's load vectors (padded as the columns); table: the rotor
-        angle's cos and sin (``kernels.rotor_angle``); work: a scratch row per variant
+        angle's cos and sin (``ensemble.kernels.rotor_angle``); work: a scratch row per variant
         (``work_width``), written and read within a step. The driver asks a
         variant for more than one revolution only where nothing of it is recorded or
         sampled in between (its transient), so a variant need not wait on Python for

@@ -1,21 +1,18 @@
 """The step operators of the batch being stepped, held in Taichi fields for the kernel.
 
-``kernels.newmark.revolution`` reads P1, P2 and H by columns: P1c[g, j] is column j of P1 of
-operator group g, a vector of n (``ensemble.engine.integration.operator_columns``). They
+``ensemble.kernels.newmark.revolution`` reads P1, P2 and H by columns: P1c[g, j] is column j
+of P1 of operator group g, a vector of n (``ensemble.engine.integration.operator_columns``). They
 live in Taichi fields, not ndarrays: Taichi addresses an ndarray's element through one
 flattened 32-bit index, which LLVM cannot prove contiguous across a vector's components,
-so it loads a column with gathers; a field's element is one struct, loaded whole. On this
-machine (2 cores) the whole step was 1.3x faster with the fields (1000 coupled variants,
-gamma 0.5 ... 6, the same bits).
+so it loads a column with gathers; a field's element is one struct, loaded whole
+(``benchmarks/linear_step_layouts.py`` compares the layouts).
 
 The columns are padded with zero rows to ``lanes(n)``, a whole number of SIMD registers (4
 float64 in an AVX2 register): at n = 19 a column was 4 + 4 + 4 + 4 + 2 + 1 lanes, six
 registers and their shuffles, with three vectors of 19 (u_n, v_n, u_b) live in more than
 the 16 registers; at 20 it is five. The padded rows stay zero (each adds 0 x q_j + 0) and
 every real row adds the same terms in the same order, so the results are the same bit for
-bit. On this machine (AMD EPYC, 2 cores) the step ran 1.2-1.3x faster with it (two runs
-against one); with the rotor angle's table too (``kernels.rotor_angle``), 1.36x (the median
-of 19 alternating pairs of runs).
+bit.
 
 One ``OperatorFields`` per reduced size n holds the operators of one batch at a time; a
 launch for another batch first copies that batch's in (``hold``: its G groups only, however

@@ -27,7 +27,7 @@ def gather_outputs(u: ND2, v: ND2, out: ND2):
 def renormalise_twins(par: ND2, u: ND2, v: ND2, fnl: ND2, hist: ND2,  # noqa: PLR0913
                       stats: ND2, live: IND1, d: ND1, d0: F64, n: ti.template()):
     """Twin k + V of each variant k < V (V = d.shape[0]) pulled back to d0 by
-    ``kernels.newmark.renormalise_twin`` (the driver's operations, the same bits), where
+    ``ensemble.kernels.newmark.renormalise_twin`` (the driver's operations, the same bits), where
     both were live in the launch (``live``, 1 or 0 per row); d[k]: their separation
     before it (m)."""
     V = d.shape[0]

@@ -1,6 +1,6 @@
 """cos and sin of the rotor angle th_s = 2 pi s / N, tabulated once per batch.
 
-A step of ``kernels.newmark`` takes cos th_s+1 and sin th_s+1 (s = 0 .. N - 1), N the
+A step of ``ensemble.kernels.newmark`` takes cos th_s+1 and sin th_s+1 (s = 0 .. N - 1), N the
 variant's steps per revolution. Two libm calls a step were a tenth of the step's time; a
 batch's variants share few N (the time-step rule makes N a multiple of the history
 sampling), so the values are computed once per distinct N, by the same expression in

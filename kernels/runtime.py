@@ -33,12 +33,11 @@ def ensure_init(arch: str = "cpu", threads: int | None = None) -> str:
     # thread is free. (The pass's switch is not part of Taichi's offline-cache key; the
     # block size is, so kernels cached under Taichi's defaults are not picked up.)
     # cfg_optimization=False: Taichi's own control-flow-graph passes (store forwarding,
-    # dead-store elimination) took 24 of the 28 s that compiling ``kernels.newmark.
-    # revolution`` took here (perf: ControlFlowGraph::reaching_definition_analysis and the
-    # dynamic casts under it); LLVM's passes, which run after them, do the same work on this
-    # kernel. Without them it compiles in 4 s, to nearly the same LLVM IR, the same bits
-    # (every array of four engine configurations) and the same speed. The switch is part of
-    # Taichi's offline-cache key.
+    # dead-store elimination) take most of the time of compiling ``ensemble.kernels.
+    # newmark.revolution`` (ControlFlowGraph::reaching_definition_analysis), and LLVM's
+    # passes, which run after them, do the same work on this kernel: without them it
+    # compiles several times faster, to nearly the same LLVM IR and the same bits. The
+    # switch is part of Taichi's offline-cache key.
     kw = dict(default_fp=ti.f64, default_ip=ti.i32, fast_math=False,
               log_level=ti.WARN, offline_cache=True, make_cpu_multithreading_loop=False,
               default_cpu_block_dim=1, cfg_optimization=False)

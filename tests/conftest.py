@@ -15,7 +15,7 @@ import pytest  # noqa: E402
 
 @pytest.fixture(scope="session")
 def taichi_cpu():
-    from kernels.runtime import ensure_init
+    from ensemble.kernels.runtime import ensure_init
 
     return ensure_init("cpu")
 

@@ -186,7 +186,7 @@ def test_rotor_continuation_hands_each_point_its_predecessor_state_and_resumes(t
     again, summary = run_continuation(sweep, out, progress=False)
     assert summary["chunks_run"] == 2
     pd.testing.assert_frame_equal(again.variants, tables.variants)
-    from ensemble.figures.report import write_report
+    from ensemble.report import write_report
 
     html = write_report(out, again).read_text()
     for name in ("hysteresis_gamma.png", "bifurcation_updown_y23_gamma.png"):
@@ -235,7 +235,7 @@ def test_the_single_rub_holds_a_free_orbit_beside_a_rubbing_one(tmp_path, taichi
     assert (v.loc[members["P1"], "contact_fraction"] == 0).all()
     assert (v.loc[members["P3"], "contact_fraction"] > 0.05).all()
     np.testing.assert_allclose(v.loc[members["P1"], "pp_y23_m"], 2 * free, rtol=0.005)
-    from ensemble.figures.report import write_report
+    from ensemble.report import write_report
 
     html = write_report(tmp_path / "run", tables).read_text()
     assert "figures/basins_cell0.png" in html and (tmp_path / "run/figures/basins_cell0.png"

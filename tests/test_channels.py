@@ -98,7 +98,7 @@ def test_csv_export_and_figure_labels_use_the_rotor_nodes(run14):
 
 
 def test_a_report_dof_the_rotor_has_not_is_refused(run14):
-    from ensemble.figures.report import write_report
+    from ensemble.report import write_report
 
     t = load_run(run14)
     t.meta["report"] = {**t.meta.get("report", {}), "cascade_dofs": ["y23"]}

@@ -1,4 +1,4 @@
-"""Engine numerics: step-size convergence, isolation of variants, divergence, the NumPy twin."""
+"""Engine numerics: step-size convergence, isolation of variants, divergence, the NumPy step."""
 
 import numpy as np
 import pandas as pd

@@ -5,7 +5,7 @@ import), ``tests/faults_extra/base_spring.py`` (an extra linear spring-damper k_
 under the pedestal) is added to the registry and nothing else is touched. The healthy rotor
 with it must move as the healthy rotor whose rotor file has k_base + k_a (the same physics
 written the other way; their reduced bases differ slightly, so 0.5 % on the amplitudes,
-against a 10 % change that the spring makes), in the Taichi kernel and in the NumPy twin,
+against a 10 % change that the spring makes), in the Taichi kernel and in the NumPy step,
 with the fault's own result column in the table.
 """
 
@@ -22,7 +22,7 @@ import ensemble.faults as F
 import base_spring
 F.FAULTS = F.FAULTS + (base_spring,)  # the registry entry: the only change
 import pandas as pd
-from kernels import layout as L
+from ensemble.kernels import layout as L
 from ensemble.engine.driver import Ensemble
 from ensemble.engine.integration import IntegrationSettings
 from ensemble.model.rotor_file import load_rotor

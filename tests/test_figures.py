@@ -366,7 +366,7 @@ def test_regime_shares_against_the_third_axis(tmp_path):
 def test_the_report_draws_small_multiples_when_the_regime_has_a_facet(tmp_path):
     import matplotlib.pyplot as plt
 
-    from ensemble.figures import report
+    from ensemble import report
 
     names = []
 

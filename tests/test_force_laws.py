@@ -1,4 +1,4 @@
-"""Fault force laws: physics properties, and the Taichi twins against the NumPy laws."""
+"""Fault force laws: physics properties, and the Taichi versions against the NumPy laws."""
 
 import numpy as np
 import pytest

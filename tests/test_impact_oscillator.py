@@ -13,8 +13,8 @@ a fraction of the event's own scales.
 import numpy as np
 import pytest
 
+from ensemble.kernels import layout as L
 from ensemble.testing import ImpactOscillator, LandingOscillator, fitted_order, step_oscillator
-from kernels import layout as L
 
 IMPACT = ImpactOscillator()
 LANDING = LandingOscillator()

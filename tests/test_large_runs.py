@@ -142,8 +142,8 @@ def test_a_run_too_large_to_hold_gets_a_report_from_its_variants_table(tmp_path,
     REPORT_MAX_VARIANTS the run gets no report, and says why; ``rotor-ensemble report``
     draws the same variants-only report."""
     from ensemble.cli import main
-    from ensemble.figures import contents, html
-    from ensemble.study import plan
+    from ensemble.figures import html
+    from ensemble.study import contents, plan
 
     p = tmp_path / "grid.toml"
     p.write_text(GRID)

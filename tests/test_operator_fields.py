@@ -1,4 +1,4 @@
-"""The operator fields (kernels.operators): batches that take turns in the kernel each step
+"""The operator fields (ensemble.kernels.operators): batches that take turns in the kernel each step
 with their own operators, and the fields grow for a batch with more groups."""
 
 import numpy as np
@@ -18,7 +18,7 @@ def _batch(engine, gammas):
 
 
 def test_batches_taking_turns_step_with_their_own_operators(engine):
-    """A and B launched in turn (A, B, A, B) end where the NumPy twin of the step takes each
+    """A and B launched in turn (A, B, A, B) end where the NumPy step takes each
     (round-off apart: 1e-9 of the state's size): every switch copies the other batch's
     operators in (stale ones would step B with A's speeds and steps)."""
     a, b = _batch(engine, (1.0, 2.5, 4.0)), _batch(engine, (3.0, 5.5))
@@ -37,7 +37,7 @@ def test_fields_grow_and_hold_the_columns(engine, monkeypatch):
     """With a first capacity of 2 groups, 5 groups grow the fields to 8 (by 4x) and 3 later
     keep them; the held rows are the batch's operators by columns, bit for bit, with zero
     rows up to whole SIMD registers (lanes(n))."""
-    import kernels.operators as ko
+    import ensemble.kernels.operators as ko
 
     monkeypatch.setattr(ko, "MIN_GROUPS", 2)
     fields = ko.OperatorFields(engine.reduced.n)

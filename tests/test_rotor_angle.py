@@ -1,5 +1,5 @@
-"""The rotor angle's table (kernels.rotor_angle): each variant finds its own N's rows, and a
-step reading the table computes what a step computing cos and sin itself does, bit for bit."""
+"""The rotor angle's table (ensemble.kernels.rotor_angle): each variant finds its own N's rows, and
+a step reading the table computes what a step computing cos and sin itself does, bit for bit."""
 
 import numpy as np
 import pandas as pd
@@ -8,7 +8,7 @@ from ensemble.engine.integration import IntegrationSettings
 
 
 def test_each_variant_gets_the_rows_of_its_steps(monkeypatch):
-    import kernels.rotor_angle as ra
+    import ensemble.kernels.rotor_angle as ra
 
     steps = np.array([640, 512, 640, 1280, 512])
     distinct, first, row = ra.angle_rows(steps)
@@ -20,8 +20,8 @@ def test_each_variant_gets_the_rows_of_its_steps(monkeypatch):
 
 
 def test_table_values_are_the_angles(taichi_cpu):
-    from kernels import layout as L
-    from kernels.rotor_angle import angle_table
+    from ensemble.kernels import layout as L
+    from ensemble.kernels.rotor_angle import angle_table
 
     steps = np.array([8, 12, 8], dtype=np.int32)
     ipar = np.zeros((3, L.IPAR.n), dtype=np.int32)
@@ -36,7 +36,7 @@ def test_table_values_are_the_angles(taichi_cpu):
 def test_a_step_from_the_table_is_a_step_computing_the_angle(taichi_cpu, monkeypatch):
     """The same variants with no table (every N past the cap: each step calls cos and sin)
     give the same bits: the table holds the kernel's own numbers."""
-    import kernels.rotor_angle as ra
+    import ensemble.kernels.rotor_angle as ra
     from ensemble.engine.driver import Ensemble
 
     df = pd.DataFrame({"gamma": [1.3, 4.6, 5.5], "case": "coupled", "kappa": [1.0, 2.0, 1.2],

@@ -187,7 +187,7 @@ def test_forked_workers_give_the_tables_of_one_process(tmp_path):
     from ensemble.study.sweep import load_sweep
 
     code = ("from ensemble.study.workers import start_method; print(start_method()); "
-            "from kernels.runtime import ensure_init; ensure_init('cpu', 1); "
+            "from ensemble.kernels.runtime import ensure_init; ensure_init('cpu', 1); "
             "print(start_method())")
     said = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           timeout=120).stdout.split()

@@ -139,7 +139,7 @@ def test_a_state_of_the_last_force_alone_resumes_with_it_as_the_two_before(tmp_p
     hold the last one only (N_NL columns): read back, it stands for the two before as
     well, as a batch's start does; a state of all FNL columns reads back as written."""
     from ensemble.engine.starts import States
-    from kernels import layout as L
+    from ensemble.kernels import layout as L
 
     rng = np.random.default_rng(3)
     u, v, h = rng.normal(size=(2, 19)), rng.normal(size=(2, 19)), rng.normal(size=(2, 4))

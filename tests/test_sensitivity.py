@@ -11,8 +11,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from ensemble.analysis.design import Design, Range
 from ensemble.analysis.sensitivity import COLUMNS, indices
-from ensemble.study.design import Design, Range
 from ensemble.study.store import load_run
 from ensemble.study.sweep import SweepError, load_sweep
 

@@ -5,8 +5,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from ensemble.analysis.design import DesignError, parse_design
 from ensemble.analysis.sensitivity import indices, ranking, trust
-from ensemble.study.design import DesignError, parse_design
 from ensemble.study.sequential import grow, target_status
 
 NAMES = ["x1", "x2", "x3"]

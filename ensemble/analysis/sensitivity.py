@@ -1,6 +1,6 @@
 """Global sensitivity indices of a sampled design, with bootstrap confidence intervals.
 
-The method follows the design (``ensemble.study.design``), and SALib does the estimation:
+The method follows the design (``ensemble.analysis.design``), and SALib does the estimation:
 
 - ``sobol`` (Saltelli sample, N (D + 2) rows): first-order S1 and total ST indices,
   Jansen / Saltelli estimators (SALib ``analyze.sobol``), ``S1 = V[E(Y|X_i)] / V(Y)``,
@@ -44,7 +44,7 @@ import numpy as np
 import pandas as pd
 
 from ..model.channels import Channels
-from ..study.design import Design
+from .design import Design
 
 RESAMPLES = 500
 PAWN_RESAMPLES = 100

@@ -26,7 +26,7 @@ from scipy.optimize import least_squares
 from ..model.assembly import RotorModel
 from ..model.modal import critical_speeds
 from ..model.rotor_file import RotorFileError, RotorSpec
-from ..model.rotor_keys import _parts, _slice, get_value, with_values
+from ..model.rotor_keys import element_slice, get_value, key_parts, with_values
 from .spec import Calibration, Parameter
 
 CRITICAL_MAX_FACTOR = 3.0  # critical speeds searched up to this x the highest target
@@ -41,9 +41,9 @@ class Resolved:
 
 
 def _slice_length(base: dict, key: str) -> int:
-    name, index = _parts(key)[-1]
+    name, index = key_parts(key)[-1]
     n = base["shaft"]["n_elements"]
-    return len(range(n)[_slice(index, n, key)])
+    return len(range(n)[element_slice(index, n, key)])
 
 
 def resolve(cal: Calibration, base: dict, values: dict) -> Resolved:

@@ -12,7 +12,7 @@
     OUT/best/                that study rerun with the study's own settings (verification)
 
 Wave 0 is the space-filling design (Latin hypercube, Sobol or random over the unit cube of
-the fitted parameters, through ``ensemble.study.design``). Each refinement round samples
+the fitted parameters, through ``ensemble.analysis.design``). Each refinement round samples
 ``refine.n`` candidates in boxes around the ``refine.around`` best so far (a Latin
 hypercube in each box of half-width ``width x shrink^(round - 1)`` of every range, clipped
 to it). A candidate ranks by matched clear entries, then by fewer ``transient`` or
@@ -37,11 +37,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..analysis.design import Design, Range
 from ..engine.integration import IntegrationSettings
 from ..model.rotor_file import load_rotor
 from ..model.rotor_keys import dumps, rotor_table, with_values
-from ..study.design import Design, Range
-from ..study.export import _atomic, write_parquet
+from ..study.export import write_atomic, write_parquet
 from ..study.grid import TableGrid
 from ..study.sweep import Sweep
 from .candidates import Check, check, resolve
@@ -151,7 +151,7 @@ class Calibrator:
     def _write_checks(self) -> None:
         text = json.dumps({"checked": self._checked_by(), "rotor": self.base,
                            "checks": self._checks}, default=_plain)
-        _atomic(self._checks_file, lambda tmp: tmp.write_text(text))
+        write_atomic(self._checks_file, lambda tmp: tmp.write_text(text))
 
     def say(self, text: str) -> None:
         if self.progress:

@@ -33,7 +33,7 @@
     tolerance = 0.01                   # relative
     solve = ["shaft_diameter", "span_2"]   # parameters solved so that they hold (optional)
 
-    [design]                           # the first wave: space-filling (ensemble.study.design)
+    [design]                           # the first wave: space-filling (ensemble.analysis.design)
     method = "lhs"                     # "lhs", "sobol" or "random"
     n = 64
     seed = 2026
@@ -62,7 +62,7 @@ from pathlib import Path
 
 from ..engine.variants import KNOWN, RANGES
 from ..model.rotor_file import RotorFileError, load_rotor
-from ..model.rotor_keys import _parts, get_value, rotor_table, set_value
+from ..model.rotor_keys import get_value, key_parts, rotor_table, set_value
 from ..study.sweep import Sweep, SweepError, load_sweep, resolve, rotor_of
 
 TOP_KEYS = {"name", "title", "description", "study", "rotor", "chunk_size", "target",
@@ -218,7 +218,7 @@ def _parameter(name: str, raw) -> Parameter:  # noqa: C901, PLR0912 - one check 
         if not isinstance(k, str):
             raise CalibrationError(f"{where}.rotor: {k!r} is not a rotor-file key")
         try:
-            _parts(k)
+            key_parts(k)
         except RotorFileError as exc:
             raise CalibrationError(f"{where}.rotor: {exc}") from None
     if column is not None and column not in COLUMNS:

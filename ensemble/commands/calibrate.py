@@ -58,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
             write_parquet(labels, out / "best_labels.parquet", {"calibration": cal.name})
             rerun = (tables, labels)
             if not args.no_report:
-                from ..figures.report import write_report
+                from ..report import write_report
 
                 print(f"  report: {write_report(out / 'best', tables)}")
     _print(summary, calibrator, rerun, agreement)

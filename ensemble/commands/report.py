@@ -17,8 +17,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..figures.contents import report_tables
-    from ..figures.report import write_report
+    from ..report import write_report
+    from ..study.contents import report_tables
 
     print(write_report(args.run_dir, report_tables(args.run_dir)))
     if args.serve:

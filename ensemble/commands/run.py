@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
     with shared_pool():  # the sweeps' worker processes are started once
         reported = _run_all(args, sweeps, out)
     if len(reported) > 1:
-        from ..figures.report import write_parent_index
+        from ..report import write_parent_index
 
         print(f"report of all sweeps: {write_parent_index(out, reported)}")
     return 0
@@ -50,7 +50,7 @@ def _write_report(target: Path, tables) -> Path:
     """``write_report`` with BLAS on one thread (it runs beside the worker processes)."""
     from threadpoolctl import threadpool_limits
 
-    from ..figures.report import write_report
+    from ..report import write_report
 
     with threadpool_limits(1):
         return write_report(target, tables)
@@ -126,7 +126,7 @@ def _run_sweeps(args: argparse.Namespace, sweeps: list, out: Path, reports) -> l
                                         threads=args.threads, workers=args.workers)
             print_summary(summary, target)
         if tables is None:  # a run too large to hold: its tables stay on disk
-            from ..figures.contents import REPORT_MAX_VARIANTS, report_tables
+            from ..study.contents import REPORT_MAX_VARIANTS, report_tables
 
             print(f"  the tables ({summary['variants']:,} variants) stay on disk and are "
                   f"read in parts (pyarrow.parquet.ParquetFile.iter_batches); no "

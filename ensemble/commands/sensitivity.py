@@ -21,7 +21,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"{args.run_dir}/{FILE}: {len(table)} rows")
     print_ranking(table)
     if not args.no_report:
-        from ..figures.report import write_report
+        from ..report import write_report
 
         print(f"report: {write_report(args.run_dir, tables)}")
     return 0

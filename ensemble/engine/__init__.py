@@ -1,3 +1,3 @@
 """The ensemble engine: variant tables, integration settings and step operators, batches, the
-driver of the Taichi kernel and its NumPy twin, settling, verification copies, the
+driver of the Taichi kernel and its NumPy step, settling, verification copies, the
 full-order reference, results."""

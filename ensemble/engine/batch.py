@@ -12,94 +12,24 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from kernels import layout as L
+from ensemble.kernels import layout as L
 
 from ..faults import FAULTS
-from ..model.craig_bampton import ReducedModel
-from ..model.matrices import Matrices
-from ..model.rotor_file import rub_radius
 from .integration import (
     DECAY_E_FOLDS,
     IntegrationSettings,
     StepOperators,
     resolution_frequency_hz,
-    slowest_decay_rate,
     step_operators,
     steps_per_revolution,
     transient_revolutions,
 )
+from .linear import LinearPart, lifted_decay_rate
 from .starts import full_forces, random_states
 from .variants import VariantError
 from .verify import start_offsets
 
 MAX_TRANSIENT_REVS = 200_000
-
-G_ACCEL = 9.80665  # m/s^2
-
-
-@dataclass
-class LinearPart:
-    """The reduced rotor without the fault springs: what the step operators are built from."""
-
-    M: np.ndarray
-    K: np.ndarray  # base spring k_b removed at q[2]
-    C: np.ndarray  # base damping c_b + beta_s k_b removed at q[2]
-    G: np.ndarray
-    f_u: np.ndarray  # complex unbalance (kg m)
-    F_g: np.ndarray  # gravity load (N), zero unless gravity is on
-    k_base: float
-    c_base: float
-    beta_s: float  # beta on the base spring ('structure') or 0 ('shaft')
-    m_ped: float
-    q_static: np.ndarray  # static equilibrium under gravity (zeros without)
-    cutoff_hz: float
-    rub_radius: float
-
-
-def healthy_matrices(lin: LinearPart) -> Matrices:
-    """The healthy reduced rotor of ``lin``: the base spring and damping that
-    ``linear_part`` takes out at the pedestal DOF put back."""
-    K, C = lin.K.copy(), lin.C.copy()
-    K[L.Q_PED, L.Q_PED] += lin.k_base
-    C[L.Q_PED, L.Q_PED] += lin.c_base + lin.beta_s * lin.k_base
-    return Matrices(lin.M, K, C, lin.G)
-
-
-def linear_part(model, red: ReducedModel, gravity: bool) -> LinearPart:
-    ped = model.spec.pedestals[0]
-    beta_s = model.beta if model.spec.damping.beta_on == "structure" else 0.0
-    K = red.K.copy()
-    C = red.C.copy()
-    K[L.Q_PED, L.Q_PED] -= ped.k_base
-    C[L.Q_PED, L.Q_PED] -= ped.c_base + beta_s * ped.k_base
-    F_g = np.zeros(red.n)
-    q_static = np.zeros(red.n)
-    if gravity:
-        g = np.zeros(model.n_dof)
-        g[0 : 4 * model.n_nodes : 4] = -G_ACCEL
-        g[4 * model.n_nodes :] = -G_ACCEL
-        F_g = red.T.T @ (model.M @ g)
-        q_static = np.linalg.solve(red.K, F_g)  # pedestal pressed: the healthy base spring
-    radius = rub_radius(model.spec)
-    return LinearPart(red.M, K, C, red.G, red.unbalance, F_g, ped.k_base, ped.c_base, beta_s,
-                      ped.mass, q_static, red.cutoff_hz, radius)
-
-
-def lifted_decay_rate(lin: LinearPart, table: pd.DataFrame) -> np.ndarray:
-    """Slowest decay rate (1/s) of the reduced rotor with the pedestal lifted (k_b1, c_b1 +
-    beta_s k_b1 in place of the base), per row: with a weak bolt its slowest mode is the
-    pedestal's overdamped creep back, far slower than any mode of the healthy rotor."""
-    pairs, where = np.unique(np.column_stack([table["k_b1"].to_numpy(float),
-                                              table["c_b1"].to_numpy(float)]),
-                             axis=0, return_inverse=True)
-    sigma = np.empty(len(pairs))
-    for i, (k, c) in enumerate(pairs):
-        K, C = lin.K.copy(), lin.C.copy()
-        K[L.Q_PED, L.Q_PED] += k
-        C[L.Q_PED, L.Q_PED] += c + lin.beta_s * k
-        sigma[i] = slowest_decay_rate(lin.M, K, C)
-    return sigma[np.asarray(where).reshape(-1)]
-
 
 CACHE_LINE = 64  # bytes
 
@@ -116,7 +46,7 @@ def padded(rows: int, cols: int) -> np.ndarray:
 
 @dataclass
 class Batch:
-    """Flat arrays of a batch of variants, ready for ``kernels.newmark.revolution``; the
+    """Flat arrays of a batch of variants, ready for ``ensemble.kernels.newmark.revolution``; the
     rows of u, v, fnl, hist and stats are padded to whole cache lines (the columns
     past the layout's are unused)."""
 
@@ -354,8 +284,8 @@ class PackContext:
 
 
 def _parameters(table, lin, omega, dt, steps, direction, settings):
-    """The per-row scalars ``par`` and switches ``ipar`` (``kernels.layout``): the engine's,
-    then each fault's own (``pack`` of ``ensemble.faults.FAULTS``)."""
+    """The per-row scalars ``par`` and switches ``ipar`` (``ensemble.kernels.layout``): the
+    engine's, then each fault's own (``pack`` of ``ensemble.faults.FAULTS``)."""
     V = len(table)
     P, IP = L.PAR, L.IPAR
     par = np.zeros((V, P.n))

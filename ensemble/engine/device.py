@@ -8,7 +8,7 @@ ipar and the statistics up (the variants' flags and revolutions; the window stat
 resets), the statistics back (divergence, the window's ranges), the output DOFs of every
 row (a V x 10 sample gathered on the device: the Poincare samples), the history records of
 a launch that records, and the twins' separations (their pull-back runs on the device,
-``kernels.resident``). On the CPU the same path runs on Taichi ndarrays in host memory,
+``ensemble.kernels.resident``). On the CPU the same path runs on Taichi ndarrays in host memory,
 with the same numbers as NumPy arrays (the tests check it bit for bit).
 """
 
@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from kernels import layout as L
+from ensemble.kernels import layout as L
 
 IP = L.IPAR
 OUT_Q = list(L.Q_OUT)
@@ -29,7 +29,7 @@ class DeviceState:
     def __init__(self, b, par):
         import taichi as ti
 
-        from kernels.runtime import device_array
+        from ensemble.kernels.runtime import device_array
 
         self.ipar, self.u, self.v, self.fnl, self.hist, self.stats, self.rec = (
             device_array(a) for a in (b.ipar, b.u, b.v, b.fnl, b.hist, b.stats, b.rec))
@@ -48,7 +48,7 @@ class DeviceState:
         """The statistics, the output DOFs of every row (into b.u and b.v's Q_OUT
         columns; their other columns stay as they were until ``fetch``) and, if the launch
         recorded, the history records, back in b."""
-        from kernels.resident import gather_outputs
+        from ensemble.kernels.resident import gather_outputs
 
         b.stats[:] = self.stats.to_numpy()
         gather_outputs(self.u, self.v, self.sample)
@@ -59,9 +59,9 @@ class DeviceState:
             b.rec[:] = self.rec.to_numpy()
 
     def renormalise_twins(self, b, live: np.ndarray) -> np.ndarray:
-        """The twins pulled back to b.twin_d0 on the device (``kernels.resident``); returns
+        """The twins pulled back to b.twin_d0 on the device (``ensemble.kernels.resident``); returns
         each variant's separation from its twin before it (m)."""
-        from kernels.resident import renormalise_twins
+        from ensemble.kernels.resident import renormalise_twins
 
         n = int(b.ops.P1.shape[1])
         renormalise_twins(self.par, self.u, self.v, self.fnl, self.hist, self.stats,

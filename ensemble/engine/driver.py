@@ -1,11 +1,11 @@
 """The ensemble engine: ``Ensemble(rotor).run(variants) -> Results``.
 
 Builds the reduced rotor once, packs the variants (``ensemble.engine.batch``), then advances
-them by kernel launches (``kernels.newmark.revolution``, or the NumPy twin of the same step):
-one revolution a launch for a variant in its window, up to ``RUN_AHEAD_REVS`` in its
-transient (``Ensemble._revolutions_ahead``), and keeps, per variant, the Poincare sample at
-the end of every recorded revolution, its statistics and, for variants with ``record``, the
-time history. A variant
+them by kernel launches (``ensemble.kernels.newmark.revolution``, or the same step in NumPy,
+``ensemble.engine.numpy_step``): one revolution a launch for a variant in its window, up to
+``RUN_AHEAD_REVS`` in its transient (``Ensemble._revolutions_ahead``), and keeps, per
+variant, the Poincare sample at the end of every recorded revolution, its statistics and,
+for variants with ``record``, the time history. A variant
 whose window is not steady goes on with a longer window (``ensemble.engine.settle``) while the
 others stop; with ``verify`` its verification copies run in the same batch
 (``ensemble.engine.verify``). A variant that diverges is stopped and flagged; the others go on
@@ -24,7 +24,7 @@ from collections.abc import Callable
 import numpy as np
 import pandas as pd
 
-from kernels import layout as L
+from ensemble.kernels import layout as L
 
 from ..model.assembly import RotorModel
 from ..model.channels import Channels
@@ -61,20 +61,20 @@ def _threadpool_limit():
 
 def launch(b, revs=1, on_device: bool = False) -> None:
     """Advance batch b by ``revs`` revolutions (one number, or one per row) with
-    ``kernels.newmark.revolution``. What the kernel only reads is made on the batch's
+    ``ensemble.kernels.newmark.revolution``. What the kernel only reads is made on the batch's
     first launch and kept in ``b.resident``: par and the load vectors (padded to
-    ``kernels.operators.lanes``; in Taichi ndarrays, on the device with CUDA, when
-    ``on_device``; else host arrays), the rotor angle's table (``kernels.rotor_angle``)
+    ``ensemble.kernels.operators.lanes``; in Taichi ndarrays, on the device with CUDA, when
+    ``on_device``; else host arrays), the rotor angle's table (``ensemble.kernels.rotor_angle``)
     and the number under which its operators, by columns, go into the operator fields
-    (``kernels.operators``); with them the kernel's scratch rows, which it writes and reads
-    within a step (``kernels.newmark.work_width``). With ``on_device`` the state stays on
+    (``ensemble.kernels.operators``); with them the kernel's scratch rows, which it writes and reads
+    within a step (``ensemble.kernels.newmark.work_width``). With ``on_device`` the state stays on
     the device too (``b.device``, ``ensemble.engine.device``): after the launch b holds its
     statistics, its rows' output DOFs and the launch's history records, the rest at
     ``fetch``."""
-    from kernels.newmark import revolution, work_width
-    from kernels.operators import LAUNCH_LOCK, new_owner, operator_fields, padded_to_lanes
-    from kernels.rotor_angle import angle_table
-    from kernels.runtime import device_array
+    from ensemble.kernels.newmark import revolution, work_width
+    from ensemble.kernels.operators import LAUNCH_LOCK, new_owner, operator_fields, padded_to_lanes
+    from ensemble.kernels.rotor_angle import angle_table
+    from ensemble.kernels.runtime import device_array
 
     if not b.resident:
         kept = (b.par, *(padded_to_lanes(w) for w in (b.ops.wc, b.ops.ws, b.ops.wg)))
@@ -151,7 +151,7 @@ class Ensemble:
     def _stepper(self) -> Callable:
         if self._step is None:
             if self.backend == "taichi":
-                from kernels.runtime import ensure_init
+                from ensemble.kernels.runtime import ensure_init
 
                 self.arch = ensure_init(self.arch, self.threads)
                 on_device = (self.arch == "cuda" if self.device_arrays is None
@@ -304,7 +304,7 @@ class Ensemble:
         """Separation of each twin (retained DOFs, velocities / Omega) rescaled to d0;
         returns ln(d / d0) of rows idx (NaN where a variant or its twin stopped). With the
         state on the device (``batch.device``) the same operations run there
-        (``kernels.newmark.renormalise_twin``)."""
+        (``ensemble.kernels.newmark.renormalise_twin``)."""
         calm = batch.stats[:, S.diverged] == 0  # after this revolution's launch
         if batch.device is not None:
             d = batch.device.renormalise_twins(batch, live)

@@ -146,8 +146,8 @@ class StepOperators:
 
 
 def operator_columns(ops: StepOperators) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(P1c, P2c, Hc): P1, P2 and H by columns, as ``kernels.newmark`` reads them: P1c[g, j]
-    is column j of P1 of group g (a vector of n), so P1c is (G, n, n), Hc is (G, 3, n)."""
+    """(P1c, P2c, Hc): P1, P2 and H by columns, as ``ensemble.kernels.newmark`` reads them: P1c[g,
+    j] is column j of P1 of group g (a vector of n), so P1c is (G, n, n), Hc is (G, 3, n)."""
     return tuple(np.ascontiguousarray(np.swapaxes(a, 1, 2)) for a in (ops.P1, ops.P2, ops.H))
 
 

@@ -1,4 +1,5 @@
-"""The same revolution as ``kernels.newmark.revolution``, vectorised over variants in NumPy.
+"""The same revolution as ``ensemble.kernels.newmark.revolution``, vectorised over variants in
+NumPy.
 
 It reads and writes the same :class:`ensemble.engine.batch.Batch` arrays with the same
 layout, and uses the NumPy force laws of the faults (``ensemble.faults.FAULTS``).
@@ -12,8 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from kernels import layout as L
-from kernels.layout import BACKTRACK_MIN
+from ensemble.kernels import layout as L
+from ensemble.kernels.layout import BACKTRACK_MIN
 
 from ..faults import FAULTS
 

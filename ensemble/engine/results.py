@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from kernels import layout as L
+from ensemble.kernels import layout as L
 
 from .. import __version__
 from ..faults import FAULTS

@@ -31,8 +31,8 @@ from ..model.channels import Channels
 from ..model.craig_bampton import ReducedModel, craig_bampton, default_retained
 from ..model.rotor_file import RotorFileError
 from ..model.rotor_keys import rotor_table, with_values
-from .batch import LinearPart, linear_part
 from .integration import slowest_decay_rate
+from .linear import LinearPart, linear_part
 from .variants import ROTOR_PREFIX as PREFIX
 
 MAX_KEPT = 512  # rotors an engine keeps built (a calibration wave's candidates)

@@ -1,8 +1,8 @@
 """Start states: where a variant's integration begins (multi-start cells, continuation).
 
-A state is what the step carries from one revolution to the next (``kernels.newmark``): the
-reduced coordinates u (m; the five output DOFs are physical, ``kernels.layout.Q_OUT``), their
-velocities v (m/s), the fault forces f (N) of the last step and the contact history (friction
+A state is what the step carries from one revolution to the next (``ensemble.kernels.newmark``): the
+reduced coordinates u (m; the five output DOFs are physical, ``ensemble.kernels.layout.Q_OUT``),
+their velocities v (m/s), the fault forces f (N) of the last step and the contact history (friction
 force, contact state, lifted flag). Every run ends at a whole revolution, where the rotor
 angle is 0 again, so a final state is a valid start of any later run.
 
@@ -26,14 +26,15 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from kernels import layout as L
+from ensemble.kernels import layout as L
 
 DEFAULT_BOX = 1.0
 
 
 @dataclass
 class States:
-    """States of V rows: u, v (V, n); fnl (V, FNL.n: ``kernels.layout``); hist (V, N_HIST)."""
+    """States of V rows: u, v (V, n); fnl (V, FNL.n: ``ensemble.kernels.layout``); hist (V,
+    N_HIST)."""
 
     u: np.ndarray
     v: np.ndarray
@@ -76,7 +77,7 @@ def linear_amplitudes(lin, omega: np.ndarray, unbalance_scale: np.ndarray) -> np
     """|U| (V, n) of the healthy reduced rotor at each variant's speed, its unbalance scaled
     (``ensemble.model.harmonic.unbalance_response``); m for the physical DOFs."""
     from ..model.harmonic import unbalance_response
-    from .batch import healthy_matrices
+    from .linear import healthy_matrices
 
     U = unbalance_response(healthy_matrices(lin), lin.f_u, omega)
     return np.abs(U) * np.asarray(unbalance_scale, float)[:, None]

@@ -63,7 +63,7 @@ CHOICES = {"pedestal_law": ("exact", "simplified"), "slip": ("nodal", "surface")
            "case": tuple(CASES)}
 FLAGS = ("rub", "looseness", "record")
 KNOWN = set(RANGES) | set(CHOICES) | set(FLAGS) | {"speed_rpm", "variant_id", "gravity"}
-# design_row: ensemble.study.design; start, cell, start_seed, start_box: ensemble.engine.starts;
+# design_row: ensemble.analysis.design; start, cell, start_seed, start_box: ensemble.engine.starts;
 # direction, step: ensemble.study.continuation
 PASSTHROUGH = ("study", "label", "design_row", "start", "cell", "start_seed", "start_box",
                "direction", "step")

@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from kernels import layout as L
+from ensemble.kernels import layout as L
 
 COPIES = {"half_step": 2, "perturbed": 1}  # copy -> step factor
 SUBHARMONIC_TOL = 0.02

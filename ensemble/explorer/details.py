@@ -32,7 +32,7 @@ import pyarrow.parquet as pq
 
 from ..analysis.spectrum import amplitude_spectrum
 from ..model.channels import Channels
-from ..study.export import _atomic
+from ..study.export import write_atomic
 
 DATA_DIR = "atlas_data"
 CHUNK = 64
@@ -104,7 +104,7 @@ def write_chunk(out, k: int, entries: dict[int, dict]) -> Path:
     path = chunk_file(out, k)
     path.parent.mkdir(parents=True, exist_ok=True)
     text = f"rotorAtlasData({k}, {json.dumps({str(i): e for i, e in entries.items()})});\n"
-    _atomic(path, lambda tmp: tmp.write_text(text))
+    write_atomic(path, lambda tmp: tmp.write_text(text))
     return path
 
 

@@ -22,7 +22,7 @@ import pyarrow.parquet as pq
 from ..engine.variants import KNOWN, PASSTHROUGH, ROTOR_PREFIX
 from ..model.channels import Channels
 from ..study.export import provenance, write_parquet
-from ..study.store import _variants_file
+from ..study.store import variants_file
 from . import details
 
 
@@ -39,7 +39,7 @@ class Inspection:
 
 
 def _row(out: Path, variant_id: int) -> tuple[pd.DataFrame, dict]:
-    path = _variants_file(out)
+    path = variants_file(out)
     f = pq.ParquetFile(path)
     meta = provenance(f.schema_arrow)
     v = pq.read_table(path, filters=[("variant_id", "==", int(variant_id))]).to_pandas()

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..figures.regime import MISSING_COLOUR, MOTION_COLOURS, _legend_label, category_order
+from ..figures.regime import MISSING_COLOUR, MOTION_COLOURS, category_order, legend_text
 from ..figures.waveforms import CASE_NAMES
 from ..model.channels import Channels
 from ..study.refine import map_rows
@@ -102,7 +102,7 @@ def _fields(h: Hover) -> list:
 def _ticks(axis, values: np.ndarray, col: str) -> None:
     from bokeh.models import FixedTicker
 
-    from ..figures.regime import _ticks as tick_text
+    from ..figures.regime import tick_labels as tick_text
 
     step = max(1, int(np.ceil(len(values) / TICK_LABELS)))
     at = list(range(0, len(values), step))
@@ -314,7 +314,7 @@ def _legend(fig, panels: list[MapPanel]) -> None:
     # Legend swatches: renderers of one point at NaN (nothing on the map; a legend draws
     # no swatch for a renderer without data).
     nan = [float("nan")]
-    items = [LegendItem(label=_legend_label(order[k]), renderers=[fig.scatter(
+    items = [LegendItem(label=legend_text(order[k]), renderers=[fig.scatter(
         nan, nan, marker="square", size=12, fill_color=MOTION_COLOURS[order[k]],
         line_color=None)]) for k in sorted(present)]
     for label in LEGEND_ORDER:
@@ -447,7 +447,7 @@ def build(tables, ctx: dict, attractors: pd.DataFrame | None = None):
     from bokeh.layouts import column, row
     from bokeh.models import Div, Tabs
 
-    from ..figures.contents import is_one_axis, report_config
+    from ..study.contents import is_one_axis, report_config
 
     v, meta = tables.variants, tables.meta
     ch = Channels.of_meta(meta)
@@ -490,7 +490,7 @@ def atlas(run_dir, inline: bool | None = None, base: str | None = None):
     (``bokeh.io.save``) can load; from a notebook served over HTTP, serve the run folder
     (``rotor-ensemble report DIR --serve``) and pass its address,
     ``base="http://127.0.0.1:8000/atlas_data/"``."""
-    from ..figures.contents import report_tables
+    from ..study.contents import report_tables
 
     out = Path(run_dir)
     tables = _tables(out, report_tables(out))

@@ -30,7 +30,7 @@ Two step treatments (``IntegrationSettings.switching``):
   across the damping jump c_b + beta k_b = 19 kN s/m pressed, 127 N s/m lifted at kappa = 4
   can have no root with the end branch). First order at a switch.
 
-The laws are vectorised over variants; their Taichi twins (``*_ti``, the same laws for one
+The laws are vectorised over variants; their Taichi versions (``*_ti``, the same laws for one
 variant) follow them, then what the engine needs to carry the pedestal (``ensemble.faults``).
 """
 
@@ -73,7 +73,7 @@ def _spring(y, law, k_b, k_b1, k_b2, delta_1):
     return Fk, kt
 
 
-# Many arguments on purpose: the law's inputs one by one, as in its Taichi twin.
+# Many arguments on purpose: the law's inputs one by one, as in its Taichi version.
 def _damping(gap, above, law, c_b, c_b1, k_b, k_b1, k_b2, beta_s):  # noqa: PLR0913
     """Damping coefficient (N s/m) of a branch: c_b1 in the gap, c_b elsewhere, plus beta_s
     times the branch's tangent stiffness."""
@@ -81,7 +81,7 @@ def _damping(gap, above, law, c_b, c_b1, k_b, k_b1, k_b2, beta_s):  # noqa: PLR0
     return np.where(gap, c_b1, c_b) + beta_s * kt
 
 
-# Many arguments on purpose: the law's inputs one by one, as in its Taichi twin.
+# Many arguments on purpose: the law's inputs one by one, as in its Taichi version.
 def pedestal_force(y, v, y_prev, law, k_b, c_b, k_b1, c_b1, k_b2, delta_1,  # noqa: PLR0913
                    beta_s) -> PedestalForce:
     """Restoring force of the pedestal base at displacement y (m) and velocity v (m/s);
@@ -102,7 +102,7 @@ class PedestalStep:
     event: np.ndarray  # bool, the step crosses a branch edge
 
 
-# Many arguments on purpose: the law's inputs one by one, as in its Taichi twin.
+# Many arguments on purpose: the law's inputs one by one, as in its Taichi version.
 def pedestal_step_force(y0, y1, dt, law, k_b, c_b, k_b1, c_b1, k_b2, delta_1,  # noqa: PLR0913
                         beta_s) -> PedestalStep:
     """Mean base force over a step from y0 to y1 (m) of length dt (s), the branch edges
@@ -143,7 +143,7 @@ def _branch_index(y, law, delta_1):
     return np.where(gap, 1, np.where(above, 2, 0))
 
 
-# -- Taichi twins of the laws above (same equations), for kernels.newmark -------------------
+# -- Taichi versions of the laws above (same equations), for ensemble.kernels.newmark -------
 @ti.func
 def branch_ti(y: ti.f64, law: ti.i32, delta_1: ti.f64) -> ti.i32:
     """0 pressed (or healthy), 1 lifted within delta_1, 2 past delta_1."""

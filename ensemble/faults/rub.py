@@ -32,7 +32,7 @@ Two step treatments (``IntegrationSettings.switching``):
   step then uses the trapezoid of the forces at its two ends, which misplaces a switch by
   up to a step.
 
-The laws are vectorised over variants (NumPy arrays of equal shape); their Taichi twins
+The laws are vectorised over variants (NumPy arrays of equal shape); their Taichi versions
 (``*_ti``, the same laws for one variant) follow them, then what the engine needs to carry
 the rub (``ensemble.faults``: its columns, packing, step forces, counts and results).
 """
@@ -63,7 +63,7 @@ class RubForce:
     dFT_dxt: np.ndarray  # N/m
 
 
-# Many arguments on purpose: the law's inputs one by one, as in its Taichi twin.
+# Many arguments on purpose: the law's inputs one by one, as in its Taichi version.
 def rub_force(  # noqa: PLR0913
         x_n, v_n, slip, F_T_prev, lam, g0, eps_N, eps_T, c_rub, mu, dvdx) -> RubForce:
     """Normal and friction force of the rub for one step's trial state.
@@ -118,7 +118,7 @@ class RubStep:
     dFT_dxt: np.ndarray  # N/m
 
 
-# Many arguments on purpose: the law's inputs one by one, as in its Taichi twin.
+# Many arguments on purpose: the law's inputs one by one, as in its Taichi version.
 def rub_step_force(x_n0, x_n1, slip, F_T_prev, lam, g0, eps_N, eps_T, c_rub, mu,  # noqa: PLR0913
                    dt) -> RubStep:
     """Mean rub forces over a step (module doc, ``located``).
@@ -184,7 +184,7 @@ def rub_step_force(x_n0, x_n1, slip, F_T_prev, lam, g0, eps_N, eps_T, c_rub, mu,
                    dFT_dxn, dFT_dxt)
 
 
-# -- Taichi twins of the laws above (same equations), for kernels.newmark -------------------
+# -- Taichi versions of the laws above (same equations), for ensemble.kernels.newmark -------
 @ti.func
 # Many arguments on purpose: a ti.func takes its scalars one by one.
 def rub_force_ti(  # noqa: PLR0913

@@ -33,7 +33,7 @@ def motion_abbreviation(motion) -> str:
     return ABBREVIATIONS.get(motion, motion)
 
 
-def _dof_axis(dof: str) -> tuple[str, float]:
+def dof_axis(dof: str) -> tuple[str, float]:
     if dof.startswith("v_"):
         return f"Velocity {dof_label(dof[2:])}' (mm/s)", 1e3
     return f"Displacement {dof_label(dof)} (µm)", 1e6
@@ -57,7 +57,7 @@ def bifurcation_figure(  # noqa: PLR0913
     cases = list(pd.unique(variants["case"])) if cases is None else list(cases)
     dof = Channels.of_table(variants).rub_y if dof is None else dof
     k = sweep_factor(sweep)
-    ylab, yk = _dof_axis(dof)
+    ylab, yk = dof_axis(dof)
     cols = ["variant_id", "case", sweep] + ([motion_col] if motion_col in variants else [])
     shaky = not_robust(variants)
     pts = poincare.merge(variants[cols], on="variant_id", how="inner")

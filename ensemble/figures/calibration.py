@@ -18,7 +18,7 @@ from matplotlib.ticker import FuncFormatter, NullFormatter
 from matplotlib.transforms import blended_transform_factory
 
 from ..model.channels import Channels
-from .bifurcation import MARKERS, _dof_axis, motion_abbreviation
+from .bifurcation import MARKERS, dof_axis, motion_abbreviation
 from .style import RC, new_figure
 from .waveforms import CASE_COLOURS, case_name, dof_label, sweep_factor, sweep_label
 
@@ -151,7 +151,7 @@ def best_against_target(variants: pd.DataFrame, poincare: pd.DataFrame, labels: 
         for ax, case in zip(axes[:, 0], cases, strict=True):
             lab = labels[labels["case"] == case]
             dof = getattr(ch, CHANNEL_DOFS.get(lab["channel"].iloc[0], "rub_y"))
-            ylab, yk = _dof_axis(dof)
+            ylab, yk = dof_axis(dof)
             v = variants[variants["case"] == case][["variant_id", swept]]
             pts = poincare.merge(v, on="variant_id")
             ax.plot(pts[swept] * k, pts[dof] * yk, ls="none", marker=MARKERS.get(case, "o"),

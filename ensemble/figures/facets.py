@@ -20,15 +20,15 @@ from ..engine.verify import not_robust
 from .regime import (
     MISSING_COLOUR,
     MOTION_COLOURS,
-    _axes,
-    _cells,
-    _grid,
-    _legend_label,
-    _marks,
-    _ticks,
     category_order,
+    draw_cells,
+    draw_marks,
+    label_axes,
+    legend_text,
     motion_category,
     refined_patch,
+    regime_grid,
+    tick_labels,
 )
 from .style import RC, new_figure
 from .waveforms import SWEEP_SHORT, case_name, sweep_factor, sweep_label
@@ -67,10 +67,10 @@ def regime_facets(variants: pd.DataFrame, x: str, y: str, facet: str,  # noqa: P
         for ax, val in zip(axes.flat, values, strict=False):
             sub = v[np.isclose(v[facet], val) | (np.isinf(val) & np.isinf(v[facet]))]
             full = _complete(sub.drop(columns=[facet]), x, y)
-            g = _grid(full, x, y, None, motion_col, True, "rub_contact", "label_robust")
-            _cells(ax, g, dense=True, labels=False)
-            _marks(ax, g, contact_mark, boundary=True)
-            _axes(ax, g, x, y)
+            g = regime_grid(full, x, y, None, motion_col, True, "rub_contact", "label_robust")
+            draw_cells(ax, g, dense=True, labels=False)
+            draw_marks(ax, g, contact_mark, boundary=True)
+            label_axes(ax, g, x, y)
             _sparse(ax, g.xs, x, "x", most=6)
             _sparse(ax, g.ys, y, "y", most=6)
             ax.set_xlabel("")
@@ -103,14 +103,14 @@ def _sparse(ax, vals: np.ndarray, col: str, which: str, most: int) -> None:
     """At most ``most`` labelled ticks on a small panel's categorical axis."""
     idx = np.arange(0, len(vals), max(1, int(np.ceil(len(vals) / most))))
     setter = ax.set_xticks if which == "x" else ax.set_yticks
-    setter(idx, np.asarray(_ticks(vals, col), dtype=object)[idx])
+    setter(idx, np.asarray(tick_labels(vals, col), dtype=object)[idx])
     for tick in (ax.xaxis if which == "x" else ax.yaxis).get_major_ticks():
         tick.label1.set_visible(True)  # the full map's thinning hid some
     ax.tick_params(axis=which, which="minor", length=0)
 
 
 def _legend(present: set, marks: set, contact_mark) -> list:
-    handles = [Patch(facecolor=MOTION_COLOURS[c], edgecolor="none", label=_legend_label(c))
+    handles = [Patch(facecolor=MOTION_COLOURS[c], edgecolor="none", label=legend_text(c))
                for c in category_order() if c in present]
     if "touch" in marks and contact_mark == "hatch":
         handles.append(Patch(facecolor="0.45", edgecolor=(1, 1, 1, 0.8), hatch="////",
@@ -152,7 +152,7 @@ def regime_shares(variants: pd.DataFrame, facet: str, case: str | None = None,
     pos = np.arange(len(t))
     bottom = np.zeros(len(t))
     for c in cats:
-        ax.bar(pos, t[c], 0.8, bottom=bottom, color=MOTION_COLOURS[c], label=_legend_label(c),
+        ax.bar(pos, t[c], 0.8, bottom=bottom, color=MOTION_COLOURS[c], label=legend_text(c),
                edgecolor="white", linewidth=0.4)
         bottom += t[c].to_numpy()
     if t["touches_stop"].notna().any():

@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 
 from ..study.continuation import chain_keys, hysteresis
-from .bifurcation import _dof_axis
+from .bifurcation import dof_axis
 from .style import new_figure
 from .waveforms import SWEEP_SHORT, case_name, dof_label, sweep_factor, sweep_label
 
@@ -96,7 +96,7 @@ def bifurcation_updown(variants: pd.DataFrame, poincare: pd.DataFrame, axis: str
     dof = Channels.of_table(variants).rub_y if dof is None else dof
     fig, chains = _chain_panels(variants, axis, axes, keys)
     k = sweep_factor(axis)
-    ylab, yk = _dof_axis(dof)
+    ylab, yk = dof_axis(dof)
     vals = np.sort(variants[axis].unique()) * k
     dx = 0.15 * (np.min(np.diff(vals)) if len(vals) > 1 else 1.0)
     for ax, key, g in chains:

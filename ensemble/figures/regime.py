@@ -81,13 +81,13 @@ DENSE = 15  # cells a side above which the cells carry no text and no white edge
 TICK_EVERY_CELL = 200  # cells a side up to which every cell has a tick mark
 
 
-def _ticks(vals: np.ndarray, col: str) -> list[str]:
+def tick_labels(vals: np.ndarray, col: str) -> list[str]:
     k = sweep_factor(col)
     return ["∞" if np.isinf(v) else f"{v * k:.3g}" for v in vals]
 
 
 @dataclass
-class _Grid:
+class RegimeGrid:
     """The (y, x) cells of one case: motion code (-1 missing), contact and robustness."""
 
     xs: np.ndarray
@@ -101,7 +101,8 @@ class _Grid:
     computed: np.ndarray  # an adaptive map's computed cells (the others are filled)
 
 
-def _grid(variants, x, y, case, motion_col, group_high, contact_col, robust_col) -> _Grid:
+def regime_grid(variants, x, y, case, motion_col, group_high, contact_col,
+                robust_col) -> RegimeGrid:
     v = variants
     if case is not None:
         v = v[v["case"] == case]
@@ -127,7 +128,7 @@ def _grid(variants, x, y, case, motion_col, group_high, contact_col, robust_col)
     shaky = np.zeros_like(code, dtype=bool)
     shaky[iy, ix] = not_robust(v, robust_col).to_numpy()
     present = set(codes[codes >= 0].tolist())
-    return _Grid(xs, ys, code, mask(contact_col, False), shaky, labels, order,
+    return RegimeGrid(xs, ys, code, mask(contact_col, False), shaky, labels, order,
                  [c for k, c in enumerate(order) if k in present],
                  mask("computed", False) if "level" in v else np.zeros_like(code, dtype=bool))
 
@@ -151,7 +152,7 @@ def regime_map(variants: pd.DataFrame, x: str = "gamma", y: str = "kappa",  # no
     """
     if contact_mark not in ("hatch", "dot", None):
         raise ValueError(f"contact_mark {contact_mark!r}; allowed 'hatch', 'dot', None")
-    g = _grid(variants, x, y, case, motion_col, group_high, contact_col, robust_col)
+    g = regime_grid(variants, x, y, case, motion_col, group_high, contact_col, robust_col)
     dense = max(len(g.xs), len(g.ys)) > DENSE
     labels = not dense if labels is None else labels
     with plt.rc_context({**RC, "hatch.linewidth": 0.6}):
@@ -159,11 +160,11 @@ def regime_map(variants: pd.DataFrame, x: str = "gamma", y: str = "kappa",  # no
             fig, ax = new_figure(size=(6.2, 3.9))
         else:
             ax = fig.axes[0]
-        _cells(ax, g, dense, labels)
-        _marks(ax, g, contact_mark, boundary)
+        draw_cells(ax, g, dense, labels)
+        draw_marks(ax, g, contact_mark, boundary)
         if labels:
             _cell_text(ax, g, contact_mark)
-        _axes(ax, g, x, y)
+        label_axes(ax, g, x, y)
         name = case if case is not None else (
             variants["case"].iloc[0] if "case" in variants else None)
         ax.set_title(f"Motion regimes{', ' + case_name(name) if name is not None else ''}")
@@ -172,7 +173,7 @@ def regime_map(variants: pd.DataFrame, x: str = "gamma", y: str = "kappa",  # no
     return fig
 
 
-def _cells(ax, g: _Grid, dense: bool, labels: bool) -> None:
+def draw_cells(ax, g: RegimeGrid, dense: bool, labels: bool) -> None:
     cmap = ListedColormap([MOTION_COLOURS[c] for c in g.order])
     norm = BoundaryNorm(np.arange(len(g.order) + 1) - 0.5, len(g.order))
     ex, ey = np.arange(len(g.xs) + 1) - 0.5, np.arange(len(g.ys) + 1) - 0.5
@@ -201,7 +202,7 @@ def _overlay(ax, cells, **style) -> None:
         ax.add_collection(PatchCollection(runs, lw=0, **style), autolim=False)
 
 
-def _marks(ax, g: _Grid, contact_mark, boundary: bool) -> None:
+def draw_marks(ax, g: RegimeGrid, contact_mark, boundary: bool) -> None:
     """Contact hatching or dots, the not-robust cross-hatching, the rub boundary."""
     touch = np.nonzero(g.contact & (g.code >= 0))
     if contact_mark == "hatch":
@@ -219,7 +220,7 @@ def _marks(ax, g: _Grid, contact_mark, boundary: bool) -> None:
             facecolor="none", **REFINED_STYLE), autolim=False)
 
 
-def _cell_text(ax, g: _Grid, contact_mark) -> None:
+def _cell_text(ax, g: RegimeGrid, contact_mark) -> None:
     for (j, i), c in np.ndenumerate(g.code):
         if c >= 0:
             ax.text(i, j, motion_abbreviation(g.labels[j, i]), ha="center", va="center",
@@ -228,15 +229,15 @@ def _cell_text(ax, g: _Grid, contact_mark) -> None:
                               ec="none", alpha=0.8) if contact_mark == "hatch" else None)
 
 
-def _axes(ax, g: _Grid, x: str, y: str) -> None:
+def label_axes(ax, g: RegimeGrid, x: str, y: str) -> None:
     for axis, vals, col, most in ((ax.xaxis, g.xs, x, 13), (ax.yaxis, g.ys, y, 11)):
         if len(vals) <= TICK_EVERY_CELL:
-            axis.set_ticks(np.arange(len(vals)), _ticks(vals, col))
+            axis.set_ticks(np.arange(len(vals)), tick_labels(vals, col))
             _thin(axis, len(vals), most=most)
         else:  # a tick at the labelled cells only (a mark a cell would be a solid bar)
             step = int(np.ceil(len(vals) / (most - 4)))  # (their labels run longer)
             at = np.arange(0, len(vals), step)
-            axis.set_ticks(at, _ticks(vals[at], col))
+            axis.set_ticks(at, tick_labels(vals[at], col))
     ax.set_xlim(-0.5, len(g.xs) - 0.5)
     ax.set_ylim(-0.5, len(g.ys) - 0.5)
     ax.grid(False)
@@ -245,9 +246,9 @@ def _axes(ax, g: _Grid, x: str, y: str) -> None:
     ax.set_ylabel(sweep_label(y))
 
 
-def _legends(ax, g: _Grid, contact_mark, boundary: bool) -> None:
+def _legends(ax, g: RegimeGrid, contact_mark, boundary: bool) -> None:
     """The motion types present, then the markers that appear."""
-    handles = [Patch(facecolor=MOTION_COLOURS[c], edgecolor="none", label=_legend_label(c))
+    handles = [Patch(facecolor=MOTION_COLOURS[c], edgecolor="none", label=legend_text(c))
                for c in g.present]
     leg = ax.legend(handles=handles, title="Motion", loc="upper left",
                     bbox_to_anchor=(1.02, 1.0), borderaxespad=0, frameon=False)
@@ -283,7 +284,7 @@ def refined_patch() -> Patch:
                        "covering them)")
 
 
-def _legend_label(category: str) -> str:
+def legend_text(category: str) -> str:
     """'chaotic' -> 'chaotic (CH)'; 'P1' stays 'P1'."""
     short = motion_abbreviation(category)
     return category if short == category else f"{category} ({short})"

@@ -12,8 +12,8 @@ import pandas as pd
 from matplotlib.patches import Patch
 from matplotlib.ticker import NullFormatter
 
+from ..analysis.design import Design
 from ..analysis.sensitivity import output_label, outputs
-from ..study.design import Design
 from .regime import MOTION_COLOURS, category_order, motion_category
 from .style import new_figure
 from .waveforms import SWEEP_SHORT, case_name, sweep_factor

@@ -55,7 +55,7 @@ class Channels:
 
     @property
     def dofs(self) -> tuple[str, ...]:
-        """The five output DOFs, in the engine's order (``kernels.layout.Q_OUT``)."""
+        """The five output DOFs, in the engine's order (``ensemble.kernels.layout.Q_OUT``)."""
         return (self.rub_y, self.rub_z, self.bearing_y, self.bearing_z, "y_p")
 
     @property
@@ -65,9 +65,9 @@ class Channels:
 
     @property
     def history(self) -> tuple[str, ...]:
-        """History channels (``kernels.layout.REC``): the output DOFs, then what the faults
+        """History channels (``ensemble.kernels.layout.REC``): the output DOFs, then what the faults
         record (``RECORD``: F_N, F_T, state of the rub)."""
-        from kernels.layout import RECORD
+        from ensemble.kernels.layout import RECORD
 
         return self.dofs + tuple(channel for _, channel in RECORD)
 

@@ -30,7 +30,7 @@ _PART = re.compile(r"^(?P<name>[A-Za-z_]\w*)(?:\[(?P<index>[^\]]+)\])?$")
 NODE_KEYS = ("node", "n_elements", "pedestal", "direction")
 
 
-def _parts(key: str) -> list[tuple[str, str | None]]:
+def key_parts(key: str) -> list[tuple[str, str | None]]:
     """'disc[disc 2].width' -> [('disc', 'disc 2'), ('width', None)]."""
     out = []
     for part in _split(key):
@@ -72,7 +72,7 @@ def _entry(items: list, index: str, key: str) -> dict:
     return named[0]
 
 
-def _slice(index: str, n: int, key: str) -> slice:
+def element_slice(index: str, n: int, key: str) -> slice:
     m = re.fullmatch(r"\s*(-?\d*)\s*:\s*(-?\d*)\s*", index)
     if not m:
         raise RotorFileError(f"rotor key {key!r}: [{index}] is not a slice start:stop")
@@ -84,7 +84,7 @@ def _slice(index: str, n: int, key: str) -> slice:
 
 def _locate(data: dict, key: str) -> tuple[dict, str, str | None]:
     """The table that holds the key's value, the value's name and its slice (or None)."""
-    parts = _parts(key)
+    parts = key_parts(key)
     table: object = data
     for name, index in parts[:-1]:
         if not isinstance(table, dict) or name not in table:
@@ -118,7 +118,7 @@ def get_value(data: dict, key: str):
         return value
     n = data["shaft"]["n_elements"]
     values = value if isinstance(value, list) else [value] * n
-    return values[_slice(index, n, key)]
+    return values[element_slice(index, n, key)]
 
 
 def set_value(data: dict, key: str, value) -> None:
@@ -132,7 +132,7 @@ def set_value(data: dict, key: str, value) -> None:
     n = data["shaft"]["n_elements"]
     old = table.get(name, 0.0)
     values = list(old) if isinstance(old, list) else [old] * n
-    for i in range(n)[_slice(index, n, key)]:
+    for i in range(n)[element_slice(index, n, key)]:
         values[i] = value
     table[name] = values
 

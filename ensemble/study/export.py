@@ -25,11 +25,11 @@ import pyarrow.parquet as pq
 META_KEY = b"rotor_ensemble"
 
 
-def _jsonable(obj):
+def jsonable(obj):
     if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
+        return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
+        return [jsonable(v) for v in obj]
     if isinstance(obj, (np.integer,)):
         return int(obj)
     if isinstance(obj, (np.floating, float)):
@@ -40,7 +40,7 @@ def _jsonable(obj):
     return obj
 
 
-def _atomic(path: Path, write) -> None:
+def write_atomic(path: Path, write) -> None:
     """Write through a temporary file in the same folder, then rename: never a half file."""
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
@@ -56,9 +56,8 @@ def _atomic(path: Path, write) -> None:
 def dictionary_columns(schema: pa.Schema) -> list[str]:
     """The columns worth Parquet's dictionary encoding: the text ones (labels, cases). Number
     columns (orbits, histories) are written plain: dictionary encoding is tried on them
-    and given up. With it on every column the main job's 87 MB of speed-study histories
-    took 0.31 s to write and 0.14 s to read, against 0.18 s and 0.06 s plain, and the file
-    was 4 % larger; the values read back are the same."""
+    and given up: on the histories' floats it costs write and read time and makes the file
+    larger, for the same values read back."""
     return [f.name for f in schema
             if pa.types.is_string(f.type) or pa.types.is_large_string(f.type)
             or pa.types.is_dictionary(f.type)]
@@ -69,9 +68,9 @@ def write_parquet(df: pd.DataFrame, path, meta: dict) -> Path:
     path = Path(path)
     table = pa.Table.from_pandas(df, preserve_index=False)
     md = dict(table.schema.metadata or {})
-    md[META_KEY] = json.dumps(_jsonable(meta)).encode()
+    md[META_KEY] = json.dumps(jsonable(meta)).encode()
     table = table.replace_schema_metadata(md)
-    _atomic(path, lambda p: pq.write_table(
+    write_atomic(path, lambda p: pq.write_table(
         table, p, use_dictionary=dictionary_columns(table.schema)))
     return path
 
@@ -99,7 +98,7 @@ def write_csv(df: pd.DataFrame, path, meta: dict) -> Path:
             out.insert(pos + 1, f"{col}_is_inf",
                        np.isinf(out[col]).map({True: "true", False: "false"}))
             out[col] = out[col].where(np.isfinite(out[col]))
-    _atomic(path, lambda p: out.to_csv(p, index=False, float_format="%.10g", na_rep=""))
-    _atomic(path.with_name(path.name + ".meta.json"),
-            lambda p: p.write_text(json.dumps(_jsonable(meta), indent=1)))
+    write_atomic(path, lambda p: out.to_csv(p, index=False, float_format="%.10g", na_rep=""))
+    write_atomic(path.with_name(path.name + ".meta.json"),
+            lambda p: p.write_text(json.dumps(jsonable(meta), indent=1)))
     return path

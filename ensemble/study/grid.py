@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from .design import Design
+from ..analysis.design import Design
 
 # Past this many corner rows (2 per numeric axis, every value of the others) the probe
 # varies one axis at a time.

@@ -8,10 +8,10 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from ..analysis.design import DesignError
 from ..analysis.sensitivity import output_names, sensitivity_table
 from ..engine.driver import Ensemble
 from ..model.channels import Channels
-from .design import DesignError
 from .export import write_parquet
 from .plan import plan
 from .sequential import CONVERGENCE_FILE, grow

@@ -31,13 +31,11 @@ from ..engine.batch import planned_transient, steps_and_dt
 from ..engine.verify import COPIES
 
 # Variant-steps per second end to end (integration, labelling, writing; every copy
-# counted) of the default settings on the 2 cores this project is measured on: the main job's
-# three studies ran at 9.6e6, 1.13e7 and 1.22e7 and atlas_gamma_kappa at 1.21e7 (2026-12-18,
-# AMD EPYC, after the kernel's registers and locals of that day; 6.7e6, 9.9e6, 9.4e6 and
-# 8.5e6 before). The planned variant-steps come before any settling and probe windows, so
-# the estimate errs long for the bolt studies and the atlas and short for the speed study.
-# The estimate says which rate it used; the progress bar's own rate takes over once chunks
-# end.
+# counted) of the default settings on 2 cores, the order of what the main job's studies
+# reach (``benchmarks/throughput.py`` prints study_variant_steps_per_s for the host it runs
+# on). The planned variant-steps come before any settling and probe windows, so the
+# estimate errs long for the bolt studies and the atlas and short for the speed study. The
+# estimate says which rate it used; the progress bar's own rate takes over once chunks end.
 REFERENCE_RATE = 1.1e7
 # Chunks planned and cut into tasks together (costliest first within a wave); the tables of
 # the chunks in flight are at most this many variants' worth, whatever the sweep's size.

@@ -5,7 +5,7 @@
                               n_used, n_design, note (NaN where a method gives no value)
 
 The indices are computed by ``ensemble.analysis.sensitivity`` from the run's variant table
-and the design recorded in its metadata (``ensemble.study.design``).
+and the design recorded in its metadata (``ensemble.analysis.design``).
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from ..analysis.design import DesignError, design_of_meta
 from ..analysis.sensitivity import sensitivity_table
-from .design import DesignError, design_of_meta
 from .export import read_parquet, write_parquet
 from .store import load_run
 from .tables import Tables

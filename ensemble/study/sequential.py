@@ -1,6 +1,6 @@
 """Sobol designs grown in waves until the leading indices are as precise as asked.
 
-A ``[design]`` with ``target_halfwidth`` (``ensemble.study.design``) runs its base sample N,
+A ``[design]`` with ``target_halfwidth`` (``ensemble.analysis.design``) runs its base sample N,
 computes every output's indices and their 95 % bootstrap intervals
 (``ensemble.analysis.sensitivity``), and doubles N (reusing every row run so far) until the
 *leading* indices of every watched output (``outputs``, default all) have half-widths at
@@ -20,8 +20,8 @@ from collections.abc import Callable
 import numpy as np
 import pandas as pd
 
+from ..analysis.design import Design, DesignError
 from ..analysis.sensitivity import group_keys
-from .design import Design, DesignError
 
 LEADING = 0.1  # an index at least this large leads its output
 CONVERGENCE_FILE = "sensitivity_convergence.parquet"

@@ -38,11 +38,11 @@ import pyarrow.parquet as pq
 from .. import __version__
 from .export import (
     META_KEY,
-    _atomic,
-    _jsonable,
     dictionary_columns,
+    jsonable,
     provenance,
     read_parquet,
+    write_atomic,
     write_parquet,
 )
 from .tables import TABLE_NAMES, Tables
@@ -195,8 +195,8 @@ TABLES = (*(t for t in TABLE_NAMES if t != "variants"), "variants")
 
 
 def chunk_hash(rows: pd.DataFrame, settings: dict, rotor_text: str) -> str:
-    payload = json.dumps({"rows": _jsonable(rows.to_dict(orient="list")),
-                          "settings": _jsonable(settings), "rotor": rotor_text,
+    payload = json.dumps({"rows": jsonable(rows.to_dict(orient="list")),
+                          "settings": jsonable(settings), "rotor": rotor_text,
                           "version": __version__}, sort_keys=True, default=str)
     return hashlib.sha256(payload.encode()).hexdigest()[:16]
 
@@ -312,7 +312,7 @@ class RunDir:
             files = {Path(f).name: file_sha256(Path(f)) for f in extra}
             text = json.dumps({"chunk": index, "hash": h, "tables": record, "files": files},
                               indent=1)
-            _atomic(self._manifest(index, h), lambda tmp: tmp.write_text(text))
+            write_atomic(self._manifest(index, h), lambda tmp: tmp.write_text(text))
         except OSError as exc:
             if exc.errno in (errno.ENOSPC, errno.EDQUOT):
                 raise DiskFull(f"{self.out}: the disk is full (writing chunk {index}: "
@@ -343,7 +343,7 @@ class RunDir:
         first = provenance(pq.read_schema(self._path(*keys[0], "variants")))
         run_meta = {**first, **(meta or {})}
         text = json.dumps({"chunks": [[int(i), h] for i, h in keys]})
-        _atomic(self.chunks / ASSEMBLED, lambda tmp: tmp.write_text(text))
+        write_atomic(self.chunks / ASSEMBLED, lambda tmp: tmp.write_text(text))
         for name in TABLES:  # the variants table last: the run's done-marker
             concat_parquet([self._path(i, h, name) for i, h in keys],
                            self.out / f"{name}.parquet", run_meta)
@@ -360,7 +360,7 @@ def concat_parquet(paths: list[Path], out: Path, meta: dict) -> None:
     target = pa.unify_schemas([s.remove_metadata() for s in kept],
                               promote_options="permissive")
     md = dict(kept[0].metadata or {})
-    md[META_KEY] = json.dumps(_jsonable(meta)).encode()
+    md[META_KEY] = json.dumps(jsonable(meta)).encode()
     target = target.with_metadata(md)
 
     def write(tmp: Path) -> None:
@@ -375,10 +375,10 @@ def concat_parquet(paths: list[Path], out: Path, meta: dict) -> None:
             if not any(rows):
                 writer.write_table(target.empty_table())
 
-    _atomic(out, write)
+    write_atomic(out, write)
 
 
-def _variants_file(out) -> Path:
+def variants_file(out) -> Path:
     """The assembled variants table of run folder ``out``, written last: its presence marks
     a finished run."""
     path = Path(out) / "variants.parquet"
@@ -389,15 +389,15 @@ def _variants_file(out) -> Path:
 
 def run_rows(out) -> int:
     """Variants in the assembled table of a finished run folder (from the file's footer)."""
-    return pq.ParquetFile(_variants_file(out)).metadata.num_rows
+    return pq.ParquetFile(variants_file(out)).metadata.num_rows
 
 
 def load_variants(out, columns) -> Tables:
     """The variants table of a finished run folder, its ``columns`` and swept axes only
     (those it has), with empty Poincare, peak and history tables and
     ``meta["variants_only"]`` set: what the report of a run too large to hold reads
-    (``ensemble.figures.contents.report_tables``)."""
-    f = pq.ParquetFile(_variants_file(out))
+    (``ensemble.study.contents.report_tables``)."""
+    f = pq.ParquetFile(variants_file(out))
     meta = provenance(f.schema_arrow)
     wanted = dict.fromkeys([*columns, *(meta.get("axes") or {})])
     cols = [c for c in wanted if c in f.schema_arrow.names]
@@ -408,7 +408,7 @@ def load_variants(out, columns) -> Tables:
 
 def load_run(out) -> Tables:
     """The assembled tables of a finished run folder."""
-    out = _variants_file(out).parent
+    out = variants_file(out).parent
     parts, meta = {}, {}
     for name in TABLES:
         parts[name], meta = read_parquet(out / f"{name}.parquet")

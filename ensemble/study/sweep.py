@@ -16,7 +16,7 @@
     delta_1 = 1e-3
     [axes]                            # lists, or {start, stop, step} (stop included)
     gamma = { start = 0.5, stop = 6.0, step = 0.5 }
-    [report]                          # figure choices (ensemble.figures.report)
+    [report]                          # figure choices (ensemble.report)
 
     starts = 8                        # starts per cell: 0 at rest, the others random
     start_seed = 2026                 # (ensemble.engine.starts); start_box = 2.0
@@ -27,7 +27,7 @@ A ``[refine]`` table makes the grid adaptive: the axes give the coarse grid, whi
 refined wave after wave where the watched labels change (``ensemble.study.refine``).
 
 Instead of (or besides) ``[axes]``, a ``[design]`` table samples parameter ranges (Sobol,
-Morris, Latin hypercube, random: ``ensemble.study.design``); the axes then repeat the whole
+Morris, Latin hypercube, random: ``ensemble.analysis.design``); the axes then repeat the whole
 design at each of their combinations, and every row records its ``design_row``.
 
 A shorthand ``cases = ["rub", "coupled"]`` is accepted. Errors name the key (and the line,
@@ -49,11 +49,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..analysis.design import Design, DesignError, parse_design
 from ..engine.integration import IntegrationSettings
 from ..engine.starts import DEFAULT_BOX
 from ..engine.variants import CASES, KNOWN, RANGES, ROTOR_PREFIX
 from ..model.rotor_file import BUILTIN_ROTORS
-from .design import Design, DesignError, parse_design
 from .grid import Axis, VariantGrid
 from .refine import (
     MAX_FINEST,
@@ -117,7 +117,7 @@ class Sweep:
 
 
 def _shipped() -> dict[str, Path]:
-    root = resources.files("sweeps")
+    root = resources.files("ensemble.sweeps")
     return {Path(p.name).stem: Path(str(p)) for p in root.iterdir() if p.name.endswith(".toml")}
 
 

@@ -171,13 +171,13 @@ def pool_scope():
 
 def start_method() -> str:
     """How worker processes start: ``"fork"`` (a copy of this process, its imports and the
-    rotor's reduction already made: two workers answered their first task about 1.7 s
-    sooner here) on Linux while this process has no Taichi runtime and no thread but the
-    main one; else ``"spawn"`` (a fresh interpreter). A Taichi runtime does not survive a
-    fork (its threads stay behind), nor does a lock another thread holds at that instant."""
+    rotor's reduction already made, so its first task is answered sooner) on Linux while
+    this process has no Taichi runtime and no thread but the main one; else ``"spawn"`` (a
+    fresh interpreter). A Taichi runtime does not survive a fork (its threads stay behind),
+    nor does a lock another thread holds at that instant."""
     if not sys.platform.startswith("linux") or threading.active_count() > 1:
         return "spawn"
-    from kernels.runtime import current_arch  # (imports taichi)
+    from ensemble.kernels.runtime import current_arch  # (imports taichi)
 
     if current_arch() is not None or _taichi_running():
         return "spawn"
@@ -185,7 +185,7 @@ def start_method() -> str:
 
 
 def _taichi_running() -> bool:
-    """A Taichi runtime made in this process other than by ``kernels.runtime``."""
+    """A Taichi runtime made in this process other than by ``ensemble.kernels.runtime``."""
     from taichi.lang import impl
 
     return impl.get_runtime().prog is not None

@@ -1,11 +1,11 @@
 """What a run's report shows: the tables it reads (all of them, or of a large run the
 variants table alone) and the choices of its sweep's ``[report]`` table, for the static
-report (``ensemble.figures.report``) and the interactive atlas (``ensemble.explorer``)."""
+report (``ensemble.report``) and the interactive atlas (``ensemble.explorer``)."""
 
 from __future__ import annotations
 
 from ..model.channels import Channels
-from ..study.tables import Tables
+from .tables import Tables
 
 # The largest run whose report is drawn: one past IN_MEMORY_VARIANTS reads its variants
 # table only, REPORT_COLUMNS and the axes of it (60 bytes a variant for a two-axis grid,
@@ -20,8 +20,8 @@ def report_tables(out) -> Tables:
     ``IN_MEMORY_VARIANTS`` variants; of a larger one up to ``REPORT_MAX_VARIANTS``, the
     variants table's ``REPORT_COLUMNS`` and swept axes only (regime maps, the index's
     counts; ``ensemble.study.store.load_variants``). Larger: ValueError."""
-    from ..study.plan import IN_MEMORY_VARIANTS
-    from ..study.store import load_run, load_variants, run_rows
+    from .plan import IN_MEMORY_VARIANTS
+    from .store import load_run, load_variants, run_rows
 
     n = run_rows(out)
     if n <= IN_MEMORY_VARIANTS:

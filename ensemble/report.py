@@ -16,20 +16,20 @@ from pathlib import Path
 
 import numpy as np
 
-from ..model.channels import Channels
-from ..study.tables import Tables
-from .contents import is_one_axis, report_config
-from .style import save
+from .figures.style import save
+from .model.channels import Channels
+from .study.contents import is_one_axis, report_config
+from .study.tables import Tables
 
 FIG_DIR = "figures"
 @functools.lru_cache(maxsize=4)
 def _campbell_data(text: str) -> tuple:
     """The Campbell table and critical speeds of the rotor file ``text`` (61 speeds up to 13
-    omega_n1, 8 damped modes: ~100 eigen-solves of the full model, 3 s here), once per rotor
+    omega_n1, 8 damped modes: about 100 eigen-solves of the full model), once per rotor
     in a process: a command running several sweeps of one rotor reports each."""
-    from ..model.assembly import RotorModel
-    from ..model.modal import campbell, critical_speeds
-    from ..model.rotor_file import parse_rotor
+    from .model.assembly import RotorModel
+    from .model.modal import campbell, critical_speeds
+    from .model.rotor_file import parse_rotor
 
     model = RotorModel(parse_rotor(tomllib.loads(text), "run folder", text))
     top = 2 * 6.5 * model.omega_n1_rpm
@@ -38,7 +38,7 @@ def _campbell_data(text: str) -> tuple:
 
 
 def _campbell(tables: Tables, path: Path) -> str | None:
-    from .linear import campbell_figure
+    from .figures.linear import campbell_figure
 
     text = tables.meta.get("rotor_toml")
     if not text:
@@ -55,8 +55,8 @@ def write_report(out, tables: Tables) -> Path:
     Of the variants table alone (``report_tables`` of a run too large to hold): the regime
     maps, the Campbell diagram and the index (with counts, not a row per variant); no
     multi-start, continuation or sensitivity figures, which read the whole tables."""
-    from . import bifurcation, cascade, waveforms
-    from . import html as html_index
+    from .figures import bifurcation, cascade, waveforms
+    from .figures import html as html_index
 
     out = Path(out)
     figdir = out / FIG_DIR
@@ -113,7 +113,7 @@ def write_report(out, tables: Tables) -> Path:
     caption = _campbell(tables, figdir / "campbell.png")
     if caption:
         figs.append(("Campbell diagram", f"{FIG_DIR}/campbell.png", caption))
-    from ..explorer.page import write_atlas
+    from .explorer.page import write_atlas
 
     atlas = write_atlas(out, tables)
     links = [(atlas.name, "Interactive atlas (hover and click the cells)")] if atlas else []
@@ -126,7 +126,7 @@ def _run_figures(out: Path, tables: Tables, cfg: dict, cases: list[str], add) ->
     """The figures of the run as a whole: regime maps (or a multi-start run's multistable
     cells and basins), a continuation's hysteresis, a sampled design's sensitivity. Of the
     variants table alone (a run too large to hold): the regime maps only."""
-    from ..study.refine import map_rows
+    from .study.refine import map_rows
 
     meta = tables.meta
     whole = not meta.get("variants_only")
@@ -143,7 +143,7 @@ def _run_figures(out: Path, tables: Tables, cfg: dict, cases: list[str], add) ->
 def _regimes(v, reg: dict | None, cases: list[str], add) -> None:
     """Regime maps over the [report] regime axes: one per case, or small multiples over a
     third axis (``facet``) with the regime shares."""
-    from . import regime, waveforms
+    from .figures import regime, waveforms
 
     facet = (reg or {}).get("facet")
     if reg and facet and {reg["x"], reg["y"], facet} <= set(v.columns):
@@ -165,8 +165,8 @@ _REFINED_NOTE = (" An adaptive map: thin outlines mark the cells computed, dense
 
 def _multistart(out: Path, tables: Tables, cfg: dict, cases: list[str], add) -> None:
     """Multistable cells on the regime map, and the basins of the most evenly split cells."""
-    from ..study.attractors import attractor_table, write_attractors
-    from . import basins, waveforms
+    from .figures import basins, waveforms
+    from .study.attractors import attractor_table, write_attractors
 
     # Grouped anew from the tables (and attractors.parquet rewritten): cheap, and the
     # figures never show an older grouping than the table beside them.
@@ -191,8 +191,8 @@ def _multistart(out: Path, tables: Tables, cfg: dict, cases: list[str], add) -> 
 
 def _continuation(out: Path, tables: Tables, cfg: dict, add) -> None:
     """Hysteresis (amplitude up and down with the jumps) and up/down bifurcation diagrams."""
-    from ..study.continuation import chain_keys, find_jumps
-    from . import hysteresis
+    from .figures import hysteresis
+    from .study.continuation import chain_keys, find_jumps
 
     meta = tables.meta
     axis = meta["continue_axis"]
@@ -212,7 +212,7 @@ def _continuation(out: Path, tables: Tables, cfg: dict, add) -> None:
 
 def _facets(v, reg: dict, cases: list[str], add) -> None:
     """A three-axis atlas: regime small multiples over ``facet`` and the regime shares."""
-    from . import facets, waveforms
+    from .figures import facets, waveforms
 
     x, y, facet = reg["x"], reg["y"], reg["facet"]
     for case in cases:
@@ -231,12 +231,12 @@ def _facets(v, reg: dict, cases: list[str], add) -> None:
 def _sensitivity(out: Path, tables: Tables, add) -> None:
     """Index bars, the Morris plane and output-parameter scatter plots of a sampled run, one
     set per copy of the design (case x fixed axis values)."""
-    from ..analysis.sensitivity import group_columns
-    from ..study.design import design_of_meta
-    from ..study.export import read_parquet
-    from ..study.sensitivity import load_sensitivity, sensitivity, write_sensitivity
-    from ..study.sequential import CONVERGENCE_FILE
-    from . import sensitivity as fig
+    from .analysis.design import design_of_meta
+    from .analysis.sensitivity import group_columns
+    from .figures import sensitivity as fig
+    from .study.export import read_parquet
+    from .study.sensitivity import load_sensitivity, sensitivity, write_sensitivity
+    from .study.sequential import CONVERGENCE_FILE
 
     design = design_of_meta(tables.meta)
     if design is None:
@@ -277,7 +277,7 @@ def _sensitivity(out: Path, tables: Tables, add) -> None:
 def write_parent_index(out, names: list[str]) -> Path:
     """An index of several run folders (one per sweep) under ``out``, with the count of
     motion types per case of each."""
-    from ..study.store import load_run
+    from .study.store import load_run
 
     out = Path(out)
     parts = []
