@@ -6,7 +6,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ensemble.engine.variants import VariantError, c_b1_of_kappa, prepare
+from ensemble.engine.variants import VariantError, prepare
+from ensemble.faults.pedestal import c_b1_of_kappa
 from ensemble.model.assembly import RotorModel
 from ensemble.model.rotor_file import load_rotor
 

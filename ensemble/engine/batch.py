@@ -24,7 +24,7 @@ from .integration import (
     steps_per_revolution,
     transient_revolutions,
 )
-from .linear import LinearPart, lifted_decay_rate
+from .linear import LinearPart
 from .starts import full_forces, random_states
 from .variants import VariantError
 from .verify import start_offsets
@@ -80,19 +80,15 @@ class Batch:
 def steps_and_dt(table: pd.DataFrame, lin: LinearPart, omega: np.ndarray,
                  settings: IntegrationSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(steps per revolution, dt in s, f_res in Hz) per row: the time-step rule of
-    ``ensemble.engine.integration`` at each row's stiffest fault state."""
-    eps_N = table["eps_N"].to_numpy(float)
-    loose = table["looseness"].to_numpy(bool)
-    exact = table["pedestal_law"].to_numpy() == "exact"
-    # The stiffest pedestal state: pressed (k_b), or past delta_1 under the exact law.
-    k_top = np.where(loose & exact & np.isfinite(table["delta_1"].to_numpy(float)),
-                     np.maximum(lin.k_base, table["k_b1"] + table["k_b2"]), lin.k_base)
+    ``ensemble.engine.integration`` at each row's stiffest fault state (the springs each
+    fault of ``ensemble.faults.FAULTS`` declares: ``stiffest_springs``)."""
+    springs = [s for f in FAULTS for s in f.stiffest_springs(table, lin, L)]
+    dofs = [dof for dof, _ in springs]
+    k_top = np.column_stack([k for _, k in springs])
     f_res = np.empty(len(table))
-    for e, k in set(zip(eps_N, k_top, strict=True)):
-        K_top = lin.K.copy()
-        K_top[L.Q_PED, L.Q_PED] += k
-        f_res[(eps_N == e) & (k_top == k)] = resolution_frequency_hz(lin.M, K_top,
-                                                                     lin.cutoff_hz, e, k)
+    for ks in set(map(tuple, k_top)):
+        f_res[(k_top == ks).all(axis=1)] = resolution_frequency_hz(
+            lin.M, lin.K, lin.cutoff_hz, list(zip(dofs, ks, strict=True)))
     steps = steps_per_revolution(omega / (2 * np.pi), f_res, settings)
     if "step_factor" in table:  # verification copies at a finer step (ensemble.engine.verify)
         steps = steps * table["step_factor"].to_numpy(np.int64)
@@ -102,24 +98,31 @@ def steps_and_dt(table: pd.DataFrame, lin: LinearPart, omega: np.ndarray,
 def planned_transient(table: pd.DataFrame, lin: LinearPart, f_run: np.ndarray,
                       decay_rate: float, settings: IntegrationSettings) -> np.ndarray:
     """Transient revolutions per row (``transient_revolutions`` of
-    ``ensemble.engine.integration``) from the slowest decay of the healthy rotor and, with
-    looseness, of its lifted state; a row whose decay would need more than
-    MAX_TRANSIENT_REVS is refused with its numbers."""
-    loose = table["looseness"].to_numpy(bool)
-    sigma = np.where(loose, np.minimum(decay_rate, lifted_decay_rate(lin, table)), decay_rate)
+    ``ensemble.engine.integration``) from the slowest decay of the healthy rotor and of the
+    faults' slower states (``slowest_decay`` of each fault: a loosened pedestal's lifted
+    state); a row whose decay would need more than MAX_TRANSIENT_REVS is refused with its
+    numbers and the fault's advice."""
+    sigma = np.full(len(table), decay_rate)
+    slowest = [None] * len(table)  # the fault that sets a row's sigma, with its (why, advice)
+    for f in FAULTS:
+        decay = f.slowest_decay(table, lin, L)
+        if decay is not None:
+            s_f, why, advice = decay
+            for r in np.flatnonzero(s_f < sigma):
+                slowest[r] = (why, advice)
+            sigma = np.minimum(sigma, s_f)
     if settings.transient_revs is None:
         bad = ~(sigma > 0) | (DECAY_E_FOLDS / np.where(sigma > 0, sigma, 1.0) * f_run
                               > MAX_TRANSIENT_REVS)
         if bad.any():
             r = int(np.flatnonzero(bad)[0])
-            c = table["c_b1"].iloc[r] + lin.beta_s * table["k_b1"].iloc[r]
+            why, advice = slowest[r] or (
+                lambda r: f"the rotor's slowest mode decays at {sigma[r]:.3g} 1/s",
+                "give the rotor damping")
             raise VariantError(
-                f"variants row {r} (variant_id {table['variant_id'].iloc[r]}): the loosened "
-                f"pedestal's slowest mode decays at {sigma[r]:.3g} 1/s (k_b1 = "
-                f"{table['k_b1'].iloc[r]:g} N/m, c_b1 + beta k_b1 = {c:g} N s/m), so 18 "
-                f"e-folds would take more than {MAX_TRANSIENT_REVS} revolutions; give k_b1 "
-                f"and c_b1 > 0 (kappa >= 0 with the source's c_b1) or "
-                f"IntegrationSettings.transient_revs")
+                f"variants row {r} (variant_id {table['variant_id'].iloc[r]}): {why(r)}, so "
+                f"18 e-folds would take more than {MAX_TRANSIENT_REVS} revolutions; "
+                f"{advice} or IntegrationSettings.transient_revs")
     return transient_revolutions(f_run, sigma, settings)
 
 

@@ -90,19 +90,22 @@ class IntegrationSettings:
                                  f"allowed {allowed}")
 
 
-def resolution_frequency_hz(M, K, cutoff_hz, eps_N, k_base, rub_dof=0, ped_dof=2) -> float:
+def resolution_frequency_hz(M, K, cutoff_hz, springs) -> float:
     """f_res of the rule: the stiffest state's highest fault-spring mode, or the cut-off.
 
-    ``K`` must include the pedestal base spring k_base (pressed) at ``ped_dof``; the contact
-    spring eps_N is added at ``rub_dof``.
+    ``K``: the linear part without the fault springs; ``springs``: (dof, stiffness in N/m)
+    of each fault spring in its stiffest state (the contact closed at eps_N, the pedestal
+    pressed on its base), each added on the diagonal at its DOF. A fault-spring mode stores
+    more than FAULT_ENERGY_SHARE of its strain energy in one of them.
     """
     Kc = K.copy()
-    Kc[rub_dof, rub_dof] += eps_N
+    for dof, k in springs:
+        Kc[dof, dof] += k
     w2, phi = sla.eigh(Kc, M)
     strain = np.einsum("ik,ij,jk->k", phi, Kc, phi)
-    share_contact = eps_N * phi[rub_dof] ** 2 / strain
-    share_base = k_base * phi[ped_dof] ** 2 / strain
-    fault = (share_contact > FAULT_ENERGY_SHARE) | (share_base > FAULT_ENERGY_SHARE)
+    fault = np.zeros(len(w2), dtype=bool)
+    for dof, k in springs:
+        fault |= k * phi[dof] ** 2 / strain > FAULT_ENERGY_SHARE
     f = np.sqrt(np.maximum(w2, 0.0)) / (2 * np.pi)
     return float(max(cutoff_hz, f[fault].max() if fault.any() else 0.0))
 
@@ -190,23 +193,3 @@ def step_operators(  # noqa: PLR0913
                          np.ascontiguousarray(H), np.ascontiguousarray(loads[:, :, 0] * amp),
                          np.ascontiguousarray(loads[:, :, 1] * amp),
                          np.ascontiguousarray(loads[:, :, 2]), index)
-
-
-def slowest_decay_rate(M, K, C, G=None, omega: float = 0.0) -> float:
-    """sigma = min(-Re s) (1/s) over the modes of M q'' + C q' + K q = 0, oscillatory or
-    overdamped (a loosened pedestal on a weak, well-damped bolt creeps back overdamped, at
-    sigma ~ k_b1 / c_b1: 0.07 1/s at kappa = 0)."""
-    n = M.shape[0]
-    Cw = C if G is None else C + omega * G
-    # [[0, I], [-K, -Cw]] and [[I, 0], [0, M]], filled in place (a plan computes this for
-    # thousands of bolt stiffnesses: np.block was a seventh of it)
-    A = np.zeros((2 * n, 2 * n))
-    A[:n, n:] = np.eye(n)
-    A[n:, :n] = -K
-    A[n:, n:] = -Cw
-    B = np.zeros((2 * n, 2 * n))
-    B[:n, :n] = np.eye(n)
-    B[n:, n:] = M
-    s = sla.eig(A, B, right=False)
-    s = s[np.isfinite(s)]
-    return float(np.min(-s.real))

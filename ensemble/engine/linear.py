@@ -10,14 +10,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pandas as pd
 
 from ensemble.kernels import layout as L
 
 from ..model.craig_bampton import ReducedModel
 from ..model.matrices import Matrices
 from ..model.rotor_file import rub_radius
-from .integration import slowest_decay_rate
 
 G_ACCEL = 9.80665  # m/s^2
 
@@ -68,19 +66,3 @@ def linear_part(model, red: ReducedModel, gravity: bool) -> LinearPart:
     radius = rub_radius(model.spec)
     return LinearPart(red.M, K, C, red.G, red.unbalance, F_g, ped.k_base, ped.c_base, beta_s,
                       ped.mass, q_static, red.cutoff_hz, radius)
-
-
-def lifted_decay_rate(lin: LinearPart, table: pd.DataFrame) -> np.ndarray:
-    """Slowest decay rate (1/s) of the reduced rotor with the pedestal lifted (k_b1, c_b1 +
-    beta_s k_b1 in place of the base), per row: with a weak bolt its slowest mode is the
-    pedestal's overdamped creep back, far slower than any mode of the healthy rotor."""
-    pairs, where = np.unique(np.column_stack([table["k_b1"].to_numpy(float),
-                                              table["c_b1"].to_numpy(float)]),
-                             axis=0, return_inverse=True)
-    sigma = np.empty(len(pairs))
-    for i, (k, c) in enumerate(pairs):
-        K, C = lin.K.copy(), lin.C.copy()
-        K[L.Q_PED, L.Q_PED] += k
-        C[L.Q_PED, L.Q_PED] += c + lin.beta_s * k
-        sigma[i] = slowest_decay_rate(lin.M, K, C)
-    return sigma[np.asarray(where).reshape(-1)]

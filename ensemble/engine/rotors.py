@@ -29,9 +29,9 @@ import pandas as pd
 from ..model.assembly import RotorModel
 from ..model.channels import Channels
 from ..model.craig_bampton import ReducedModel, craig_bampton, default_retained
+from ..model.modal import slowest_decay_rate
 from ..model.rotor_file import RotorFileError
 from ..model.rotor_keys import rotor_table, with_values
-from .integration import slowest_decay_rate
 from .linear import LinearPart, linear_part
 from .variants import ROTOR_PREFIX as PREFIX
 

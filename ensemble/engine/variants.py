@@ -36,56 +36,34 @@ import math
 import numpy as np
 import pandas as pd
 
+from ..faults import FAULTS
+from ..faults.parameters import Parameter, VariantError, row_name
 from ..model.assembly import RotorModel
 
 ROTOR_PREFIX = "rotor."  # rotor-file values per row (ensemble.engine.rotors)
 
+# The source's names of the fault combinations: each fault's switch (``SWITCH``) on or off,
+# in registry order (the rub, the loosened pedestal).
 CASES = {"rub": (True, False), "looseness": (False, True), "coupled": (True, True),
          "healthy": (False, False)}
-DEFAULT_KAPPA = 4.0  # the source's speed study: k_b1 = 2e4 N/m, c_b1 = 125 N s/m
 
-# column -> (low, low_open, high, unit) for the numeric checks
-RANGES = {
-    "gamma": (0.0, True, 50.0, ""),
-    "gap": (0.0, True, 0.01, " m"),
-    "eps_N": (0.0, True, math.inf, " N/m"),
-    "eps_T": (0.0, True, math.inf, " N/m"),
-    "c_rub": (0.0, False, math.inf, " N s/m"),
-    "mu": (0.0, False, 10.0, ""),
-    "kappa": (-4.0, False, 12.0, ""),
-    "k_b1": (0.0, True, math.inf, " N/m"),
-    "c_b1": (0.0, False, math.inf, " N s/m"),
-    "k_b2": (0.0, False, math.inf, " N/m"),
-    "delta_1": (0.0, True, math.inf, " m"),
-    "unbalance_scale": (0.0, False, 1000.0, ""),
-}
-CHOICES = {"pedestal_law": ("exact", "simplified"), "slip": ("nodal", "surface"),
-           "case": tuple(CASES)}
-FLAGS = ("rub", "looseness", "record")
+# The engine's parameters, then each fault's (its ``PARAMETERS``); RANGES[column] = (low,
+# low_open, high, unit) for the numeric checks.
+ENGINE_PARAMETERS = (Parameter("gamma", 0.0, 50.0, low_open=True, meaning="speed / omega_n1"),)
+SCALE_PARAMETERS = (Parameter("unbalance_scale", 0.0, 1000.0,
+                              meaning="factor on the rotor file's unbalance"),)
+PARAMETERS = (*ENGINE_PARAMETERS, *(p for f in FAULTS for p in f.PARAMETERS),
+              *SCALE_PARAMETERS)
+RANGES = {p.name: p.range for p in PARAMETERS}
+INFINITE = {p.name for p in PARAMETERS if p.infinite}  # columns that may be inf
+CHOICES = {**{k: v for f in FAULTS for k, v in f.CHOICES.items()}, "case": tuple(CASES)}
+SWITCHES = tuple(f.SWITCH for f in FAULTS if f.SWITCH is not None)  # None: always on
+FLAGS = (*SWITCHES, "record")
 KNOWN = set(RANGES) | set(CHOICES) | set(FLAGS) | {"speed_rpm", "variant_id", "gravity"}
 # design_row: ensemble.analysis.design; start, cell, start_seed, start_box: ensemble.engine.starts;
 # direction, step: ensemble.study.continuation
 PASSTHROUGH = ("study", "label", "design_row", "start", "cell", "start_seed", "start_box",
                "direction", "step")
-
-
-class VariantError(ValueError):
-    """A variant row that cannot be run; the message names the row and the column."""
-
-
-def c_b1_of_kappa(kappa):
-    """The source's tie of damping to bolt stiffness: c_b1 = 2000 / 2^(8 - kappa) N s/m."""
-    return 2000.0 / 2.0 ** (8.0 - np.asarray(kappa, dtype=float))
-
-
-def k_b1_of_kappa(kappa):
-    """k_b1 = 2 x 10^kappa N/m (docs/model.md s. 4)."""
-    return 2.0 * 10.0 ** np.asarray(kappa, dtype=float)
-
-
-def _where(df: pd.DataFrame, row: int) -> str:
-    vid = df["variant_id"].iloc[row] if "variant_id" in df else row
-    return f"variants row {row} (variant_id {vid})"
 
 
 def _check_range(df: pd.DataFrame, col: str, rows: np.ndarray | None = None) -> None:
@@ -96,7 +74,7 @@ def _check_range(df: pd.DataFrame, col: str, rows: np.ndarray | None = None) -> 
     bad = np.isnan(vals) | bad_lo | (vals > hi)
     if rows is not None:
         bad &= rows
-    if col == "delta_1":
+    if col in INFINITE:
         bad &= ~(vals == math.inf)
     if bad.any():
         r = int(np.flatnonzero(bad)[0])
@@ -105,7 +83,7 @@ def _check_range(df: pd.DataFrame, col: str, rows: np.ndarray | None = None) -> 
         number = isinstance(val, (int, float, np.number)) and not isinstance(val, bool)
         what = "is out of range" if number else "is not a number"
         val = float(val) if number else val
-        raise VariantError(f"{_where(df, r)}, column {col!r}: {val!r} {what}; allowed "
+        raise VariantError(f"{row_name(df, r)}, column {col!r}: {val!r} {what}; allowed "
                            f"{'numbers in ' if not number else ''}{rng}")
 
 
@@ -134,20 +112,15 @@ def prepare(variants: pd.DataFrame, model: RotorModel, pedestal_law: str = "exac
             bad = ~df[col].isin(allowed)
             if bad.any():
                 r = int(np.flatnonzero(bad)[0])
-                raise VariantError(f"{_where(df, r)}, column {col!r}: {df[col].iloc[r]!r}; "
+                raise VariantError(f"{row_name(df, r)}, column {col!r}: {df[col].iloc[r]!r}; "
                                    f"allowed {', '.join(allowed)}")
     _fill_speed(df, model)
     _fill_faults(df)
-    rub = model.spec.rub
-    ped = model.spec.pedestals[0]
-    defaults = {"gap": rub.gap, "eps_N": rub.eps_N, "c_rub": rub.c_rub, "mu": rub.mu,
-                "unbalance_scale": 1.0, "delta_1": math.inf,
-                "pedestal_law": pedestal_law, "slip": slip}
-    for col, val in defaults.items():
-        df[col] = df[col].fillna(val) if col in df else val
-    eps_T = rub.eps_T if rub.eps_T is not None else df["eps_N"]  # rotor file, else eps_N
-    df["eps_T"] = df["eps_T"].fillna(eps_T) if "eps_T" in df else eps_T
-    _fill_bolts(df, ped.k_base)
+    df["unbalance_scale"] = (df["unbalance_scale"].fillna(1.0) if "unbalance_scale" in df
+                             else 1.0)
+    choices = {"pedestal_law": pedestal_law, "slip": slip}  # the settings' defaults
+    for f in FAULTS:
+        f.fill_variants(df, model.spec, choices, _check_range)
     for col in RANGES:
         _check_range(df, col)
     return df
@@ -165,7 +138,7 @@ def _fill_speed(df: pd.DataFrame, model: RotorModel) -> None:
             both = df["gamma"].notna() & rpm.notna() & ~agree
             if both.any():
                 r = int(np.flatnonzero(both)[0])
-                raise VariantError(f"{_where(df, r)}: give 'gamma' or 'speed_rpm', not both")
+                raise VariantError(f"{row_name(df, r)}: give 'gamma' or 'speed_rpm', not both")
             df["gamma"] = df["gamma"].fillna(gamma)
         else:
             df["gamma"] = gamma
@@ -176,13 +149,13 @@ def _fill_speed(df: pd.DataFrame, model: RotorModel) -> None:
 
 def _fill_faults(df: pd.DataFrame) -> None:
     case = df["case"] if "case" in df else pd.Series([None] * len(df))
-    for k, col in enumerate(("rub", "looseness")):
+    for k, col in enumerate(SWITCHES):
         from_case = case.map(lambda c, k=k: CASES[c][k] if isinstance(c, str) else None)
         given = df[col] if col in df else pd.Series([None] * len(df))
         clash = given.notna() & from_case.notna() & (given.astype(object) != from_case)
         if clash.any():
             r = int(np.flatnonzero(clash)[0])
-            raise VariantError(f"{_where(df, r)}, column {col!r}: contradicts case "
+            raise VariantError(f"{row_name(df, r)}, column {col!r}: contradicts case "
                                f"{case.iloc[r]!r}")
         df[col] = given.where(given.notna(), from_case).fillna(False).astype(bool)
     df["record"] = df["record"].fillna(False).astype(bool) if "record" in df else False
@@ -191,30 +164,7 @@ def _fill_faults(df: pd.DataFrame) -> None:
             g, (bool, np.bool_)) or (isinstance(g, float) and math.isnan(g)))
         if bad.any():
             r = int(np.flatnonzero(bad)[0])
-            raise VariantError(f"{_where(df, r)}, column 'gravity': {df['gravity'].iloc[r]!r}; "
+            raise VariantError(f"{row_name(df, r)}, column 'gravity': {df['gravity'].iloc[r]!r}; "
                                f"allowed true or false")
     names = {v: k for k, v in CASES.items()}
-    df["case"] = [names[(r, lo)] for r, lo in zip(df["rub"], df["looseness"], strict=True)]
-
-
-def _fill_bolts(df: pd.DataFrame, k_base: float) -> None:
-    for col in ("k_b1", "c_b1", "k_b2", "kappa"):
-        if col in df:  # given values are checked before anything is derived from them
-            df[col] = pd.to_numeric(df[col], errors="coerce")
-            _check_range(df, col, rows=df[col].notna().to_numpy())
-    kappa = df["kappa"] if "kappa" in df else pd.Series([np.nan] * len(df))
-    k_given = df["k_b1"] if "k_b1" in df else pd.Series([np.nan] * len(df))
-    agree = np.isclose(k_b1_of_kappa(kappa.to_numpy(float)), k_given.to_numpy(float),
-                       rtol=1e-9)  # a table prepared before carries both
-    both = kappa.notna() & k_given.notna() & ~agree
-    if both.any():
-        r = int(np.flatnonzero(both)[0])
-        raise VariantError(f"{_where(df, r)}: give 'kappa' or 'k_b1', not both")
-    kappa = kappa.where(kappa.notna() | k_given.notna(), DEFAULT_KAPPA)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        df["kappa"] = kappa.where(kappa.notna(), np.log10(k_given / 2.0)).astype(float)
-    df["k_b1"] = k_given.where(k_given.notna(), k_b1_of_kappa(df["kappa"])).astype(float)
-    c_given = df["c_b1"] if "c_b1" in df else pd.Series([np.nan] * len(df))
-    df["c_b1"] = c_given.where(c_given.notna(), c_b1_of_kappa(df["kappa"])).astype(float)
-    k2 = df["k_b2"] if "k_b2" in df else pd.Series([np.nan] * len(df))
-    df["k_b2"] = k2.where(k2.notna(), np.maximum(k_base - df["k_b1"], 0.0)).astype(float)
+    df["case"] = [names[tuple(on)] for on in zip(*(df[s] for s in SWITCHES), strict=True)]

@@ -34,10 +34,15 @@ The laws are vectorised over variants; their Taichi versions (``*_ti``, the same
 variant) follow them, then what the engine needs to carry the pedestal (``ensemble.faults``).
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+import pandas as pd
 import taichi as ti
+
+from ..model.modal import slowest_decay_rate
+from .parameters import Parameter, VariantError, row_name
 
 HEALTHY, EXACT, SIMPLIFIED = 0, 1, 2  # the laws of the module doc
 
@@ -260,6 +265,101 @@ def pedestal_step_force_ti(  # noqa: PLR0913
 
 
 # -- the pedestal in the engine (ensemble.faults) --------------------------------------------
+SWITCH = "looseness"  # the variant column (bool) that loosens the pedestal
+PARAMETERS = (
+    Parameter("kappa", -4.0, 12.0, meaning="bolt stiffness, k_b1 = 2 x 10^kappa N/m"),
+    Parameter("k_b1", 0.0, math.inf, "N/m", low_open=True, meaning="lifted stiffness"),
+    Parameter("c_b1", 0.0, math.inf, "N s/m", meaning="lifted damping"),
+    Parameter("k_b2", 0.0, math.inf, "N/m",
+              meaning="loosened bolts past delta_1 (default k_b - k_b1)"),
+    Parameter("delta_1", 0.0, math.inf, "m", low_open=True, infinite=True,
+              meaning="clearance of the loosened bolts (default inf: 'delta_1 > y_p')"),
+)
+CHOICES = {"pedestal_law": tuple(LAWS)}
+DEFAULT_KAPPA = 4.0  # the source's speed study: k_b1 = 2e4 N/m, c_b1 = 125 N s/m
+
+
+def c_b1_of_kappa(kappa):
+    """The source's tie of damping to bolt stiffness: c_b1 = 2000 / 2^(8 - kappa) N s/m."""
+    return 2000.0 / 2.0 ** (8.0 - np.asarray(kappa, dtype=float))
+
+
+def k_b1_of_kappa(kappa):
+    """k_b1 = 2 x 10^kappa N/m (docs/model.md s. 4)."""
+    return 2.0 * 10.0 ** np.asarray(kappa, dtype=float)
+
+
+def fill_variants(df, spec, defaults: dict, check) -> None:
+    """The pedestal's columns of a variant table where not given: delta_1 = inf, the law of
+    ``defaults`` (the integration settings'), and the bolts: kappa or k_b1 (default kappa
+    4), c_b1 from the source's rule, k_b2 = k_b - k_b1 (k_b of the rotor file's pedestal,
+    ``spec``). ``check(df, col, rows)``: the range check of the given values, made before
+    anything is derived from them."""
+    for col, val in {"delta_1": math.inf, "pedestal_law": defaults["pedestal_law"]}.items():
+        df[col] = df[col].fillna(val) if col in df else val
+    for col in ("k_b1", "c_b1", "k_b2", "kappa"):
+        if col in df:
+            df[col] = pd.to_numeric(df[col], errors="coerce")
+            check(df, col, df[col].notna().to_numpy())
+    kappa = df["kappa"] if "kappa" in df else pd.Series([np.nan] * len(df))
+    k_given = df["k_b1"] if "k_b1" in df else pd.Series([np.nan] * len(df))
+    agree = np.isclose(k_b1_of_kappa(kappa.to_numpy(float)), k_given.to_numpy(float),
+                       rtol=1e-9)  # a table prepared before carries both
+    both = kappa.notna() & k_given.notna() & ~agree
+    if both.any():
+        r = int(np.flatnonzero(both)[0])
+        raise VariantError(f"{row_name(df, r)}: give 'kappa' or 'k_b1', not both")
+    kappa = kappa.where(kappa.notna() | k_given.notna(), DEFAULT_KAPPA)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        df["kappa"] = kappa.where(kappa.notna(), np.log10(k_given / 2.0)).astype(float)
+    df["k_b1"] = k_given.where(k_given.notna(), k_b1_of_kappa(df["kappa"])).astype(float)
+    c_given = df["c_b1"] if "c_b1" in df else pd.Series([np.nan] * len(df))
+    df["c_b1"] = c_given.where(c_given.notna(), c_b1_of_kappa(df["kappa"])).astype(float)
+    k2 = df["k_b2"] if "k_b2" in df else pd.Series([np.nan] * len(df))
+    k_base = spec.pedestals[0].k_base
+    df["k_b2"] = k2.where(k2.notna(), np.maximum(k_base - df["k_b1"], 0.0)).astype(float)
+
+
+def stiffest_springs(table, lin, lay) -> list:
+    """The pedestal's spring in its stiffest state, for the time-step rule: pressed on its
+    base (k_b), or past delta_1 under the exact law (k_b1 + k_b2 where that is stiffer)."""
+    loose = table[SWITCH].to_numpy(bool)
+    exact = table["pedestal_law"].to_numpy() == "exact"
+    k_top = np.where(loose & exact & np.isfinite(table["delta_1"].to_numpy(float)),
+                     np.maximum(lin.k_base, table["k_b1"] + table["k_b2"]), lin.k_base)
+    return [(lay.Q_PED, k_top)]
+
+
+def lifted_decay_rate(lin, table, lay) -> np.ndarray:
+    """Slowest decay rate (1/s) of the reduced rotor with the pedestal lifted (k_b1, c_b1 +
+    beta_s k_b1 in place of the base), per row: with a weak bolt its slowest mode is the
+    pedestal's overdamped creep back, far slower than any mode of the healthy rotor."""
+    pairs, where = np.unique(np.column_stack([table["k_b1"].to_numpy(float),
+                                              table["c_b1"].to_numpy(float)]),
+                             axis=0, return_inverse=True)
+    sigma = np.empty(len(pairs))
+    for i, (k, c) in enumerate(pairs):
+        K, C = lin.K.copy(), lin.C.copy()
+        K[lay.Q_PED, lay.Q_PED] += k
+        C[lay.Q_PED, lay.Q_PED] += c + lin.beta_s * k
+        sigma[i] = slowest_decay_rate(lin.M, K, C)
+    return sigma[np.asarray(where).reshape(-1)]
+
+
+def slowest_decay(table, lin, lay):
+    """(sigma per row, 1/s; inf where the pedestal is bolted, why) for the transient rule: a
+    loosened pedestal decays at its lifted state's rate where that is the slower."""
+    loose = table[SWITCH].to_numpy(bool)
+    sigma = np.where(loose, lifted_decay_rate(lin, table, lay), math.inf)
+
+    def why(r: int) -> str:
+        c = table["c_b1"].iloc[r] + lin.beta_s * table["k_b1"].iloc[r]
+        return (f"the loosened pedestal's slowest mode decays at {sigma[r]:.3g} 1/s (k_b1 = "
+                f"{table['k_b1'].iloc[r]:g} N/m, c_b1 + beta k_b1 = {c:g} N s/m)")
+
+    advice = "give k_b1 and c_b1 > 0 (kappa >= 0 with the source's c_b1)"
+    return sigma, why, advice
+
 PAR = ("k_b", "c_b", "k_b1", "c_b1", "k_b2", "delta_1", "beta_s")  # N/m, N s/m, m, s
 IPAR = ("law",)  # HEALTHY, EXACT or SIMPLIFIED
 HIST = ("lifted",)  # 1 while y_p > 0 (lifted off its base)

@@ -37,10 +37,13 @@ The laws are vectorised over variants (NumPy arrays of equal shape); their Taich
 the rub (``ensemble.faults``: its columns, packing, step forces, counts and results).
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 import taichi as ti
+
+from .parameters import Parameter
 
 NO_CONTACT, SLIDING, STICKING = 1, 2, 3  # contact states, coded as in the source
 IN_CONTACT = NO_CONTACT + 0.5  # a state (stored as a float) above this touches the stop
@@ -313,6 +316,41 @@ def rub_step_force_ti(  # noqa: PLR0913
 
 
 # -- the rub in the engine (ensemble.faults) -------------------------------------------------
+SWITCH = "rub"  # the variant column (bool) that turns the rub on
+PARAMETERS = (
+    Parameter("gap", 0.0, 0.01, "m", low_open=True, meaning="rub clearance g_0"),
+    Parameter("eps_N", 0.0, math.inf, "N/m", low_open=True, meaning="normal contact penalty"),
+    Parameter("eps_T", 0.0, math.inf, "N/m", low_open=True,
+              meaning="tangential contact penalty (default eps_N)"),
+    Parameter("c_rub", 0.0, math.inf, "N s/m", meaning="contact damping"),
+    Parameter("mu", 0.0, 10.0, meaning="Coulomb friction coefficient"),
+)
+CHOICES = {"slip": ("nodal", "surface")}  # the source's delta z_23, or + R Omega dt
+
+
+def fill_variants(df, spec, defaults: dict, check) -> None:
+    """The rub's columns of a variant table where not given: the rotor file's [rub] values
+    (``spec``: its ``RotorSpec``), eps_T from the file or else the row's eps_N, and the slip
+    rule of ``defaults`` (the integration settings'). (``check``: unused, every rub column
+    is checked with the others.)"""
+    rub = spec.rub
+    for col, val in {"gap": rub.gap, "eps_N": rub.eps_N, "c_rub": rub.c_rub, "mu": rub.mu,
+                     "slip": defaults["slip"]}.items():
+        df[col] = df[col].fillna(val) if col in df else val
+    eps_T = rub.eps_T if rub.eps_T is not None else df["eps_N"]
+    df["eps_T"] = df["eps_T"].fillna(eps_T) if "eps_T" in df else eps_T
+
+
+def stiffest_springs(table, lin, lay) -> list:
+    """The rub's springs in its stiffest state, for the time-step rule: the contact closed,
+    eps_N on the normal DOF (every row: the step resolves a contact wherever one can be)."""
+    return [(lay.Q_RUB_Y, table["eps_N"].to_numpy(float))]
+
+
+def slowest_decay(table, lin, lay):
+    """None: a closed contact adds stiffness and damping, no slower mode than the rotor's."""
+    return None
+
 PAR = ("stop", "eps_n", "eps_t", "c_rub", "mu", "surf", "aug_tol")  # stop: g0 from q = 0 (m)
 IPAR = ("rub", "n_idx", "t_idx", "n_sign", "aug")  # aug: augmented-Lagrangian passes
 HIST = ("f_t", "lam", "state", "f_n")  # friction force, lambda_N, contact state, F_N

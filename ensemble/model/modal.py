@@ -124,3 +124,23 @@ def critical_speeds(mats: Matrices, max_rpm: float | None = None,
             break
         out.append(CriticalSpeed(rpm, _whirl_label(hv), float(hv)))
     return out
+
+
+def slowest_decay_rate(M, K, C, G=None, omega: float = 0.0) -> float:
+    """sigma = min(-Re s) (1/s) over the modes of M q'' + C q' + K q = 0, oscillatory or
+    overdamped (a loosened pedestal on a weak, well-damped bolt creeps back overdamped, at
+    sigma ~ k_b1 / c_b1: 0.07 1/s at kappa = 0)."""
+    n = M.shape[0]
+    Cw = C if G is None else C + omega * G
+    # [[0, I], [-K, -Cw]] and [[I, 0], [0, M]], filled in place (a plan computes this for
+    # thousands of bolt stiffnesses: np.block was a seventh of it)
+    A = np.zeros((2 * n, 2 * n))
+    A[:n, n:] = np.eye(n)
+    A[n:, :n] = -K
+    A[n:, n:] = -Cw
+    B = np.zeros((2 * n, 2 * n))
+    B[:n, :n] = np.eye(n)
+    B[n:, n:] = M
+    s = sla.eig(A, B, right=False)
+    s = s[np.isfinite(s)]
+    return float(np.min(-s.real))

@@ -7,6 +7,10 @@ import taichi as ti
 
 K_A = 1.0e8  # N/m
 
+SWITCH = None  # always on: no variant column switches it
+PARAMETERS = ()  # no variant column of its own (K_A is this module's)
+CHOICES = {}
+
 PAR = ("k_a", "c_a")
 IPAR = ()
 HIST = ()
@@ -24,6 +28,18 @@ def pack(table, ctx, par, ipar, lay) -> None:
 
 def start_history(hist, u, lay) -> None:
     pass
+
+
+def fill_variants(df, spec, defaults, check) -> None:
+    pass
+
+
+def stiffest_springs(table, lin, lay) -> list:
+    return [(lay.Q_PED, np.full(len(table), K_A))]
+
+
+def slowest_decay(table, lin, lay):
+    return None
 
 
 @ti.func
