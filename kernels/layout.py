@@ -8,7 +8,7 @@ a Taichi function it is a compile-time constant like any Python integer.
 - ``par``: float64 (V, PAR.n), the scalars of each variant;
 - ``ipar``: int32 (V, IPAR.n), its switches and counts;
 - ``hist``: float64 (V, HIST.n), fault state carried from step to step;
-- ``fnl``: float64 (V, FNL.n), the fault forces g on q[0:3] of the last three steps
+- ``fnl``: float64 (V, FNL.n), the fault forces g on q[0:N_NL] of the last three steps
   (``FNL.g`` the last, then ``g1``, ``g2``): the carried f_n of the endpoint treatment, and
   the Newton solve's start (``ensemble.kernels.newmark.solve_fault_dofs``);
 - ``stats``: float64 (V, STATS.n): the engine's Newton and divergence counts (always), the
@@ -44,13 +44,23 @@ class Columns:
         return f"Columns({', '.join(f'{k}={getattr(self, k)}' for k in self.names)})"
 
 
-# Reduced coordinates: q[0:2] the rub node (y, z), q[2] the pedestal y_p, q[3:5] the node
-# whose bearing sits on the pedestal (y, z); names per rotor: ensemble.model.channels.
-Q_RUB_Y, Q_RUB_Z, Q_PED, Q_BRG_Y, Q_BRG_Z = range(5)
-N_NL = 3  # the faults act on q[0:3]: the nonlinear DOFs
-Q_OUT = (Q_RUB_Y, Q_RUB_Z, Q_BRG_Y, Q_BRG_Z, Q_PED)  # output DOFs: rub, bearing, pedestal
+# Reduced coordinates: first the physical DOFs the faults declare, each fault's DOFS (those
+# its force acts on: the nonlinear DOFs q[0:N_NL]), then each fault's OBSERVED (kept
+# physical and reported, no force of its own: the y, z of the node whose bearing sits on the
+# pedestal), in registry order; then the modal coordinates. For the rub and the pedestal:
+# q[0:2] the rub node (y, z), q[2] the pedestal y_p, q[3:5] the pedestal's bearing node (y, z);
+# their names per rotor: ensemble.model.channels; their rotor DOFs: each fault's
+# ``physical_dofs``.
+Q = Columns(*(f.DOFS for f in FAULTS), *(f.OBSERVED for f in FAULTS))
+N_NL = sum(len(f.DOFS) for f in FAULTS)  # the nonlinear DOFs q[0:N_NL]
+N_PHYS = Q.n  # the physical DOFs q[0:N_PHYS]
+if N_NL > 4:
+    raise ValueError(f"layout: the faults declare {N_NL} DOFs with a force; the Newton solve "
+                     "of ensemble.kernels.newmark takes at most 4")
+Q_OUT = tuple(getattr(Q, name) for f in FAULTS for name in f.OUTPUTS)  # the output DOFs
 N_OUT = len(Q_OUT)
-FNL = Columns((("g", N_NL), ("g1", N_NL), ("g2", N_NL)))  # g_n, g_n-1, g_n-2 on q[0:3]
+Q_RUB_Y, Q_RUB_Z, Q_PED = Q.rub_y, Q.rub_z, Q.yp  # (read by the engine and the faults)
+FNL = Columns((("g", N_NL), ("g1", N_NL), ("g2", N_NL)))  # g_n, g_n-1, g_n-2 on q[0:N_NL]
 FNL_STEPS = (FNL.g, FNL.g1, FNL.g2)  # first columns of g_n, g_n-1, g_n-2
 
 # The engine's own columns.
@@ -61,7 +71,7 @@ ENGINE_IPAR = ("steps", "rec", "decim", "active", "max_it", "acc", "switch",
                "angles")  # angles: its first row in the rotor-angle table (.rotor_angle)
 ENGINE_STATS = ("steps", "newton_fail", "newton_max_it", "diverged", "newton_iters",
                 "all_steps", ("min", N_OUT), ("max", N_OUT))  # min/max: in Q_OUT order
-ENGINE_REC = ("rub_y", "rub_z", "brg_y", "brg_z", "yp")  # Q_OUT order
+ENGINE_REC = tuple(name for f in FAULTS for name in f.OUTPUTS)  # the output DOFs, Q_OUT order
 
 PAR = Columns(ENGINE_PAR, *(f.PAR for f in FAULTS))
 IPAR = Columns(ENGINE_IPAR, *(f.IPAR for f in FAULTS))

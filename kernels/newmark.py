@@ -20,8 +20,10 @@ fault forces' impulse over the step, written here as 2 x their mean f_bar. g is 
 
 Every fault of ``ensemble.faults.FAULTS`` adds its own part of g (``located_ti`` or
 ``endpoint_ti`` of its module), counts (``accumulate_ti``) and history (``carry_ti``); this
-module knows no fault by name. The fault forces act on q[0:3] only, so the implicit part is
-a 3-unknown Newton iteration on r(x) = x - u_b[0:3] + H[0:3] g(x) = 0, started from g
+module knows no fault by name. The fault forces act on the fault DOFs q[0:N_NL] only
+(``ensemble.kernels.layout``: the DOFs the faults declare, 3 for the rub and the pedestal),
+so the implicit part is an N_NL-unknown Newton iteration on r(x) = x - u_b[0:N_NL] +
+H[0:N_NL] g(x) = 0, started from g
 extrapolated from the last three steps' (``fnl``, ``solve_fault_dofs``). th_n = 2 pi n / N is
 the rotor angle at step n of a revolution of N steps (no phase drift over long runs).
 
@@ -58,22 +60,32 @@ P, IP, S = L.PAR, L.IPAR, L.STATS
 
 @ti.func
 # Many arguments on purpose: Taichi functions take their arrays one by one.
-def fault_forces(x, xo, vo, par_k: ti.template(), ipar_k: ti.template(),  # noqa: PLR0913
+def fault_forces(x, xo, vo, ang, par_k: ti.template(), ipar_k: ti.template(),  # noqa: PLR0913
                  hist_k: ti.template(), lam: F64):
-    """g(x) of the module doc on q[0:3] (every fault of ``ensemble.faults.FAULTS`` adds its
-    own, in registry order), dg/dx, and the faults' extras at the step's end (L.EXTRA).
-    par_k, ipar_k, hist_k: the variant's rows of par, ipar and hist, local vectors
-    (``advance``)."""
-    g = ti.Vector([0.0, 0.0, 0.0], dt=F64)
-    J = ti.Matrix.zero(F64, 3, 3)
+    """g(x) of the module doc on the fault DOFs q[0:N_NL] (every fault of
+    ``ensemble.faults.FAULTS`` adds its own, in registry order), dg/dx, and the faults'
+    extras at the step's end (L.EXTRA). ang: the rotor angle at the step's start and end,
+    (cos th_n, sin th_n, cos th_n+1, sin th_n+1); par_k, ipar_k, hist_k: the variant's rows
+    of par, ipar and hist, local vectors (``advance``)."""
+    g = ti.Vector.zero(F64, L.N_NL)
+    J = ti.Matrix.zero(F64, L.N_NL, L.N_NL)
     extra = ti.Vector(L.EXTRA_START, dt=F64)
     if ipar_k[IP.switch] == L.SWITCH_LOCATED:
         for f in ti.static(FAULTS):
-            g, J, extra = f.located_ti(x, xo, vo, lam, g, J, extra, par_k, ipar_k, hist_k, L)
+            g, J, extra = f.located_ti(x, xo, vo, ang, lam, g, J, extra, par_k, ipar_k,
+                                       hist_k, L)
     else:
         for f in ti.static(FAULTS):
-            g, J, extra = f.endpoint_ti(x, xo, vo, lam, g, J, extra, par_k, ipar_k, hist_k, L)
+            g, J, extra = f.endpoint_ti(x, xo, vo, ang, lam, g, J, extra, par_k, ipar_k,
+                                        hist_k, L)
     return g, J, extra
+
+
+@ti.func
+def newton_step(jac, r):
+    """dx with jac dx = r, by Taichi's inverse, which it writes out for up to 4 x 4: a fault
+    set of more DOFs needs a solve of its own here (``ensemble.kernels.layout`` refuses it)."""
+    return jac.inverse() @ r
 
 
 @ti.func
@@ -107,7 +119,7 @@ def predict(  # noqa: PLR0913
 @ti.func
 # Many arguments on purpose: Taichi functions and kernels take their arrays one by one.
 def solve_fault_dofs(  # noqa: PLR0913
-        xs, uo, vo, guess, HNN, par_k: ti.template(), ipar_k: ti.template(),
+        xs, uo, vo, ang, guess, HNN, par_k: ti.template(), ipar_k: ti.template(),
         hist_k: ti.template()):
     """Newton with backtracking on r(x) = x - xs + HNN g(x), repeated for the
     augmented-Lagrangian passes of ``ensemble.faults.MULTIPLIER``, from x = xs - HNN guess.
@@ -138,18 +150,20 @@ def solve_fault_dofs(  # noqa: PLR0913
         # kinks of the piecewise-linear laws).
         rn_prev = 1e300
         x_prev = x
-        dx = ti.Vector([0.0, 0.0, 0.0], dt=F64)
+        dx = ti.Vector.zero(F64, L.N_NL)
         lam_step = 1.0
         while it < ipar_k[IP.max_it]:
             # (assign element-wise: tuple unpacking would make new locals)
-            gg, J, ex = fault_forces(x, uo, vo, par_k, ipar_k, hist_k, lam)
+            gg, J, ex = fault_forces(x, uo, vo, ang, par_k, ipar_k, hist_k, lam)
             for c in ti.static(range(L.N_NL)):
                 g[c] = gg[c]
             for c in ti.static(range(L.EXTRA.n)):
                 extra[c] = ex[c]
             r = x - xs + HNN @ gg
             it += 1
-            rn = ti.max(ti.max(ti.abs(r[0]), ti.abs(r[1])), ti.abs(r[2]))
+            rn = ti.abs(r[0])  # max |r|
+            for c in ti.static(range(1, L.N_NL)):
+                rn = ti.max(rn, ti.abs(r[c]))
             if rn <= (tol if it > 1 else L.FIRST_TOL * tol):
                 converged = 1
                 break
@@ -157,8 +171,8 @@ def solve_fault_dofs(  # noqa: PLR0913
                 lam_step *= 0.5
                 x = x_prev - lam_step * dx
             else:
-                jac = ti.Matrix.identity(F64, 3) + HNN @ J
-                dx = jac.inverse() @ r
+                jac = ti.Matrix.identity(F64, L.N_NL) + HNN @ J
+                dx = newton_step(jac, r)
                 x_prev = x
                 rn_prev = rn
                 lam_step = 1.0
@@ -193,8 +207,8 @@ def load_state(k, u: ti.template(), v: ti.template(), n: ti.template(), width: t
     for i in range(n):
         q[i] = u[k, i]
         qd[i] = v[k, i]
-    xo = ti.Vector([0.0, 0.0, 0.0], dt=F64)
-    vo = ti.Vector([0.0, 0.0, 0.0], dt=F64)
+    xo = ti.Vector.zero(F64, L.N_NL)
+    vo = ti.Vector.zero(F64, L.N_NL)
     for m in range(L.N_NL):
         xo[m] = u[k, m]
         vo[m] = v[k, m]
@@ -205,9 +219,9 @@ def load_state(k, u: ti.template(), v: ti.template(), n: ti.template(), width: t
 def load_forces(k, fnl: ti.template()):
     """Variant k's g of the last three steps (``L.FNL``: g_n, g_n-1, g_n-2), read at run-time
     indices, as every access to u, v and fnl here."""
-    fp = ti.Vector([0.0, 0.0, 0.0], dt=F64)
-    fp1 = ti.Vector([0.0, 0.0, 0.0], dt=F64)
-    fp2 = ti.Vector([0.0, 0.0, 0.0], dt=F64)
+    fp = ti.Vector.zero(F64, L.N_NL)
+    fp1 = ti.Vector.zero(F64, L.N_NL)
+    fp2 = ti.Vector.zero(F64, L.N_NL)
     for m in range(L.N_NL):
         fp[m] = fnl[k, L.FNL.g + m]
         fp1[m] = fnl[k, L.FNL.g1 + m]
@@ -230,7 +244,7 @@ def fault_rows_through(work: ti.template(), k, ub):
     back at run-time indices (why: ``advance``)."""
     for i in ti.static(range(ub.n)):
         work[k][i] = ub[i]
-    xs = ti.Vector([0.0, 0.0, 0.0], dt=F64)
+    xs = ti.Vector.zero(F64, L.N_NL)
     for m in range(L.N_NL):
         xs[m] = work[k][m]
     return xs
@@ -283,11 +297,25 @@ def record(j, uout, extra, rec: ti.template(), slot):
 
 
 @ti.func
+def physical_dofs(xn, q):
+    """q[0:N_PHYS], the physical DOFs (the outputs among them), with the fault DOFs taken
+    from xn (the same numbers as q's: ``advance``)."""
+    uout = ti.Vector.zero(F64, L.N_PHYS)
+    for i in ti.static(range(L.N_PHYS)):
+        if ti.static(i < L.N_NL):
+            uout[i] = xn[i]
+        else:
+            uout[i] = q[i]
+    return uout
+
+
+@ti.func
 def diverged(x, lim: F64) -> ti.i32:
     """1 if a fault DOF has left |q| < lim (m): the variant is stopped and flagged."""
     out = 0
-    if not (ti.abs(x[0]) < lim and ti.abs(x[1]) < lim and ti.abs(x[2]) < lim):
-        out = 1
+    for m in ti.static(range(L.N_NL)):
+        if not ti.abs(x[m]) < lim:  # (not <: a NaN diverges too)
+            out = 1
     return out
 
 
@@ -321,9 +349,9 @@ def advance(  # noqa: PLR0913
     decim = ipar[k, IP.decim]
     op = ipar[k, IP.op]
     angles = ipar[k, IP.angles]
-    HNN = ti.Matrix.zero(F64, 3, 3)
-    for a in ti.static(range(3)):
-        for b in ti.static(range(3)):
+    HNN = ti.Matrix.zero(F64, L.N_NL, L.N_NL)
+    for a in ti.static(range(L.N_NL)):
+        for b in ti.static(range(L.N_NL)):
             HNN[a, b] = Hc[op, b][a]
     fp, fp1, fp2 = load_forces(k, fnl)
     carried = 1.0 if ipar[k, IP.switch] == L.SWITCH_ENDPOINT else 0.0
@@ -357,13 +385,14 @@ def advance(  # noqa: PLR0913
             xs = fault_rows_through(work, k, ub)
             c0 = c1
             s0 = s1
+            ang = ti.Vector([c0, s0, c1, s1], dt=F64)
             x, g, extra, lam, converged, iters = solve_fault_dofs(
-                xs, xo, vo, 3.0 * fp - 3.0 * fp1 + fp2, HNN, par_k, ipar_k, hist_k)
+                xs, xo, vo, ang, 3.0 * fp - 3.0 * fp1 + fp2, HNN, par_k, ipar_k, hist_k)
             q, qd = correct(op, ub, g, q, qd, dvdx, Hc)
             xn = fault_rows(xs, g, HNN)  # = q[0:3], the same operations
             vo = dvdx * (xn - xo) - vo  # = qd[0:3]
             xo = xn
-            uout = ti.Vector([xn[0], xn[1], xn[2], q[3], q[4]], dt=F64)
+            uout = physical_dofs(xn, q)
             fp2 = fp1
             fp1 = fp
             fp = g

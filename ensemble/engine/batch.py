@@ -157,7 +157,7 @@ def _rows(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction: str,
     u = np.tile(lin.q_static, (V, 1)) + start_offsets(table, n)
     vel = np.zeros((V, n))
     fnl = np.zeros((V, L.N_NL))
-    fnl[:, 2] = lin.k_base * lin.q_static[L.Q_PED]  # pressed by gravity (or zero)
+    fnl[:, L.Q_PED] = lin.k_base * lin.q_static[L.Q_PED]  # pressed by gravity (or zero)
     fnl = full_forces(fnl)  # (and the same force the two steps before)
     h0 = None
     if initial is not None:

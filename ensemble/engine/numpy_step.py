@@ -31,24 +31,25 @@ def revolution(b) -> None:
 
 
 def _forces(located: bool):
-    """g (G, 3), its Jacobian (G, 3, 3) and the extras (G, EXTRA.n) of a group of variants
-    (rows p, ip, h of par, ipar, hist; xo, vo: the fault DOFs and velocities at the step's
-    start): every fault adds its own (``located_np`` or ``endpoint_np``), as in the kernel."""
+    """g (G, N_NL), its Jacobian (G, N_NL, N_NL) and the extras (G, EXTRA.n) of a group of
+    variants (rows p, ip, h of par, ipar, hist; xo, vo: the fault DOFs and velocities at the
+    step's start; ang: the rotor angle's (cos th_n, sin th_n, cos th_n+1, sin th_n+1)): every
+    fault adds its own (``located_np`` or ``endpoint_np``), as in the kernel."""
     laws = [f.located_np if located else f.endpoint_np for f in FAULTS]
 
-    def forces(p, ip, h, x, xo, vo, lam):
+    def forces(p, ip, h, x, xo, vo, ang, lam):  # noqa: PLR0913
         G = len(p)
-        g, J = np.zeros((G, 3)), np.zeros((G, 3, 3))
+        g, J = np.zeros((G, L.N_NL)), np.zeros((G, L.N_NL, L.N_NL))
         extra = np.tile(np.asarray(L.EXTRA_START, float), (G, 1))
         for law in laws:
-            law(p, ip, h, x, xo, vo, lam, g, J, extra, L)
+            law(p, ip, h, x, xo, vo, ang, lam, g, J, extra, L)
         return g, J, extra
 
     return forces
 
 
 # Many arguments on purpose: the inputs of the kernel's solve_fault_dofs, one by one.
-def _newton(forces, p, ip, h, lam, xs, uo, vo, HNN, x, f, live):  # noqa: PLR0913
+def _newton(forces, p, ip, h, lam, xs, uo, vo, ang, HNN, x, f, live):  # noqa: PLR0913
     """Newton with backtracking on r(x) = x - xs + HNN g(x), as in the kernel: a step that
     does not lower max|r| is halved down to BACKTRACK_MIN, else a new Newton step is taken.
     Returns x, g, the extras, iterations, converged (per variant)."""
@@ -65,7 +66,7 @@ def _newton(forces, p, ip, h, lam, xs, uo, vo, HNN, x, f, live):  # noqa: PLR091
         if not todo.any():
             break
         t = np.flatnonzero(todo)
-        ft, J, ex = forces(p[t], ip[t], h[t], x[t], uo[t], vo[t], lam[t])
+        ft, J, ex = forces(p[t], ip[t], h[t], x[t], uo[t], vo[t], ang, lam[t])
         f[t], extra[t] = ft, ex
         r = x[t] - xs[t] + np.einsum("kab,kb->ka", HNN[t], ft)
         iters[t] += 1
@@ -78,7 +79,7 @@ def _newton(forces, p, ip, h, lam, xs, uo, vo, HNN, x, f, live):  # noqa: PLR091
         x[tb] = x_prev[tb] - lam_step[tb, None] * dx[tb]
         new = ~ok & ~back
         tn = t[new]
-        jac = np.eye(3) + np.einsum("kab,kbc->kac", HNN[tn], J[new])
+        jac = np.eye(L.N_NL) + np.einsum("kab,kbc->kac", HNN[tn], J[new])
         dx[tn] = np.linalg.solve(jac, r[new][..., None])[..., 0]
         x_prev[tn], rn_prev[tn], lam_step[tn] = x[tn], rn[new], 1.0
         x[tn] = x[tn] - dx[tn]
@@ -93,7 +94,7 @@ def _advance(b, idx, steps, located):
     wc, ws, wg = b.ops.wc[idx], b.ops.ws[idx], b.ops.wg[idx]
     p, ip = b.par[idx], b.ipar[idx]
     dvdx = (2.0 / p[:, P.dt])[:, None]
-    HNN = H[:, :3, :]
+    HNN = H[:, :L.N_NL, :]
     n = P1.shape[1]
     u, v = b.u[idx, :n], b.v[idx, :n]
     fp, fp1, fp2 = (b.fnl[idx, c: c + L.N_NL] for c in L.FNL_STEPS)
@@ -106,11 +107,12 @@ def _advance(b, idx, steps, located):
                  + cs * wc - sn * ws + wg)
         if not located:  # the trapezoid f_n + f_n+1: f_n is known
             ustar = ustar - np.einsum("kim,km->ki", H, fp)
-        xs = ustar[:, :3]
+        xs = ustar[:, :L.N_NL]
+        ang = (np.cos(th0), np.sin(th0), np.cos(th1), np.sin(th1))
         guess = 3.0 * fp - 3.0 * fp1 + fp2  # the kernel's start (solve_fault_dofs)
         x, f, extra, iters, converged = _newton(
-            forces, p, ip, b.hist[idx], b.hist[idx, L.HIST.lam], xs, u[:, :3],
-            v[:, :3], HNN, xs - np.einsum("kab,kb->ka", HNN, guess), fp.copy(), live)
+            forces, p, ip, b.hist[idx], b.hist[idx, L.HIST.lam], xs, u[:, :L.N_NL],
+            v[:, :L.N_NL], ang, HNN, xs - np.einsum("kab,kb->ka", HNN, guess), fp.copy(), live)
         unew = ustar - np.einsum("kim,km->ki", H, f)
         v = np.where(live[:, None], dvdx * (unew - u) - v, v)
         u = np.where(live[:, None], unew, u)

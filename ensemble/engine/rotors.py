@@ -26,9 +26,12 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from ensemble.kernels import layout as L
+
+from ..faults import FAULTS
 from ..model.assembly import RotorModel
 from ..model.channels import Channels
-from ..model.craig_bampton import ReducedModel, craig_bampton, default_retained
+from ..model.craig_bampton import ReducedModel, craig_bampton
 from ..model.modal import slowest_decay_rate
 from ..model.rotor_file import RotorFileError
 from ..model.rotor_keys import rotor_table, with_values
@@ -67,10 +70,19 @@ class RotorPart:
         return self.linear.M.shape[0]
 
 
+def fault_dofs(model: RotorModel) -> list[int]:
+    """The full-model DOFs the reduction keeps physical, in the order of
+    ``ensemble.kernels.layout.Q``: those each fault declares (``physical_dofs``)."""
+    declared = {}
+    for f in FAULTS:
+        declared.update(f.physical_dofs(model))
+    return [declared[name] for name in L.Q.names]
+
+
 def build_part(model: RotorModel, gravity: bool, values: tuple = ()) -> RotorPart:
     """The :class:`RotorPart` of ``model`` (the engine's reduction and linear part)."""
-    red = craig_bampton(model, retained=default_retained(model))
-    if red.n_retained != 5:
+    red = craig_bampton(model, retained=fault_dofs(model))
+    if red.n_retained != L.N_PHYS:
         raise ValueError("the engine needs the rub node and a bearing on the pedestal")
     lin = linear_part(model, red, gravity)
     healthy = red.matrices()

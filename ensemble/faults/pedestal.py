@@ -266,6 +266,9 @@ def pedestal_step_force_ti(  # noqa: PLR0913
 
 # -- the pedestal in the engine (ensemble.faults) --------------------------------------------
 SWITCH = "looseness"  # the variant column (bool) that loosens the pedestal
+DOFS = ("yp",)  # the physical DOFs its force acts on (``ensemble.kernels.layout.Q``)
+OBSERVED = ("brg_y", "brg_z")  # y, z of the node whose bearing sits on the pedestal
+OUTPUTS = ("brg_y", "brg_z", "yp")  # its output DOFs, in the results' order
 PARAMETERS = (
     Parameter("kappa", -4.0, 12.0, meaning="bolt stiffness, k_b1 = 2 x 10^kappa N/m"),
     Parameter("k_b1", 0.0, math.inf, "N/m", low_open=True, meaning="lifted stiffness"),
@@ -287,6 +290,14 @@ def c_b1_of_kappa(kappa):
 def k_b1_of_kappa(kappa):
     """k_b1 = 2 x 10^kappa N/m (docs/model.md s. 4)."""
     return 2.0 * 10.0 ** np.asarray(kappa, dtype=float)
+
+
+def physical_dofs(model) -> dict:
+    """Its DOFs in the full model ``model`` (``RotorModel``): the pedestal's y_p and the y, z
+    of the node whose bearing sits on it (the engine takes one pedestal)."""
+    node = next(b.node for b in model.spec.bearings if b.pedestal)
+    return {"yp": model.pedestal_dof(model.pedestal_names[0]), "brg_y": model.dof(node, "y"),
+            "brg_z": model.dof(node, "z")}
 
 
 def fill_variants(df, spec, defaults: dict, check) -> None:
@@ -392,7 +403,7 @@ def start_history(hist, u, lay) -> None:
 
 @ti.func
 # Many arguments on purpose: Taichi functions take their arrays one by one.
-def located_ti(x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa: PLR0913
+def located_ti(x, xo, vo, ang, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa: PLR0913
                ipar: ti.template(), hist: ti.template(), lay: ti.template()):
     """Adds 2 x the step's mean base force along y_p(xo) -> y_p(x) (``pedestal_step_force``)
     to g and its derivative to J."""
@@ -409,7 +420,7 @@ def located_ti(x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa:
 
 @ti.func
 # Many arguments on purpose: Taichi functions take their arrays one by one.
-def endpoint_ti(x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa: PLR0913
+def endpoint_ti(x, xo, vo, ang, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa: PLR0913
                 ipar: ti.template(), hist: ti.template(), lay: ti.template()):
     """Adds the base force at the step's end (damping branch of the step's start) to g and
     its derivative, the damping's included, to J."""
@@ -440,7 +451,7 @@ def carry_ti(extra, lam: ti.f64, hist: ti.template(), lay: ti.template()):
 
 
 # Many arguments on purpose: the same inputs as located_ti, for a group of variants.
-def located_np(p, ip, h, x, xo, vo, lam, g, J, extra, lay) -> None:  # noqa: PLR0913
+def located_np(p, ip, h, x, xo, vo, ang, lam, g, J, extra, lay) -> None:  # noqa: PLR0913
     """``located_ti`` for a group of variants, in place on g, J and extra."""
     P, q = lay.PAR, lay.Q_PED
     r = pedestal_step_force(xo[:, q], x[:, q], p[:, P.dt], ip[:, lay.IPAR.law], p[:, P.k_b],
@@ -452,7 +463,7 @@ def located_np(p, ip, h, x, xo, vo, lam, g, J, extra, lay) -> None:  # noqa: PLR
 
 
 # Many arguments on purpose: the same inputs as endpoint_ti, for a group of variants.
-def endpoint_np(p, ip, h, x, xo, vo, lam, g, J, extra, lay) -> None:  # noqa: PLR0913
+def endpoint_np(p, ip, h, x, xo, vo, ang, lam, g, J, extra, lay) -> None:  # noqa: PLR0913
     """``endpoint_ti`` for a group of variants, in place on g, J and extra."""
     P, q = lay.PAR, lay.Q_PED
     dvdx = 2.0 / p[:, P.dt]

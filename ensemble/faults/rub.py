@@ -317,6 +317,9 @@ def rub_step_force_ti(  # noqa: PLR0913
 
 # -- the rub in the engine (ensemble.faults) -------------------------------------------------
 SWITCH = "rub"  # the variant column (bool) that turns the rub on
+DOFS = ("rub_y", "rub_z")  # the physical DOFs its force acts on (``ensemble.kernels.layout.Q``)
+OBSERVED = ()  # physical DOFs it reports without acting on them
+OUTPUTS = ("rub_y", "rub_z")  # its output DOFs, in the results' order
 PARAMETERS = (
     Parameter("gap", 0.0, 0.01, "m", low_open=True, meaning="rub clearance g_0"),
     Parameter("eps_N", 0.0, math.inf, "N/m", low_open=True, meaning="normal contact penalty"),
@@ -326,6 +329,12 @@ PARAMETERS = (
     Parameter("mu", 0.0, 10.0, meaning="Coulomb friction coefficient"),
 )
 CHOICES = {"slip": ("nodal", "surface")}  # the source's delta z_23, or + R Omega dt
+
+
+def physical_dofs(model) -> dict:
+    """Its DOFs in the full model ``model`` (``RotorModel``): y and z of the [rub] node."""
+    node = model.spec.rub.node
+    return {"rub_y": model.dof(node, "y"), "rub_z": model.dof(node, "z")}
 
 
 def fill_variants(df, spec, defaults: dict, check) -> None:
@@ -425,7 +434,7 @@ def _step_means_ti(xn0: ti.f64, xn1: ti.f64, slip: ti.f64, lam: ti.f64, par: ti.
 
 @ti.func
 # Many arguments on purpose: Taichi functions take their arrays one by one.
-def located_ti(x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa: PLR0913
+def located_ti(x, xo, vo, ang, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa: PLR0913
                ipar: ti.template(), hist: ti.template(), lay: ti.template()):
     """Adds 2 x the step's mean rub force along xo -> x to g (+sg F_N on the normal DOF,
     -F_T on the tangential one) and its derivative to J: analytic where no switch falls
@@ -458,7 +467,7 @@ def located_ti(x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa:
 
 @ti.func
 # Many arguments on purpose: Taichi functions take their arrays one by one.
-def endpoint_ti(x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa: PLR0913
+def endpoint_ti(x, xo, vo, ang, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa: PLR0913
                 ipar: ti.template(), hist: ti.template(), lay: ti.template()):
     """Adds the rub force at the step's end (x, velocity 2 / dt (x - xo) - vo) to g and its
     derivative, the damping's included, to J."""
@@ -549,7 +558,7 @@ def _means_np(p, xn0, xn1, slip, f_t_prev, lam, P):
 
 
 # Many arguments on purpose: the same inputs as located_ti, for a group of variants.
-def located_np(p, ip, h, x, xo, vo, lam, g, J, extra, lay) -> None:  # noqa: PLR0913
+def located_np(p, ip, h, x, xo, vo, ang, lam, g, J, extra, lay) -> None:  # noqa: PLR0913
     """``located_ti`` for a group of G variants (rows p, ip, h of par, ipar, hist), in place
     on g (G, 3), J (G, 3, 3) and extra (G, EXTRA.n)."""
     P, I, E = lay.PAR, lay.IPAR, lay.EXTRA
@@ -580,7 +589,7 @@ def located_np(p, ip, h, x, xo, vo, lam, g, J, extra, lay) -> None:  # noqa: PLR
 
 
 # Many arguments on purpose: the same inputs as endpoint_ti, for a group of variants.
-def endpoint_np(p, ip, h, x, xo, vo, lam, g, J, extra, lay) -> None:  # noqa: PLR0913
+def endpoint_np(p, ip, h, x, xo, vo, ang, lam, g, J, extra, lay) -> None:  # noqa: PLR0913
     """``endpoint_ti`` for a group of variants, in place (as ``located_np``)."""
     P, I, E = lay.PAR, lay.IPAR, lay.EXTRA
     dvdx = 2.0 / p[:, P.dt]

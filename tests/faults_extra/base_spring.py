@@ -8,6 +8,9 @@ import taichi as ti
 K_A = 1.0e8  # N/m
 
 SWITCH = None  # always on: no variant column switches it
+DOFS = ()  # it acts on the pedestal's y_p, which the pedestal declares
+OBSERVED = ()
+OUTPUTS = ()
 PARAMETERS = ()  # no variant column of its own (K_A is this module's)
 CHOICES = {}
 
@@ -30,6 +33,10 @@ def start_history(hist, u, lay) -> None:
     pass
 
 
+def physical_dofs(model) -> dict:
+    return {}
+
+
 def fill_variants(df, spec, defaults, check) -> None:
     pass
 
@@ -43,7 +50,7 @@ def slowest_decay(table, lin, lay):
 
 
 @ti.func
-def located_ti(x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa: PLR0913
+def located_ti(x, xo, vo, ang, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa: PLR0913
                ipar: ti.template(), hist: ti.template(), lay: ti.template()):
     """2 x the mean force along the step: k_a (y0 + y1) + 2 c_a (y1 - y0) / dt."""
     q = lay.Q_PED
@@ -56,7 +63,7 @@ def located_ti(x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa:
 
 
 @ti.func
-def endpoint_ti(x, xo, vo, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa: PLR0913
+def endpoint_ti(x, xo, vo, ang, lam: ti.f64, g, J, extra, par: ti.template(),  # noqa: PLR0913
                 ipar: ti.template(), hist: ti.template(), lay: ti.template()):
     q = lay.Q_PED
     dvdx = 2.0 / par[lay.PAR.dt]
@@ -75,14 +82,14 @@ def carry_ti(extra, lam: ti.f64, hist: ti.template(), lay: ti.template()):
     pass
 
 
-def located_np(p, ip, h, x, xo, vo, lam, g, J, extra, lay) -> None:  # noqa: PLR0913
+def located_np(p, ip, h, x, xo, vo, ang, lam, g, J, extra, lay) -> None:  # noqa: PLR0913
     q, dt = lay.Q_PED, p[:, lay.PAR.dt]
     ka, ca = p[:, lay.PAR.k_a], p[:, lay.PAR.c_a]
     g[:, q] += ka * (xo[:, q] + x[:, q]) + 2.0 * ca * (x[:, q] - xo[:, q]) / dt
     J[:, q, q] += ka + 2.0 * ca / dt
 
 
-def endpoint_np(p, ip, h, x, xo, vo, lam, g, J, extra, lay) -> None:  # noqa: PLR0913
+def endpoint_np(p, ip, h, x, xo, vo, ang, lam, g, J, extra, lay) -> None:  # noqa: PLR0913
     q, dvdx = lay.Q_PED, 2.0 / p[:, lay.PAR.dt]
     ka, ca = p[:, lay.PAR.k_a], p[:, lay.PAR.c_a]
     g[:, q] += ka * x[:, q] + ca * (dvdx * (x[:, q] - xo[:, q]) - vo[:, q])
