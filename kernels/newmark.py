@@ -332,7 +332,7 @@ def advance(  # noqa: PLR0913
     (IPAR.active = 0) and flagged.
 
     The fault DOFs u_n[0:3], v_n[0:3] travel twice: in the state vectors q, qd, and as
-    their own 3-vectors xo, vo (updated with the same operations, so the same numbers),
+    their own N_NL-vectors xo, vo (updated with the same operations, so the same numbers),
     which the Newton solve, the counts and the predictor's first columns read; u_b's fault
     rows are read back through ``work[k]`` (memory, at run-time indices). No lane of q, qd
     or u_b is then taken out of its vector on its own, and LLVM's SLP vectoriser, which
@@ -383,9 +383,9 @@ def advance(  # noqa: PLR0913
             ub = predict(k, op, c0 + c1, s0 + s1, carried, fp, q, qd, xo, vo, P1c, P2c,
                          Hc, wc, ws, wg)
             xs = fault_rows_through(work, k, ub)
+            ang = ti.Vector([c0, s0, c1, s1], dt=F64)  # th_n, th_n+1
             c0 = c1
             s0 = s1
-            ang = ti.Vector([c0, s0, c1, s1], dt=F64)
             x, g, extra, lam, converged, iters = solve_fault_dofs(
                 xs, xo, vo, ang, 3.0 * fp - 3.0 * fp1 + fp2, HNN, par_k, ipar_k, hist_k)
             q, qd = correct(op, ub, g, q, qd, dvdx, Hc)

@@ -27,6 +27,8 @@ import threading
 import numpy as np
 import taichi as ti
 
+from .layout import N_NL
+
 MIN_GROUPS = 1024  # the fields' first capacity, in operator groups
 LANES = 4  # float64 per SIMD register (AVX2)
 
@@ -57,8 +59,8 @@ def padded_to_lanes(a: np.ndarray) -> np.ndarray:
 
 
 class OperatorFields:
-    """Fields P1c, P2c (capacity, n) and Hc (capacity, 3) of vectors of lanes(n) (float64,
-    zero past row n)."""
+    """Fields P1c, P2c (capacity, n) and Hc (capacity, N_NL) of vectors of lanes(n)
+    (float64, zero past row n)."""
 
     def __init__(self, n: int):
         self.n = n
@@ -77,13 +79,13 @@ class OperatorFields:
         P1c, P2c, Hc = (ti.Vector.field(lanes(self.n), ti.f64) for _ in range(3))
         fb.dense(ti.ij, (cap, self.n)).place(P1c)
         fb.dense(ti.ij, (cap, self.n)).place(P2c)
-        fb.dense(ti.ij, (cap, 3)).place(Hc)
+        fb.dense(ti.ij, (cap, N_NL)).place(Hc)
         self.tree = fb.finalize()
         self.capacity, self.fields, self.owner = cap, (P1c, P2c, Hc), None
 
     def hold(self, owner: int, columns) -> tuple:
         """The fields, holding the operators of ``owner``; ``columns()`` gives them, (P1c,
-        P2c, Hc) as NumPy arrays (G, n, n), (G, n, n), (G, 3, n), when they must be copied."""
+        P2c, Hc) as NumPy arrays (G, n, n), (G, n, n), (G, N_NL, n), when they must be copied."""
         if owner != self.owner:
             cols = columns()
             G = cols[0].shape[0]

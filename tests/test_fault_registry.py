@@ -66,3 +66,87 @@ def test_a_third_fault_is_one_module_and_one_registry_entry(tmp_path):
         assert np.all(np.abs(w[:, 4] / out["plain_y_p"][: len(w)] - 1) > 0.1)  # it acts
         # rub node and pedestal bearing (y, z) and y_p: the same motion both ways
         np.testing.assert_allclose(w, s, rtol=5e-3)
+
+
+NODE_SCRIPT = r"""
+import json, sys
+sys.path.insert(0, sys.argv[1])
+import ensemble.faults as F
+import node_spring
+F.FAULTS = F.FAULTS + (node_spring,)  # the registry entry: the only change
+import numpy as np
+import pandas as pd
+from ensemble.kernels import layout as L
+from ensemble.engine.driver import Ensemble
+from ensemble.engine.integration import IntegrationSettings
+from ensemble.model.harmonic import unbalance_response
+from ensemble.model.matrices import Matrices
+from ensemble.study.tables import analyse
+K, F0 = 2e9, 30.0
+rows = pd.DataFrame({"case": "healthy", "gamma": 0.8, "record": True,
+                     "k_node": [0.0, K, 0.0], "f_sync": [0.0, 0.0, F0]})
+s = IntegrationSettings(transient_revs=60, record_revs=16)
+ens = Ensemble(None, s)
+res = ens.run(rows)
+v = analyse(res).variants
+m = ens.model
+dof = m.dof(node_spring.NODE, "y")
+omega = float(res.table["speed_rpm"].iloc[0]) * np.pi / 30
+ref = []
+for k, f in zip(rows["k_node"], rows["f_sync"]):
+    Kf = m.K.copy()
+    Kf[dof, dof] += k
+    f_u = m.unbalance.astype(complex)
+    f_u[dof] += f / omega**2  # F0 cos(Omega t) as a load Omega^2 Re(f_u e^(i Omega t))
+    U = unbalance_response(Matrices(m.M, Kf, m.C, m.G), f_u, [omega])[0]
+    ref.append({n: [float(abs(U[d])), float(np.degrees(np.angle(U[d])))]
+                for n, d in (("rub", m.dof(m.spec.rub.node, "y")),
+                             ("brg", next(m.dof(b.node, "y") for b in m.spec.bearings
+                                          if b.pedestal)))})
+ch = res.channels
+eng = [{"rub": [r[f"amp_1x_{ch.rub_y}_m"], r[f"phase_1x_{ch.rub_y}_deg"]],
+        "brg": [r[f"amp_1x_{ch.bearing_y}_m"], r[f"phase_1x_{ch.bearing_y}_deg"]]}
+       for _, r in v.iterrows()]
+one = rows.iloc[[2]].assign(record=False)
+short = IntegrationSettings(transient_revs=4, record_revs=2)
+pp = {b: Ensemble(None, short, backend=b).run(one).table.filter(like="pp_").to_numpy()[0]
+      .tolist() for b in ("taichi", "numpy")}
+out = {"N_NL": L.N_NL, "Q_OUT": list(L.Q_OUT), "node_q": L.Q.node_y,
+       "steps": res.table["steps_per_rev"].tolist(), "engine": eng, "reference": ref, "pp": pp}
+print("RESULT " + json.dumps(out))
+"""
+
+
+def test_a_fault_at_another_node_with_its_own_columns_and_the_rotor_angle(tmp_path):
+    """``tests/faults_extra/node_spring.py``: a spring to ground (its variant column k_node)
+    and a force turning with the rotor (f_sync cos th, the law's rotor angle) on y of a disc
+    node no other fault uses. Added to the registry alone, it becomes a fourth fault DOF
+    (the reduction keeps it, the kernel's Newton solve grows to 4 unknowns, the pedestal's
+    bearing DOFs move up a place), the time-step rule sees its spring, and the healthy
+    rotor's 1x response at the rub node and the pedestal's bearing equals the full model's
+    frequency-domain response with the spring in K and the force in the load (0.5 % in
+    amplitude, 0.5 deg in phase: the reduction's error at these nodes is below 0.6 %, and 60
+    transient revolutions leave 1e-4 of the start). The NumPy step agrees with the kernel.
+    """
+    import numpy as np
+
+    here = Path(__file__).parent / "faults_extra"
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+    r = subprocess.run([sys.executable, "-c", NODE_SCRIPT, str(here)], capture_output=True,
+                       text=True, env=env, timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = json.loads(r.stdout.split("RESULT ", 1)[1])
+    assert out["N_NL"] == 4 and out["node_q"] == 3
+    assert out["Q_OUT"] == [0, 1, 4, 5, 2]  # rub y, z; bearing y, z; y_p
+    steps = out["steps"]
+    assert steps[1] > steps[0] == steps[2]  # its stiff spring sets the step of its row
+    for eng, ref in zip(out["engine"], out["reference"], strict=True):
+        for node in ("rub", "brg"):
+            (a, p), (a_ref, p_ref) = eng[node], ref[node]
+            assert abs(a / a_ref - 1) < 5e-3, (node, a, a_ref)
+            assert abs((p - p_ref + 180) % 360 - 180) < 0.5, (node, p, p_ref)
+    base, stiff, forced = (o["rub"][0] for o in out["engine"])
+    assert abs(stiff / base - 1) > 0.1 and abs(forced / base - 1) > 0.1  # both act
+    # the two steps sum the predictor in other orders: round-off, 1e-10 of the largest pp
+    pp = np.array(out["pp"]["taichi"])
+    np.testing.assert_allclose(out["pp"]["numpy"], pp, rtol=1e-9, atol=1e-10 * pp.max())

@@ -152,7 +152,7 @@ def _rows(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction: str,
     transient = planned_transient(table, lin, omega / (2 * np.pi), decay_rate, settings)
     par, ipar = _parameters(table, lin, omega, dt, steps, direction, settings)
     ops = step_operators(lin.M, lin.K, lin.C, lin.G, lin.f_u, lin.F_g, omega, dt,
-                         table["unbalance_scale"].to_numpy(float))
+                         table["unbalance_scale"].to_numpy(float), L.N_NL)
     n = lin.M.shape[0]
     u = np.tile(lin.q_static, (V, 1)) + start_offsets(table, n)
     vel = np.zeros((V, n))

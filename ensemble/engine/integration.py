@@ -7,7 +7,7 @@ Average acceleration (beta = 1/4, gamma = 1/2) on M q'' + C_W q' + K q = F - f(q
 
 (the acceleration is eliminated with the equilibrium of step n). Everything linear is
 precomputed per variant: P1, P2, H = K_eff^-1 E_nl and the unbalance vectors w_c, w_s, so a
-step costs two n x n products and a 3-unknown Newton iteration on the fault DOFs.
+step costs two n x n products and a Newton iteration on the N_NL fault DOFs.
 
 Time-step rule: N steps per revolution, a multiple of the history sampling, such that
 dt <= 1 / (points_per_period x f_res), with f_res the larger of the reduction's cut-off and
@@ -43,7 +43,7 @@ class IntegrationSettings:
     slip: str = "nodal"  # default slip definition: 'nodal' (source) | 'surface'
     switching: str = "located"  # law switches located inside the step | 'endpoint' (trapezoid)
     gravity: bool = False  # gravity on (then gaps count from the static equilibrium)
-    newton_tol: float = 1e-12  # m, residual of the 3-DOF Newton iteration
+    newton_tol: float = 1e-12  # m, residual of the Newton iteration on the fault DOFs
     newton_max_iter: int = 30
     augmented: int = 0  # augmented-Lagrangian passes per step (0: pure penalty, the source)
     augmented_tol: float = 1e-7  # m, penetration accepted by the augmented passes
@@ -141,7 +141,7 @@ class StepOperators:
 
     P1: np.ndarray  # (G, n, n), G distinct (Omega, dt)
     P2: np.ndarray  # (G, n, n)
-    H: np.ndarray  # (G, n, 3)
+    H: np.ndarray  # (G, n, n_nl)
     wc: np.ndarray  # (V, n): K_eff^-1 Re(f_u) s Omega^2
     ws: np.ndarray  # (V, n): K_eff^-1 Im(f_u) s Omega^2
     wg: np.ndarray  # (V, n): K_eff^-1 2 F_g
@@ -150,13 +150,13 @@ class StepOperators:
 
 def operator_columns(ops: StepOperators) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(P1c, P2c, Hc): P1, P2 and H by columns, as ``ensemble.kernels.newmark`` reads them: P1c[g,
-    j] is column j of P1 of group g (a vector of n), so P1c is (G, n, n), Hc is (G, 3, n)."""
+    j] is column j of P1 of group g (a vector of n), so P1c is (G, n, n), Hc is (G, n_nl, n)."""
     return tuple(np.ascontiguousarray(np.swapaxes(a, 1, 2)) for a in (ops.P1, ops.P2, ops.H))
 
 
 # Many arguments on purpose: the step's matrices and its per-variant arrays.
 def step_operators(  # noqa: PLR0913
-        M, K, C, G, f_u, F_g, omega, dt, scale, n_nl: int = 3) -> StepOperators:
+        M, K, C, G, f_u, F_g, omega, dt, scale, n_nl: int) -> StepOperators:
     """Build the operators of every variant (omega, dt, scale: arrays of length V).
 
     P1 is formed as I - 2 K_eff^-1 K, the same matrix as K_eff^-1 (4 M / dt^2 + 2 C_W / dt -
