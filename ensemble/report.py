@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .engine.variants import ordered_cases
 from .figures.style import save
 from .model.channels import Channels
 from .study.contents import is_one_axis, report_config
@@ -71,7 +72,7 @@ def write_report(out, tables: Tables) -> Path:
         save(fig, figdir / name)
         figs.append((title, f"{FIG_DIR}/{name}", caption))
 
-    cases = [c for c in ("rub", "looseness", "coupled", "healthy") if c in set(v.case)]
+    cases = ordered_cases(v.case)
     one_axis = is_one_axis(v, tables.meta, sweep)
     if len(h) and one_axis:
         for case in cases:

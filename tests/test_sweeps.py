@@ -103,3 +103,21 @@ def test_a_sweep_of_billions_of_variants_is_planned_and_refused_without_its_tabl
     assert "the tables need about" in stderr and "TB" in stderr
     assert not (tmp_path / "out").exists()
     assert usage.ru_maxrss < 1_000_000, usage.ru_maxrss  # kB
+
+
+def test_a_case_given_by_its_fault_set(tmp_path):
+    """[[cases]] may name a case's faults (``faults = ["rub", "pedestal"]``): its rows carry
+    the source's name of that set; a name that is no fault is refused at load."""
+    s = load_sweep(str(_sweep(tmp_path, """
+[[cases]]
+faults = ["rub", "pedestal"]
+kappa = 2.0
+[[cases]]
+faults = []
+[axes]
+gamma = [1.0, 2.0]
+""")))
+    assert s.variants["case"].tolist() == ["coupled", "coupled", "healthy", "healthy"]
+    assert s.variants["kappa"].iloc[:2].tolist() == [2.0, 2.0]
+    with pytest.raises(SweepError, match=r"\[\[cases\]\] #1.faults: 'crack' is not a fault"):
+        load_sweep(str(_sweep(tmp_path, "[[cases]]\nfaults = ['crack']\n[axes]\ngamma = [1.0]\n")))

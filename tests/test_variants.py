@@ -100,3 +100,23 @@ def test_a_prepared_table_prepares_to_itself(model):
     t = prepare(pd.DataFrame({"gamma": [1.0, 3.0], "case": ["coupled", "rub"],
                               "kappa": [2.5, 4]}), model)
     pd.testing.assert_frame_equal(prepare(t, model), t)
+
+
+def test_a_variant_names_its_faults_as_a_set_and_the_source_cases_are_aliases(model):
+    """``faults``: a list of fault names or names joined by '+' ('none' for none); the
+    source's case names (rub, looseness, coupled, healthy) are the aliases of the four sets
+    of the rub and the pedestal, and a table carries both columns."""
+    t = prepare(pd.DataFrame({"gamma": 1.0, "faults": [["rub", "pedestal"], "rub", "none",
+                                                       ("pedestal",), "pedestal+rub"]}),
+                model)
+    assert t.case.tolist() == ["coupled", "rub", "healthy", "looseness", "coupled"]
+    assert t.faults.tolist() == ["rub+pedestal", "rub", "none", "pedestal", "rub+pedestal"]
+    assert t.rub.tolist() == [True, True, False, False, True]
+    assert t.looseness.tolist() == [True, False, False, True, True]
+    by_case = prepare(pd.DataFrame({"gamma": 1.0, "case": ["coupled", "healthy"]}), model)
+    assert by_case.faults.tolist() == ["rub+pedestal", "none"]
+    with pytest.raises(VariantError, match=r"row 0 .*column 'faults': 'crack' is not a "
+                                           r"fault; allowed rub, pedestal"):
+        prepare(pd.DataFrame({"gamma": [1.0], "faults": ["rub+crack"]}), model)
+    with pytest.raises(VariantError, match="column 'faults': 'pedestal' contradicts case 'rub'"):
+        prepare(pd.DataFrame({"gamma": [1.0], "faults": ["pedestal"], "case": ["rub"]}), model)

@@ -42,10 +42,15 @@ from ..model.assembly import RotorModel
 
 ROTOR_PREFIX = "rotor."  # rotor-file values per row (ensemble.engine.rotors)
 
-# The source's names of the fault combinations: each fault's switch (``SWITCH``) on or off,
-# in registry order (the rub, the loosened pedestal).
-CASES = {"rub": (True, False), "looseness": (False, True), "coupled": (True, True),
-         "healthy": (False, False)}
+# A variant's faults are a set of the switched faults' names (``NAME``), the column
+# ``faults`` ("rub+pedestal", registry order; "none"); the source's names of the four sets
+# of the rub and the loosened pedestal are their aliases, the column ``case``.
+SWITCHED = tuple(f for f in FAULTS if f.SWITCH is not None)  # (a fault without is always on)
+NO_FAULTS = "none"
+ALIASES = {"rub": ("rub",), "looseness": ("pedestal",), "coupled": ("rub", "pedestal"),
+           "healthy": ()}
+# case -> each switched fault on or off (SWITCHED order)
+CASES = {case: tuple(f.NAME in names for f in SWITCHED) for case, names in ALIASES.items()}
 
 # The engine's parameters, then each fault's (its ``PARAMETERS``); RANGES[column] = (low,
 # low_open, high, unit) for the numeric checks.
@@ -57,9 +62,10 @@ PARAMETERS = (*ENGINE_PARAMETERS, *(p for f in FAULTS for p in f.PARAMETERS),
 RANGES = {p.name: p.range for p in PARAMETERS}
 INFINITE = {p.name for p in PARAMETERS if p.infinite}  # columns that may be inf
 CHOICES = {**{k: v for f in FAULTS for k, v in f.CHOICES.items()}, "case": tuple(CASES)}
-SWITCHES = tuple(f.SWITCH for f in FAULTS if f.SWITCH is not None)  # None: always on
+SWITCHES = tuple(f.SWITCH for f in SWITCHED)
 FLAGS = (*SWITCHES, "record")
-KNOWN = set(RANGES) | set(CHOICES) | set(FLAGS) | {"speed_rpm", "variant_id", "gravity"}
+KNOWN = (set(RANGES) | set(CHOICES) | set(FLAGS)
+         | {"speed_rpm", "variant_id", "gravity", "faults"})
 # design_row: ensemble.analysis.design; start, cell, start_seed, start_box: ensemble.engine.starts;
 # direction, step: ensemble.study.continuation
 PASSTHROUGH = ("study", "label", "design_row", "start", "cell", "start_seed", "start_box",
@@ -147,8 +153,51 @@ def _fill_speed(df: pd.DataFrame, model: RotorModel) -> None:
     df["speed_rpm"] = df["gamma"] * model.omega_n1_rpm
 
 
+def ordered_cases(cases) -> list[str]:
+    """The distinct ``cases`` in the order of CASES (the source's), then any other fault
+    set by name: the order of figures and atlas tabs."""
+    present = set(cases)
+    return [c for c in CASES if c in present] + sorted(present - set(CASES))
+
+
+def fault_set(value, where: str = "faults") -> tuple[bool, ...]:
+    """Each switched fault on or off (SWITCHED order) from a fault set: names in a list,
+    tuple or set, or joined by "+" ("rub+pedestal"; "none" or "" for none)."""
+    if isinstance(value, str):
+        names = [] if value.strip() in ("", NO_FAULTS) else value.split("+")
+    elif isinstance(value, (list, tuple, set, frozenset, np.ndarray)):
+        names = list(value)
+    else:
+        raise VariantError(f"{where}: {value!r}; a list of fault names or names joined by '+'")
+    known = [f.NAME for f in SWITCHED]
+    bad = [n for n in names if str(n).strip() not in known]
+    if bad:
+        raise VariantError(f"{where}: {bad[0]!r} is not a fault; allowed "
+                           f"{', '.join(known)} (or {NO_FAULTS!r})")
+    names = {str(n).strip() for n in names}
+    return tuple(name in names for name in known)
+
+
+def fault_names(on) -> str:
+    """The ``faults`` text of switches ``on`` (SWITCHED order): "rub+pedestal", or "none"."""
+    return "+".join(f.NAME for f, o in zip(SWITCHED, on, strict=True) if o) or NO_FAULTS
+
+
 def _fill_faults(df: pd.DataFrame) -> None:
     case = df["case"] if "case" in df else pd.Series([None] * len(df))
+    if "faults" in df:
+        sets = [None if f is None or (isinstance(f, float) and math.isnan(f))
+                else fault_set(f, f"{row_name(df, r)}, column 'faults'")
+                for r, f in enumerate(df["faults"])]
+        named = [CASES[c] if isinstance(c, str) else None for c in case]
+        for r, (s, c) in enumerate(zip(sets, named, strict=True)):
+            if s is not None and c is not None and s != c:
+                raise VariantError(f"{row_name(df, r)}, column 'faults': "
+                                   f"{df['faults'].iloc[r]!r} contradicts case "
+                                   f"{case.iloc[r]!r}")
+        case = pd.Series([c if isinstance(c, str) or s is None else
+                          next(k for k, v in CASES.items() if v == s)
+                          for c, s in zip(case, sets, strict=True)], index=df.index)
     for k, col in enumerate(SWITCHES):
         from_case = case.map(lambda c, k=k: CASES[c][k] if isinstance(c, str) else None)
         given = df[col] if col in df else pd.Series([None] * len(df))
@@ -167,4 +216,6 @@ def _fill_faults(df: pd.DataFrame) -> None:
             raise VariantError(f"{row_name(df, r)}, column 'gravity': {df['gravity'].iloc[r]!r}; "
                                f"allowed true or false")
     names = {v: k for k, v in CASES.items()}
-    df["case"] = [names[tuple(on)] for on in zip(*(df[s] for s in SWITCHES), strict=True)]
+    on = list(zip(*(df[s] for s in SWITCHES), strict=True))
+    df["case"] = [names.get(tuple(o), fault_names(o)) for o in on]
+    df["faults"] = [fault_names(o) for o in on]

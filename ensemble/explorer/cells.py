@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from ..engine.variants import ordered_cases
 from ..engine.verify import not_robust
 from ..figures.regime import boundary_segments, category_codes
 from ..figures.waveforms import SWEEP_AXES, SWEEP_SHORT, case_name, sweep_factor
@@ -173,7 +174,7 @@ def map_panels(v: pd.DataFrame, meta: dict, x: str, y: str, facet: str | None = 
     if "start" in v:
         v = v[v["start"] == 0]
     out = []
-    cases = [c for c in ("rub", "looseness", "coupled", "healthy") if c in set(v["case"])]
+    cases = ordered_cases(v["case"])
     for case in cases:
         vc = v[v["case"] == case].reset_index(drop=True)
         xs, ys = np.sort(vc[x].unique()), np.sort(vc[y].unique())
@@ -236,7 +237,7 @@ def bifurcation_panels(v: pd.DataFrame, poincare: pd.DataFrame, meta: dict, swee
                        dofs: list[str]) -> list[BifurcationPanel]:
     """One diagram per case and output DOF (µm against the swept value)."""
     out = []
-    for case in [c for c in ("rub", "looseness", "coupled", "healthy") if c in set(v["case"])]:
+    for case in ordered_cases(v["case"]):
         vc = v[v["case"] == case].sort_values(sweep).reset_index(drop=True)
         p = poincare[poincare["variant_id"].isin(vc["variant_id"])]
         row = pd.Series(np.arange(len(vc)), index=vc["variant_id"].to_numpy())

@@ -265,6 +265,7 @@ def pedestal_step_force_ti(  # noqa: PLR0913
 
 
 # -- the pedestal in the engine (ensemble.faults) --------------------------------------------
+NAME = "pedestal"  # its name in a fault set (``faults`` column, ensemble.engine.variants)
 SWITCH = "looseness"  # the variant column (bool) that loosens the pedestal
 DOFS = ("yp",)  # the physical DOFs its force acts on (``ensemble.kernels.layout.Q``)
 OBSERVED = ("brg_y", "brg_z")  # y, z of the node whose bearing sits on the pedestal

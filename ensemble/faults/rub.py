@@ -316,6 +316,7 @@ def rub_step_force_ti(  # noqa: PLR0913
 
 
 # -- the rub in the engine (ensemble.faults) -------------------------------------------------
+NAME = "rub"  # its name in a fault set (``faults`` column, ensemble.engine.variants)
 SWITCH = "rub"  # the variant column (bool) that turns the rub on
 DOFS = ("rub_y", "rub_z")  # the physical DOFs its force acts on (``ensemble.kernels.layout.Q``)
 OBSERVED = ()  # physical DOFs it reports without acting on them

@@ -30,10 +30,11 @@ Instead of (or besides) ``[axes]``, a ``[design]`` table samples parameter range
 Morris, Latin hypercube, random: ``ensemble.analysis.design``); the axes then repeat the whole
 design at each of their combinations, and every row records its ``design_row``.
 
-A shorthand ``cases = ["rub", "coupled"]`` is accepted. Errors name the key (and the line,
-for TOML syntax errors) and what is allowed; the variant table is then validated by
-``ensemble.engine.variants.prepare``: before anything runs on a probe of every case and each
-axis's extremes (``ensemble.study.grid``), then each chunk as it is made.
+A shorthand ``cases = ["rub", "coupled"]`` is accepted, and a case may be given by its fault
+set, ``faults = ["rub", "pedestal"]`` (the rows carry the source's name of the set). Errors
+name the key (and the line, for TOML syntax errors) and what is allowed; the variant table is
+then validated by ``ensemble.engine.variants.prepare``: before anything runs on a probe of
+every case and each axis's extremes (``ensemble.study.grid``), then each chunk as it is made.
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ import pandas as pd
 from ..analysis.design import Design, DesignError, parse_design
 from ..engine.integration import IntegrationSettings
 from ..engine.starts import DEFAULT_BOX
-from ..engine.variants import CASES, KNOWN, RANGES, ROTOR_PREFIX
+from ..engine.variants import CASES, KNOWN, RANGES, ROTOR_PREFIX, VariantError, fault_set
 from ..model.rotor_file import BUILTIN_ROTORS
 from .grid import Axis, VariantGrid
 from .refine import (
@@ -184,11 +185,24 @@ def _not_parameters(keys) -> set[str]:
     return {k for k in set(keys) - KNOWN if not str(k).startswith(ROTOR_PREFIX)}
 
 
+def _named_case(c: dict, i: int) -> dict:
+    """A [[cases]] block given by its fault set (``faults = ["rub", "pedestal"]``) under the
+    name of that set (``coupled``): a sweep's cases carry their names."""
+    try:
+        on = fault_set(c["faults"], f"[[cases]] #{i + 1}.faults")
+    except VariantError as e:
+        raise SweepError(str(e)) from None
+    name = next(k for k, v in CASES.items() if v == on)
+    return {"case": name, **{k: v for k, v in c.items() if k != "faults"}}
+
+
 def _cases(raw) -> list[dict]:
     if raw is None:
         return [{}]
     items = [{"case": c} if isinstance(c, str) else c for c in raw]
     for i, c in enumerate(items):
+        if isinstance(c, dict) and "faults" in c and "case" not in c:
+            items[i] = c = _named_case(c, i)
         if not isinstance(c, dict) or c.get("case") not in CASES:
             got = c.get("case") if isinstance(c, dict) else c
             raise SweepError(f"[[cases]] #{i + 1}.case: {got!r}; allowed {', '.join(CASES)}")

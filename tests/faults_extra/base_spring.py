@@ -7,6 +7,7 @@ import taichi as ti
 
 K_A = 1.0e8  # N/m
 
+NAME = "base_spring"
 SWITCH = None  # always on: no variant column switches it
 DOFS = ()  # it acts on the pedestal's y_p, which the pedestal declares
 OBSERVED = ()

@@ -17,6 +17,7 @@ from ensemble.faults.parameters import Parameter
 
 NODE = 10  # a disc node of the default rotor (no rub, no bearing)
 
+NAME = "node_spring"
 SWITCH = None  # acts on every row (k_node = f_sync = 0: no effect)
 DOFS = ("node_y",)
 OBSERVED = ()
