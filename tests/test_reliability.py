@@ -112,6 +112,36 @@ def test_a_second_run_is_refused_while_the_first_holds_the_folder(tmp_path, caps
     assert "0 run now, 8 already done" in capsys.readouterr().out
 
 
+def test_a_forked_worker_does_not_hold_its_run_s_folder(tmp_path):
+    """A worker forked from a run (``ensemble.study.workers``) closes its copy of the run
+    lock: a killed run's folder is free at once, even while a worker it forked is still
+    busy, so the resume that follows is not refused."""
+    from ensemble.study.store import RunLock, lock_held
+
+    lock = RunLock(tmp_path)
+    lock.acquire()
+    ready, started = os.pipe()
+    child = os.fork()
+    if child == 0:  # the worker: alive well past the run's end
+        os.write(started, b"1")  # (after the fork's handlers have run in it)
+        time.sleep(3.0)
+        os._exit(0)
+    try:
+        assert os.read(ready, 1) == b"1"
+        assert lock_held(tmp_path)
+        os.close(lock.fd)  # the run dies (its descriptor closed, the lock file left)
+        lock.fd = None
+        assert not lock_held(tmp_path), "the forked child still holds the run's lock"
+        again = RunLock(tmp_path)
+        again.acquire()  # a resumed run takes the folder while the child lives
+        again.release()
+    finally:
+        os.kill(child, signal.SIGKILL)
+        os.waitpid(child, 0)
+        os.close(ready)
+        os.close(started)
+
+
 def test_a_full_disk_stops_the_run_with_a_named_error_and_the_resume_completes(
         tmp_path, capsys, monkeypatch, taichi_cpu):
     from ensemble.study import store

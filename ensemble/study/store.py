@@ -96,6 +96,24 @@ class FolderLocked(RunDirError):
     """Another live run holds the run folder."""
 
 
+# The run locks this process holds. A forked worker closes its copies at once: a lock's
+# flock lasts while any copy of its descriptor is open, so a worker that inherited one would
+# keep a killed run's folder held until the worker itself ended.
+_HELD_LOCKS: set[int] = set()
+
+
+def _close_locks_in_child() -> None:
+    for fd in _HELD_LOCKS:
+        try:
+            os.close(fd)
+        except OSError:
+            pass
+    _HELD_LOCKS.clear()
+
+
+os.register_at_fork(after_in_child=_close_locks_in_child)
+
+
 class RunLock:
     """One run per folder at a time: ``OUT/.run.lock``, held with ``flock`` while the run
     lives and naming its pid, host and start time. The kernel drops the ``flock`` when the
@@ -149,11 +167,13 @@ class RunLock:
         os.ftruncate(fd, 0)
         os.pwrite(fd, json.dumps(self.mine).encode(), 0)
         self.fd = fd
+        _HELD_LOCKS.add(fd)
 
     def release(self) -> None:
         if self.fd is None:
             return
         fd, self.fd = self.fd, None
+        _HELD_LOCKS.discard(fd)
         try:
             self.path.unlink()  # (before the unlock: a waiting run then re-opens anew)
         except FileNotFoundError:
@@ -161,7 +181,7 @@ class RunLock:
         os.close(fd)
 
 
-def _lock_held(out) -> bool:
+def lock_held(out) -> bool:
     """A live process holds run folder ``out`` (its ``flock``)."""
     path = Path(out) / LOCK
     if not path.exists():
@@ -432,7 +452,7 @@ def check_run(out) -> tuple[list[str], list[str]]:
     if stale:
         ok.append(f"{len(stale)} chunk(s) of an earlier sweep, not part of the tables "
                   f"(first: c{stale[0][0]:05d}-{stale[0][1]})")
-    if _lock_held(run.out):
+    if lock_held(run.out):
         ok.append("a run holds the folder now (.run.lock): what it writes may be partial")
     rows = dict.fromkeys(TABLES, 0)
     for i, h in keys:
