@@ -54,9 +54,12 @@ class Columns:
 Q = Columns(*(f.DOFS for f in FAULTS), *(f.OBSERVED for f in FAULTS))
 N_NL = sum(len(f.DOFS) for f in FAULTS)  # the nonlinear DOFs q[0:N_NL]
 N_PHYS = Q.n  # the physical DOFs q[0:N_PHYS]
-if N_NL > 4:
+# The Newton solve of ensemble.kernels.newmark is written out over the fault DOFs (its
+# Jacobian a local matrix): its compile time grows as N_NL^3.
+N_NL_MAX = 8
+if N_NL > N_NL_MAX:
     raise ValueError(f"layout: the faults declare {N_NL} DOFs with a force; the Newton solve "
-                     "of ensemble.kernels.newmark takes at most 4")
+                     f"of ensemble.kernels.newmark takes at most {N_NL_MAX}")
 Q_OUT = tuple(getattr(Q, name) for f in FAULTS for name in f.OUTPUTS)  # the output DOFs
 N_OUT = len(Q_OUT)
 Q_RUB_Y, Q_RUB_Z, Q_PED = Q.rub_y, Q.rub_z, Q.yp  # (read by the engine and the faults)

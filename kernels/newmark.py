@@ -83,9 +83,37 @@ def fault_forces(x, xo, vo, ang, par_k: ti.template(), ipar_k: ti.template(),  #
 
 @ti.func
 def newton_step(jac, r):
-    """dx with jac dx = r, by Taichi's inverse, which it writes out for up to 4 x 4: a fault
-    set of more DOFs needs a solve of its own here (``ensemble.kernels.layout`` refuses it)."""
-    return jac.inverse() @ r
+    """dx with jac dx = r on the N_NL fault DOFs: Taichi's inverse, which it writes out for
+    up to 4 x 4 (the rub and the pedestal: 3); above, Gaussian elimination with partial
+    pivoting, unrolled (every index a compile-time constant: a pivot row is brought up by
+    conditional swaps, never read at a run-time index)."""
+    dx = r
+    if ti.static(L.N_NL <= 4):
+        dx = jac.inverse() @ r
+    else:
+        a = jac
+        b = r
+        for c in ti.static(range(L.N_NL)):
+            for i in ti.static(range(c + 1, L.N_NL)):
+                if ti.abs(a[i, c]) > ti.abs(a[c, c]):
+                    for j in ti.static(range(c, L.N_NL)):
+                        swap = a[c, j]
+                        a[c, j] = a[i, j]
+                        a[i, j] = swap
+                    swap_b = b[c]
+                    b[c] = b[i]
+                    b[i] = swap_b
+            for i in ti.static(range(c + 1, L.N_NL)):
+                m = a[i, c] / a[c, c]
+                for j in ti.static(range(c + 1, L.N_NL)):
+                    a[i, j] -= m * a[c, j]
+                b[i] -= m * b[c]
+        for c in ti.static(range(L.N_NL - 1, -1, -1)):
+            acc = b[c]
+            for j in ti.static(range(c + 1, L.N_NL)):
+                acc -= a[c, j] * dx[j]
+            dx[c] = acc / a[c, c]
+    return dx
 
 
 @ti.func

@@ -69,11 +69,12 @@ def test_a_third_fault_is_one_module_and_one_registry_entry(tmp_path):
 
 
 NODE_SCRIPT = r"""
-import json, sys
+import importlib, json, sys
 sys.path.insert(0, sys.argv[1])
+cfg = json.loads(sys.argv[2])
 import ensemble.faults as F
-import node_spring
-F.FAULTS = F.FAULTS + (node_spring,)  # the registry entry: the only change
+fault = importlib.import_module(cfg["module"])
+F.FAULTS = F.FAULTS + (fault,)  # the registry entry: the only change
 import numpy as np
 import pandas as pd
 from ensemble.kernels import layout as L
@@ -82,22 +83,23 @@ from ensemble.engine.integration import IntegrationSettings
 from ensemble.model.harmonic import unbalance_response
 from ensemble.model.matrices import Matrices
 from ensemble.study.tables import analyse
-K, F0 = 2e9, 30.0
+K, F0 = cfg["K"], cfg["F"]
 rows = pd.DataFrame({"case": "healthy", "gamma": 0.8, "record": True,
-                     "k_node": [0.0, K, 0.0], "f_sync": [0.0, 0.0, F0]})
+                     cfg["k_col"]: [0.0, K, 0.0], cfg["f_col"]: [0.0, 0.0, F0]})
 s = IntegrationSettings(transient_revs=60, record_revs=16)
 ens = Ensemble(None, s)
 res = ens.run(rows)
 v = analyse(res).variants
 m = ens.model
-dof = m.dof(node_spring.NODE, "y")
 omega = float(res.table["speed_rpm"].iloc[0]) * np.pi / 30
 ref = []
-for k, f in zip(rows["k_node"], rows["f_sync"]):
+for k, f in zip(rows[cfg["k_col"]], rows[cfg["f_col"]]):
     Kf = m.K.copy()
-    Kf[dof, dof] += k
+    for node, d in cfg["springs"]:
+        Kf[m.dof(node, d), m.dof(node, d)] += k
     f_u = m.unbalance.astype(complex)
-    f_u[dof] += f / omega**2  # F0 cos(Omega t) as a load Omega^2 Re(f_u e^(i Omega t))
+    for node, d, re, im in cfg["forces"]:  # f cos(th) = Re(f e^(i th)), f sin(th) = Re(-i f ..)
+        f_u[m.dof(node, d)] += f * complex(re, im) / omega**2
     U = unbalance_response(Matrices(m.M, Kf, m.C, m.G), f_u, [omega])[0]
     ref.append({n: [float(abs(U[d])), float(np.degrees(np.angle(U[d])))]
                 for n, d in (("rub", m.dof(m.spec.rub.node, "y")),
@@ -111,33 +113,34 @@ one = rows.iloc[[2]].assign(record=False)
 short = IntegrationSettings(transient_revs=4, record_revs=2)
 pp = {b: Ensemble(None, short, backend=b).run(one).table.filter(like="pp_").to_numpy()[0]
       .tolist() for b in ("taichi", "numpy")}
-out = {"N_NL": L.N_NL, "Q_OUT": list(L.Q_OUT), "node_q": L.Q.node_y,
+pivoted = None
+if L.N_NL > 4:  # the eliminating solve on a matrix that needs its pivots (zero diagonal)
+    from pivot_check import pivoted_error
+    pivoted = pivoted_error(L.N_NL)
+out = {"N_NL": L.N_NL, "Q_OUT": list(L.Q_OUT), "Q": {n: getattr(L.Q, n) for n in L.Q.names},
+       "pivoted": pivoted,
        "steps": res.table["steps_per_rev"].tolist(), "engine": eng, "reference": ref, "pp": pp}
 print("RESULT " + json.dumps(out))
 """
 
 
-def test_a_fault_at_another_node_with_its_own_columns_and_the_rotor_angle(tmp_path):
-    """``tests/faults_extra/node_spring.py``: a spring to ground (its variant column k_node)
-    and a force turning with the rotor (f_sync cos th, the law's rotor angle) on y of a disc
-    node no other fault uses. Added to the registry alone, it becomes a fourth fault DOF
-    (the reduction keeps it, the kernel's Newton solve grows to 4 unknowns, the pedestal's
-    bearing DOFs move up a place), the time-step rule sees its spring, and the healthy
-    rotor's 1x response at the rub node and the pedestal's bearing equals the full model's
-    frequency-domain response with the spring in K and the force in the load (0.5 % in
-    amplitude, 0.5 deg in phase: the reduction's error at these nodes is below 0.6 %, and 60
-    transient revolutions leave 1e-4 of the start). The NumPy step agrees with the kernel.
-    """
-    import numpy as np
-
+def _node_faults(cfg: dict) -> dict:
     here = Path(__file__).parent / "faults_extra"
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
-    r = subprocess.run([sys.executable, "-c", NODE_SCRIPT, str(here)], capture_output=True,
-                       text=True, env=env, timeout=900)
+    r = subprocess.run([sys.executable, "-c", NODE_SCRIPT, str(here), json.dumps(cfg)],
+                       capture_output=True, text=True, env=env, timeout=900)
     assert r.returncode == 0, r.stderr[-3000:]
-    out = json.loads(r.stdout.split("RESULT ", 1)[1])
-    assert out["N_NL"] == 4 and out["node_q"] == 3
-    assert out["Q_OUT"] == [0, 1, 4, 5, 2]  # rub y, z; bearing y, z; y_p
+    return json.loads(r.stdout.split("RESULT ", 1)[1])
+
+
+def _check_against_the_frequency_domain(out: dict) -> None:
+    """The 1x response at the rub node and the pedestal's bearing equals the full model's
+    frequency-domain response with the fault's springs in K and its force in the load
+    (0.5 % in amplitude, 0.5 deg in phase: the reduction's error at these nodes is below
+    0.6 %, and 60 transient revolutions leave 1e-4 of the start); the stiff springs set
+    their row's step; both act; the NumPy step agrees with the kernel."""
+    import numpy as np
+
     steps = out["steps"]
     assert steps[1] > steps[0] == steps[2]  # its stiff spring sets the step of its row
     for eng, ref in zip(out["engine"], out["reference"], strict=True):
@@ -150,3 +153,33 @@ def test_a_fault_at_another_node_with_its_own_columns_and_the_rotor_angle(tmp_pa
     # the two steps sum the predictor in other orders: round-off, 1e-10 of the largest pp
     pp = np.array(out["pp"]["taichi"])
     np.testing.assert_allclose(out["pp"]["numpy"], pp, rtol=1e-9, atol=1e-10 * pp.max())
+
+
+def test_a_fault_at_another_node_with_its_own_columns_and_the_rotor_angle():
+    """``tests/faults_extra/node_spring.py``: a spring to ground (its variant column k_node)
+    and a force turning with the rotor (f_sync cos th, the law's rotor angle) on y of a disc
+    node no other fault uses. Added to the registry alone, it becomes a fourth fault DOF
+    (the reduction keeps it, the kernel's Newton solve grows to 4 unknowns, the pedestal's
+    bearing DOFs move up a place), and the rotor moves as the full model with its spring
+    and force (``_check_against_the_frequency_domain``)."""
+    out = _node_faults({"module": "node_spring", "k_col": "k_node", "f_col": "f_sync",
+                        "K": 2e9, "F": 30.0, "springs": [[10, "y"]],
+                        "forces": [[10, "y", 1.0, 0.0]]})
+    assert out["N_NL"] == 4 and out["Q"]["node_y"] == 3
+    assert out["Q_OUT"] == [0, 1, 4, 5, 2]  # rub y, z; bearing y, z; y_p
+    _check_against_the_frequency_domain(out)
+
+
+def test_six_fault_dofs_take_the_eliminating_newton_solve():
+    """``tests/faults_extra/node_springs.py``: springs on y, z of a disc node and y of a bare
+    shaft node, and a force turning with the rotor in y and z (cos th, sin th) at the disc:
+    six fault DOFs with the rub's and the pedestal's, past the 4 x 4 inverse, so the Newton
+    solve eliminates; the rotor moves as the full model with the springs and the force."""
+    out = _node_faults({"module": "node_springs", "k_col": "k_nodes", "f_col": "f_rot",
+                        "K": 2e9, "F": 30.0, "springs": [[10, "y"], [10, "z"], [5, "y"]],
+                        "forces": [[10, "y", 1.0, 0.0], [10, "z", 0.0, -1.0]]})
+    assert out["N_NL"] == 6 and [out["Q"][n] for n in ("spring_y", "spring_z", "other_y")] \
+        == [3, 4, 5]
+    assert out["Q_OUT"] == [0, 1, 6, 7, 2]
+    assert out["pivoted"] < 1e-12  # a system with a zero diagonal, against numpy's solve
+    _check_against_the_frequency_domain(out)

@@ -44,7 +44,9 @@ check; a new fault's check would be its own.
 What a new fault cannot yet change (``docs/architecture.md``, "Adding a fault"): the
 sources' case names (``ensemble.engine.variants.CASES``) combine the two switches of the rub
 and the pedestal; the output channels' names (``ensemble.model.channels``) are those of the
-rub node and the pedestal's bearing node; and the Newton solve takes at most 4 fault DOFs.
+rub node and the pedestal's bearing node; the Newton solve takes at most
+``ensemble.kernels.layout.N_NL_MAX`` fault DOFs; and the layout is the registry's, not the
+rotor's (every registered fault's DOFs are kept in every rotor).
 
 ``MULTIPLIER``: the fault whose normal force carries the augmented-Lagrangian multiplier
 lambda_N (``IntegrationSettings.augmented``): it provides ``passes_ti``, ``augment_ti`` and
