@@ -45,7 +45,7 @@ import functools
 
 import taichi as ti
 
-from ensemble.faults import FAULTS, MULTIPLIER
+from ensemble.faults import MULTIPLIER
 
 from . import layout as L
 from .operators import lanes
@@ -60,57 +60,57 @@ P, IP, S = L.PAR, L.IPAR, L.STATS
 
 @ti.func
 # Many arguments on purpose: Taichi functions take their arrays one by one.
-def fault_forces(x, xo, vo, ang, par_k: ti.template(), ipar_k: ti.template(),  # noqa: PLR0913
+def fault_forces(lay: ti.template(), x, xo, vo, ang, par_k: ti.template(), ipar_k: ti.template(),  # noqa: PLR0913
                  hist_k: ti.template(), lam: F64):
     """g(x) of the module doc on the fault DOFs q[0:N_NL] (every fault of
     ``ensemble.faults.FAULTS`` adds its own, in registry order), dg/dx, and the faults'
-    extras at the step's end (L.EXTRA). ang: the rotor angle at the step's start and end,
+    extras at the step's end (lay.EXTRA). ang: the rotor angle at the step's start and end,
     (cos th_n, sin th_n, cos th_n+1, sin th_n+1); par_k, ipar_k, hist_k: the variant's rows
     of par, ipar and hist, local vectors (``advance``)."""
-    g = ti.Vector.zero(F64, L.N_NL)
-    J = ti.Matrix.zero(F64, L.N_NL, L.N_NL)
-    extra = ti.Vector(L.EXTRA_START, dt=F64)
-    if ipar_k[IP.switch] == L.SWITCH_LOCATED:
-        for f in ti.static(FAULTS):
+    g = ti.Vector.zero(F64, lay.N_NL)
+    J = ti.Matrix.zero(F64, lay.N_NL, lay.N_NL)
+    extra = ti.Vector(lay.EXTRA_START, dt=F64)
+    if ipar_k[IP.switch] == lay.SWITCH_LOCATED:
+        for f in ti.static(lay.FAULTS):
             g, J, extra = f.located_ti(x, xo, vo, ang, lam, g, J, extra, par_k, ipar_k,
-                                       hist_k, L)
+                                       hist_k, lay)
     else:
-        for f in ti.static(FAULTS):
+        for f in ti.static(lay.FAULTS):
             g, J, extra = f.endpoint_ti(x, xo, vo, ang, lam, g, J, extra, par_k, ipar_k,
-                                        hist_k, L)
+                                        hist_k, lay)
     return g, J, extra
 
 
 @ti.func
-def newton_step(jac, r):
+def newton_step(lay: ti.template(), jac, r):
     """dx with jac dx = r on the N_NL fault DOFs: Taichi's inverse, which it writes out for
     up to 4 x 4 (the rub and the pedestal: 3); above, Gaussian elimination with partial
     pivoting, unrolled (every index a compile-time constant: a pivot row is brought up by
     conditional swaps, never read at a run-time index)."""
     dx = r
-    if ti.static(L.N_NL <= 4):
+    if ti.static(lay.N_NL <= 4):
         dx = jac.inverse() @ r
     else:
         a = jac
         b = r
-        for c in ti.static(range(L.N_NL)):
-            for i in ti.static(range(c + 1, L.N_NL)):
+        for c in ti.static(range(lay.N_NL)):
+            for i in ti.static(range(c + 1, lay.N_NL)):
                 if ti.abs(a[i, c]) > ti.abs(a[c, c]):
-                    for j in ti.static(range(c, L.N_NL)):
+                    for j in ti.static(range(c, lay.N_NL)):
                         swap = a[c, j]
                         a[c, j] = a[i, j]
                         a[i, j] = swap
                     swap_b = b[c]
                     b[c] = b[i]
                     b[i] = swap_b
-            for i in ti.static(range(c + 1, L.N_NL)):
+            for i in ti.static(range(c + 1, lay.N_NL)):
                 m = a[i, c] / a[c, c]
-                for j in ti.static(range(c + 1, L.N_NL)):
+                for j in ti.static(range(c + 1, lay.N_NL)):
                     a[i, j] -= m * a[c, j]
                 b[i] -= m * b[c]
-        for c in ti.static(range(L.N_NL - 1, -1, -1)):
+        for c in ti.static(range(lay.N_NL - 1, -1, -1)):
             acc = b[c]
-            for j in ti.static(range(c + 1, L.N_NL)):
+            for j in ti.static(range(c + 1, lay.N_NL)):
                 acc -= a[c, j] * dx[j]
             dx[c] = acc / a[c, c]
     return dx
@@ -118,7 +118,7 @@ def newton_step(jac, r):
 
 @ti.func
 # Many arguments on purpose: Taichi functions and kernels take their arrays one by one.
-def predict(  # noqa: PLR0913
+def predict(lay: ti.template(),   # noqa: PLR0913
         k, op, cs: F64, sn: F64, carried: F64, fp, q, qd, xo, vo, P1c: ti.template(),
         P2c: ti.template(), Hc: ti.template(), wc: ti.template(), ws: ti.template(),
         wg: ti.template()):
@@ -134,19 +134,19 @@ def predict(  # noqa: PLR0913
     product, so the result is the same bit for bit."""
     ub = cs * wc[k] - sn * ws[k] + wg[k]
     for j in ti.static(range(P1c.shape[1])):  # the n columns
-        if ti.static(j < L.N_NL):
+        if ti.static(j < lay.N_NL):
             ub += P1c[op, j] * xo[j] + P2c[op, j] * vo[j]
         else:
             ub += P1c[op, j] * q[j] + P2c[op, j] * qd[j]
     if carried != 0.0:  # (the default, located treatment skips 0 x H f_n: the same u_b)
-        for m in ti.static(range(L.N_NL)):
+        for m in ti.static(range(lay.N_NL)):
             ub -= carried * Hc[op, m] * fp[m]
     return ub
 
 
 @ti.func
 # Many arguments on purpose: Taichi functions and kernels take their arrays one by one.
-def solve_fault_dofs(  # noqa: PLR0913
+def solve_fault_dofs(lay: ti.template(),   # noqa: PLR0913
         xs, uo, vo, ang, guess, HNN, par_k: ti.template(), ipar_k: ti.template(),
         hist_k: ti.template()):
     """Newton with backtracking on r(x) = x - xs + HNN g(x), repeated for the
@@ -165,9 +165,9 @@ def solve_fault_dofs(  # noqa: PLR0913
     tol = par_k[P.newton_tol]
     x = xs - HNN @ guess
     g = guess
-    extra = ti.Vector(L.EXTRA_START, dt=F64)
-    lam = hist_k[L.HIST.lam]
-    passes = MULTIPLIER.passes_ti(ipar_k, L)
+    extra = ti.Vector(lay.EXTRA_START, dt=F64)
+    lam = hist_k[lay.HIST.lam]
+    passes = MULTIPLIER.passes_ti(ipar_k, lay)
     converged = 0
     iters = 0
     aug = 0
@@ -178,55 +178,56 @@ def solve_fault_dofs(  # noqa: PLR0913
         # kinks of the piecewise-linear laws).
         rn_prev = 1e300
         x_prev = x
-        dx = ti.Vector.zero(F64, L.N_NL)
+        dx = ti.Vector.zero(F64, lay.N_NL)
         lam_step = 1.0
         while it < ipar_k[IP.max_it]:
             # (assign element-wise: tuple unpacking would make new locals)
-            gg, J, ex = fault_forces(x, uo, vo, ang, par_k, ipar_k, hist_k, lam)
-            for c in ti.static(range(L.N_NL)):
+            gg, J, ex = fault_forces(lay, x, uo, vo, ang, par_k, ipar_k, hist_k, lam)
+            for c in ti.static(range(lay.N_NL)):
                 g[c] = gg[c]
-            for c in ti.static(range(L.EXTRA.n)):
+            for c in ti.static(range(lay.EXTRA.n)):
                 extra[c] = ex[c]
             r = x - xs + HNN @ gg
             it += 1
             rn = ti.abs(r[0])  # max |r|
-            for c in ti.static(range(1, L.N_NL)):
+            for c in ti.static(range(1, lay.N_NL)):
                 rn = ti.max(rn, ti.abs(r[c]))
-            if rn <= (tol if it > 1 else L.FIRST_TOL * tol):
+            if rn <= (tol if it > 1 else lay.FIRST_TOL * tol):
                 converged = 1
                 break
-            if rn >= rn_prev and lam_step > L.BACKTRACK_MIN:
+            if rn >= rn_prev and lam_step > lay.BACKTRACK_MIN:
                 lam_step *= 0.5
                 x = x_prev - lam_step * dx
             else:
-                jac = ti.Matrix.identity(F64, L.N_NL) + HNN @ J
-                dx = newton_step(jac, r)
+                jac = ti.Matrix.identity(F64, lay.N_NL) + HNN @ J
+                dx = newton_step(lay, jac, r)
                 x_prev = x
                 rn_prev = rn
                 lam_step = 1.0
                 x = x - dx
         iters += it
-        new_lam, again = MULTIPLIER.augment_ti(x, extra, lam, aug, HNN, par_k, ipar_k, L)
+        new_lam, again = MULTIPLIER.augment_ti(x, extra, lam, aug, HNN, par_k, ipar_k, lay)
         lam = new_lam
         if again == 1:
             aug += 1
         else:
             aug = passes + 1
-    lam = MULTIPLIER.release_ti(extra, lam, L)
+    lam = MULTIPLIER.release_ti(extra, lam, lay)
     return x, g, extra, lam, converged, iters
 
 
 @ti.func
-def correct(op, ub, g, q, qd, dvdx: F64, Hc: ti.template()):
+def correct(lay: ti.template(), op, ub, g, q, qd, dvdx: F64, Hc: ti.template()):
     """u_n+1 = u_b - H g and v_n+1 = 2 / dt (u_n+1 - u_n) - v_n (q = u_n, qd = v_n)."""
     unew = ub
-    for m in ti.static(range(L.N_NL)):
+    for m in ti.static(range(lay.N_NL)):
         unew -= Hc[op, m] * g[m]
     return unew, dvdx * (unew - q) - qd
 
 
 @ti.func
-def load_state(k, u: ti.template(), v: ti.template(), n: ti.template(), width: ti.template()):
+def load_state(lay: ti.template(), k, u: ti.template(), v: ti.template(),  # noqa: PLR0913
+               n: ti.template(), width: ti.template()):
     """Variant k's u_n, v_n as vectors of ``width`` (lanes(n), zero past n), and its fault
     DOFs' xo = u_n[0:3], vo = v_n[0:3]: the state travels in locals through a launch
     (whole-vector arithmetic), read from and written back to u, v at run-time indices."""
@@ -235,62 +236,63 @@ def load_state(k, u: ti.template(), v: ti.template(), n: ti.template(), width: t
     for i in range(n):
         q[i] = u[k, i]
         qd[i] = v[k, i]
-    xo = ti.Vector.zero(F64, L.N_NL)
-    vo = ti.Vector.zero(F64, L.N_NL)
-    for m in range(L.N_NL):
+    xo = ti.Vector.zero(F64, lay.N_NL)
+    vo = ti.Vector.zero(F64, lay.N_NL)
+    for m in range(lay.N_NL):
         xo[m] = u[k, m]
         vo[m] = v[k, m]
     return q, qd, xo, vo
 
 
 @ti.func
-def load_forces(k, fnl: ti.template()):
-    """Variant k's g of the last three steps (``L.FNL``: g_n, g_n-1, g_n-2), read at run-time
+def load_forces(lay: ti.template(), k, fnl: ti.template()):
+    """Variant k's g of the last three steps (``lay.FNL``: g_n, g_n-1, g_n-2), read at run-time
     indices, as every access to u, v and fnl here."""
-    fp = ti.Vector.zero(F64, L.N_NL)
-    fp1 = ti.Vector.zero(F64, L.N_NL)
-    fp2 = ti.Vector.zero(F64, L.N_NL)
-    for m in range(L.N_NL):
-        fp[m] = fnl[k, L.FNL.g + m]
-        fp1[m] = fnl[k, L.FNL.g1 + m]
-        fp2[m] = fnl[k, L.FNL.g2 + m]
+    fp = ti.Vector.zero(F64, lay.N_NL)
+    fp1 = ti.Vector.zero(F64, lay.N_NL)
+    fp2 = ti.Vector.zero(F64, lay.N_NL)
+    for m in range(lay.N_NL):
+        fp[m] = fnl[k, lay.FNL.g + m]
+        fp1[m] = fnl[k, lay.FNL.g1 + m]
+        fp2[m] = fnl[k, lay.FNL.g2 + m]
     return fp, fp1, fp2
 
 
 @ti.func
-def store_forces(k, fnl: ti.template(), fp, fp1, fp2):
+def store_forces(lay: ti.template(), k, fnl: ti.template(), fp, fp1, fp2):
     """``load_forces``'s inverse, at the end of a launch."""
-    for m in range(L.N_NL):
-        fnl[k, L.FNL.g + m] = fp[m]
-        fnl[k, L.FNL.g1 + m] = fp1[m]
-        fnl[k, L.FNL.g2 + m] = fp2[m]
+    for m in range(lay.N_NL):
+        fnl[k, lay.FNL.g + m] = fp[m]
+        fnl[k, lay.FNL.g1 + m] = fp1[m]
+        fnl[k, lay.FNL.g2 + m] = fp2[m]
 
 
 @ti.func
-def fault_rows_through(work: ti.template(), k, ub):
+def fault_rows_through(lay: ti.template(), work: ti.template(), k, ub):
     """u_b[0:3], by way of variant k's scratch row: u_b stored whole, its fault rows read
     back at run-time indices (why: ``advance``)."""
     for i in ti.static(range(ub.n)):
         work[k][i] = ub[i]
-    xs = ti.Vector.zero(F64, L.N_NL)
-    for m in range(L.N_NL):
+    xs = ti.Vector.zero(F64, lay.N_NL)
+    for m in range(lay.N_NL):
         xs[m] = work[k][m]
     return xs
 
 
 @ti.func
-def fault_rows(xs, g, HNN):
+def fault_rows(lay: ti.template(), xs, g, HNN):
     """u_n+1[0:3] = u_b[0:3] - H[0:3] g: ``correct``'s fault rows, term by term in its order
     (so the same numbers), from xs = u_b[0:3] and HNN = H[0:3]."""
     xn = xs
-    for m in ti.static(range(L.N_NL)):
-        for a in ti.static(range(L.N_NL)):
+    for m in ti.static(range(lay.N_NL)):
+        for a in ti.static(range(lay.N_NL)):
             xn[a] -= HNN[a, m] * g[m]
     return xn
 
 
 @ti.func
-def accumulate(extra, iters, converged, uout, stats: ti.template(), hist: ti.template(), acc):
+def accumulate(lay: ti.template(), extra, iters, converged, uout,  # noqa: PLR0913
+               stats: ti.template(), hist: ti.template(), acc):
     """The engine's counts (Newton: always) and, over the recorded window (acc = 1), the
     output DOFs' range and every fault's counts; stats, hist: the variant's rows (locals)."""
     stats[S.all_steps] += 1.0
@@ -300,37 +302,37 @@ def accumulate(extra, iters, converged, uout, stats: ti.template(), hist: ti.tem
     stats[S.newton_max_it] = ti.max(stats[S.newton_max_it], ti.cast(iters, F64))
     if acc == 1:
         stats[S.steps] += 1.0
-        for f in ti.static(FAULTS):
-            f.accumulate_ti(extra, stats, hist, L)
-        for c in ti.static(range(L.N_OUT)):
-            val = uout[L.Q_OUT[c]]
+        for f in ti.static(lay.FAULTS):
+            f.accumulate_ti(extra, stats, hist, lay)
+        for c in ti.static(range(lay.N_OUT)):
+            val = uout[lay.Q_OUT[c]]
             stats[S.min + c] = ti.min(stats[S.min + c], val)
             stats[S.max + c] = ti.max(stats[S.max + c], val)
 
 
 @ti.func
-def carry(extra, lam: F64, hist: ti.template()):
+def carry(lay: ti.template(), extra, lam: F64, hist: ti.template()):
     """Each fault's history for the next step (hist: the variant's row)."""
-    for f in ti.static(FAULTS):
-        f.carry_ti(extra, lam, hist, L)
+    for f in ti.static(lay.FAULTS):
+        f.carry_ti(extra, lam, hist, lay)
 
 
 @ti.func
-def record(j, uout, extra, rec: ti.template(), slot):
+def record(lay: ti.template(), j, uout, extra, rec: ti.template(), slot):
     """Sample j of the revolution's history: the output DOFs, then the faults' RECORD."""
-    for c in ti.static(range(L.N_OUT)):
-        rec[slot, j, c] = uout[L.Q_OUT[c]]
-    for c in ti.static(range(len(L.RECORD_EXTRA))):
-        rec[slot, j, L.N_OUT + c] = extra[L.RECORD_EXTRA[c]]
+    for c in ti.static(range(lay.N_OUT)):
+        rec[slot, j, c] = uout[lay.Q_OUT[c]]
+    for c in ti.static(range(len(lay.RECORD_EXTRA))):
+        rec[slot, j, lay.N_OUT + c] = extra[lay.RECORD_EXTRA[c]]
 
 
 @ti.func
-def physical_dofs(xn, q):
+def physical_dofs(lay: ti.template(), xn, q):
     """q[0:N_PHYS], the physical DOFs (the outputs among them), with the fault DOFs taken
     from xn (the same numbers as q's: ``advance``)."""
-    uout = ti.Vector.zero(F64, L.N_PHYS)
-    for i in ti.static(range(L.N_PHYS)):
-        if ti.static(i < L.N_NL):
+    uout = ti.Vector.zero(F64, lay.N_PHYS)
+    for i in ti.static(range(lay.N_PHYS)):
+        if ti.static(i < lay.N_NL):
             uout[i] = xn[i]
         else:
             uout[i] = q[i]
@@ -338,10 +340,10 @@ def physical_dofs(xn, q):
 
 
 @ti.func
-def diverged(x, lim: F64) -> ti.i32:
+def diverged(lay: ti.template(), x, lim: F64) -> ti.i32:
     """1 if a fault DOF has left |q| < lim (m): the variant is stopped and flagged."""
     out = 0
-    for m in ti.static(range(L.N_NL)):
+    for m in ti.static(range(lay.N_NL)):
         if not ti.abs(x[m]) < lim:  # (not <: a NaN diverges too)
             out = 1
     return out
@@ -350,6 +352,7 @@ def diverged(x, lim: F64) -> ti.i32:
 @ti.func
 # Many arguments on purpose: Taichi functions take their arrays one by one.
 def advance(  # noqa: PLR0913
+        lay: ti.template(),
         k, revs, par: ti.template(), ipar: ti.template(), P1c: ti.template(),
         P2c: ti.template(), Hc: ti.template(), wc: ti.template(), ws: ti.template(),
         wg: ti.template(), table: ti.template(), u: ti.template(), v: ti.template(),
@@ -377,20 +380,20 @@ def advance(  # noqa: PLR0913
     decim = ipar[k, IP.decim]
     op = ipar[k, IP.op]
     angles = ipar[k, IP.angles]
-    HNN = ti.Matrix.zero(F64, L.N_NL, L.N_NL)
-    for a in ti.static(range(L.N_NL)):
-        for b in ti.static(range(L.N_NL)):
+    HNN = ti.Matrix.zero(F64, lay.N_NL, lay.N_NL)
+    for a in ti.static(range(lay.N_NL)):
+        for b in ti.static(range(lay.N_NL)):
             HNN[a, b] = Hc[op, b][a]
-    fp, fp1, fp2 = load_forces(k, fnl)
-    carried = 1.0 if ipar[k, IP.switch] == L.SWITCH_ENDPOINT else 0.0
-    q, qd, xo, vo = load_state(k, u, v, n, P1c.n)
+    fp, fp1, fp2 = load_forces(lay, k, fnl)
+    carried = 1.0 if ipar[k, IP.switch] == lay.SWITCH_ENDPOINT else 0.0
+    q, qd, xo, vo = load_state(lay, k, u, v, n, P1c.n)
     # Its rows of par and ipar in locals, for the Newton solve and the fault laws (read
     # there at every iteration: from registers and the stack, not through the arrays)
     par_k = ti.Vector([par[k, c] for c in ti.static(range(P.n))], dt=F64)
     ipar_k = ti.Vector([ipar[k, c] for c in ti.static(range(IP.n))], dt=ti.i32)
     # and its rows of hist and stats, which every step reads and writes, written back at
     # the end (constant indices: nothing here writes them at run-time ones)
-    hist_k = ti.Vector([hist[k, c] for c in ti.static(range(L.HIST.n))], dt=F64)
+    hist_k = ti.Vector([hist[k, c] for c in ti.static(range(lay.HIST.n))], dt=F64)
     stats_k = ti.Vector([stats[k, c] for c in ti.static(range(S.n))], dt=F64)
     rev = 0
     while rev < revs:
@@ -408,27 +411,27 @@ def advance(  # noqa: PLR0913
                 s1 = table[angles + s, 1]
             else:
                 c1, s1 = angle(s, steps)
-            ub = predict(k, op, c0 + c1, s0 + s1, carried, fp, q, qd, xo, vo, P1c, P2c,
+            ub = predict(lay, k, op, c0 + c1, s0 + s1, carried, fp, q, qd, xo, vo, P1c, P2c,
                          Hc, wc, ws, wg)
-            xs = fault_rows_through(work, k, ub)
+            xs = fault_rows_through(lay, work, k, ub)
             ang = ti.Vector([c0, s0, c1, s1], dt=F64)  # th_n, th_n+1
             c0 = c1
             s0 = s1
             x, g, extra, lam, converged, iters = solve_fault_dofs(
-                xs, xo, vo, ang, 3.0 * fp - 3.0 * fp1 + fp2, HNN, par_k, ipar_k, hist_k)
-            q, qd = correct(op, ub, g, q, qd, dvdx, Hc)
-            xn = fault_rows(xs, g, HNN)  # = q[0:3], the same operations
+                lay, xs, xo, vo, ang, 3.0 * fp - 3.0 * fp1 + fp2, HNN, par_k, ipar_k, hist_k)
+            q, qd = correct(lay, op, ub, g, q, qd, dvdx, Hc)
+            xn = fault_rows(lay, xs, g, HNN)  # = q[0:3], the same operations
             vo = dvdx * (xn - xo) - vo  # = qd[0:3]
             xo = xn
-            uout = physical_dofs(xn, q)
+            uout = physical_dofs(lay, xn, q)
             fp2 = fp1
             fp1 = fp
             fp = g
-            accumulate(extra, iters, converged, uout, stats_k, hist_k, acc)
-            carry(extra, lam, hist_k)
+            accumulate(lay, extra, iters, converged, uout, stats_k, hist_k, acc)
+            carry(lay, extra, lam, hist_k)
             if slot >= 0 and (s + 1) % decim == 0:
-                record((s + 1) // decim - 1, uout, extra, rec, slot)
-            if diverged(x, par_k[P.div_limit]) == 1:
+                record(lay, (s + 1) // decim - 1, uout, extra, rec, slot)
+            if diverged(lay, x, par_k[P.div_limit]) == 1:
                 stats_k[S.diverged] = 1.0
                 ipar[k, IP.active] = 0
                 s = steps
@@ -438,15 +441,16 @@ def advance(  # noqa: PLR0913
     for i in range(n):
         u[k, i] = q[i]
         v[k, i] = qd[i]
-    store_forces(k, fnl, fp, fp1, fp2)
-    for c in ti.static(range(L.HIST.n)):
+    store_forces(lay, k, fnl, fp, fp1, fp2)
+    for c in ti.static(range(lay.HIST.n)):
         hist[k, c] = hist_k[c]
     for c in ti.static(range(S.n)):
         stats[k, c] = stats_k[c]
 
 
 @ti.func
-def renormalise_twin(k, t, ok_start, d0: F64, par: ti.template(), u: ti.template(),  # noqa: PLR0913
+def renormalise_twin(lay: ti.template(), k, t, ok_start, d0: F64,  # noqa: PLR0913
+                     par: ti.template(), u: ti.template(),
                      v: ti.template(), fnl: ti.template(), hist: ti.template(),
                      stats: ti.template(), n: ti.template()):
     """Twin t of variant k pulled back to the separation d0 (``ensemble.engine.driver.
@@ -456,13 +460,13 @@ def renormalise_twin(k, t, ok_start, d0: F64, par: ti.template(), u: ti.template
     TWIN_SCALED history, with f = d0 / d where both ran (ok_start) and neither diverged,
     else f = 1. Returns d (m)."""
     omega = par[k, P.omega]
-    out = ti.Vector(L.Q_OUT, dt=ti.i32)  # the output DOFs, read at run-time indices
+    out = ti.Vector(lay.Q_OUT, dt=ti.i32)  # the output DOFs, read at run-time indices
     s_u = 0.0
     s_v = 0.0
-    for c in range(L.N_OUT):
+    for c in range(lay.N_OUT):
         du = u[t, out[c]] - u[k, out[c]]
         s_u += du * du
-    for c in range(L.N_OUT):
+    for c in range(lay.N_OUT):
         dv = (v[t, out[c]] - v[k, out[c]]) / omega
         s_v += dv * dv
     d = ti.sqrt(s_u + s_v)
@@ -473,9 +477,9 @@ def renormalise_twin(k, t, ok_start, d0: F64, par: ti.template(), u: ti.template
     for i in range(n):
         u[t, i] = u[k, i] + (u[t, i] - u[k, i]) * fac
         v[t, i] = v[k, i] + (v[t, i] - v[k, i]) * fac
-    for m in range(L.FNL.n):
+    for m in range(lay.FNL.n):
         fnl[t, m] = fnl[k, m] + (fnl[t, m] - fnl[k, m]) * fac
-    for c in ti.static(L.TWIN_SCALED):
+    for c in ti.static(lay.TWIN_SCALED):
         hist[t, c] = hist[k, c] + (hist[t, c] - hist[k, c]) * fac
     return d
 
@@ -487,9 +491,10 @@ def work_width(n: int) -> int:
 
 
 @functools.cache
-def revolution(n: int):
-    """The kernel ``revolution`` for a reduced model of n DOFs (compiled once per size and
-    operator fields: its operators and load vectors are vectors of lanes(n))."""
+def revolution(n: int, lay: L.DofLayout = L.DEFAULT):
+    """The kernel ``revolution`` for a reduced model of n DOFs whose faults act where
+    ``lay`` says (compiled once per size, layout and operator fields: its operators and
+    load vectors are vectors of lanes(n))."""
     vec = ti.types.ndarray(dtype=ti.types.vector(lanes(n), F64), ndim=1)  # (V,) per variant
     row = ti.types.ndarray(dtype=ti.types.vector(work_width(n), F64), ndim=1)  # (V,) scratch
 
@@ -529,10 +534,10 @@ def revolution(n: int):
                 for j in range(members):
                     on = main_on if j == 0 else twin_on
                     if on == 1:
-                        advance(k + j * twins, per_call, par, ipar, P1c, P2c, Hc, wc, ws, wg,
+                        advance(lay, k + j * twins, per_call, par, ipar, P1c, P2c, Hc, wc, ws, wg,
                                 table, u, v, fnl, hist, stats, rec, work, n)
                 if twins > 0 and rev < revs - 1:
-                    renormalise_twin(k, t, twin_on, d0, par, u, v, fnl, hist, stats, n)
+                    renormalise_twin(lay, k, t, twin_on, d0, par, u, v, fnl, hist, stats, n)
                 rev += per_call
 
     return revolution

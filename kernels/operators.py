@@ -14,11 +14,12 @@ the 16 registers; at 20 it is five. The padded rows stay zero (each adds 0 x q_j
 every real row adds the same terms in the same order, so the results are the same bit for
 bit.
 
-One ``OperatorFields`` per reduced size n holds the operators of one batch at a time; a
-launch for another batch first copies that batch's in (``hold``: its G groups only, however
-large the fields). The fields hold 1024 groups (6.4 MB at n = 19) and grow by factors of 4,
-never shrinking: each new size compiles the kernel once more (its fields are its template
-arguments; Taichi's offline cache keeps the compiled kernel for the next process).
+One ``OperatorFields`` per reduced size n (and count of fault DOFs) holds the operators of
+one batch at a time; a launch for another batch first copies that batch's in (``hold``: its
+G groups only, however large the fields). The fields hold 1024 groups (6.4 MB at n = 19) and
+grow by factors of 4, never shrinking: each new size compiles the kernel once more (its
+fields are its template arguments; Taichi's offline cache keeps the compiled kernel for the
+next process).
 """
 
 import itertools
@@ -27,12 +28,10 @@ import threading
 import numpy as np
 import taichi as ti
 
-from .layout import N_NL
-
 MIN_GROUPS = 1024  # the fields' first capacity, in operator groups
 LANES = 4  # float64 per SIMD register (AVX2)
 
-_BY_SIZE: "dict[int, OperatorFields]" = {}
+_BY_SIZE: "dict[tuple[int, int], OperatorFields]" = {}
 # Held from ``hold`` to the end of the launch that reads the fields: a worker process whose
 # threads step two batches at once (a Dask worker with several threads) would otherwise
 # copy one batch's operators in while the other's launch reads them.
@@ -59,11 +58,11 @@ def padded_to_lanes(a: np.ndarray) -> np.ndarray:
 
 
 class OperatorFields:
-    """Fields P1c, P2c (capacity, n) and Hc (capacity, N_NL) of vectors of lanes(n)
-    (float64, zero past row n)."""
+    """Fields P1c, P2c (capacity, n) and Hc (capacity, n_nl) of vectors of lanes(n)
+    (float64, zero past row n), n_nl the fault DOFs of the layout."""
 
-    def __init__(self, n: int):
-        self.n = n
+    def __init__(self, n: int, n_nl: int):
+        self.n, self.n_nl = n, n_nl
         self.capacity = 0
         self.owner = None
         self.tree = None
@@ -79,13 +78,13 @@ class OperatorFields:
         P1c, P2c, Hc = (ti.Vector.field(lanes(self.n), ti.f64) for _ in range(3))
         fb.dense(ti.ij, (cap, self.n)).place(P1c)
         fb.dense(ti.ij, (cap, self.n)).place(P2c)
-        fb.dense(ti.ij, (cap, N_NL)).place(Hc)
+        fb.dense(ti.ij, (cap, self.n_nl)).place(Hc)
         self.tree = fb.finalize()
         self.capacity, self.fields, self.owner = cap, (P1c, P2c, Hc), None
 
     def hold(self, owner: int, columns) -> tuple:
         """The fields, holding the operators of ``owner``; ``columns()`` gives them, (P1c,
-        P2c, Hc) as NumPy arrays (G, n, n), (G, n, n), (G, N_NL, n), when they must be copied."""
+        P2c, Hc) as NumPy arrays (G, n, n), (G, n, n), (G, n_nl, n), when they must be copied."""
         if owner != self.owner:
             cols = columns()
             G = cols[0].shape[0]
@@ -97,11 +96,11 @@ class OperatorFields:
         return self.fields
 
 
-def operator_fields(n: int) -> OperatorFields:
-    """The process's operator fields for reduced size n."""
-    if n not in _BY_SIZE:
-        _BY_SIZE[n] = OperatorFields(n)
-    return _BY_SIZE[n]
+def operator_fields(n: int, n_nl: int) -> OperatorFields:
+    """The process's operator fields for reduced size n and n_nl fault DOFs."""
+    if (n, n_nl) not in _BY_SIZE:
+        _BY_SIZE[n, n_nl] = OperatorFields(n, n_nl)
+    return _BY_SIZE[n, n_nl]
 
 
 @ti.kernel

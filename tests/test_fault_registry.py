@@ -183,3 +183,82 @@ def test_six_fault_dofs_take_the_eliminating_newton_solve():
     assert out["Q_OUT"] == [0, 1, 6, 7, 2]
     assert out["pivoted"] < 1e-12  # a system with a zero diagonal, against numpy's solve
     _check_against_the_frequency_domain(out)
+
+
+CLAMP_SCRIPT = r"""
+import json, sys
+sys.path.insert(0, sys.argv[1])
+registered = sys.argv[2] == "1"
+import ensemble.faults as F
+if registered:
+    import clamp
+    F.FAULTS = F.FAULTS + (clamp,)  # the registry entry: the only change
+import numpy as np
+import pandas as pd
+from ensemble.engine.driver import Ensemble
+from ensemble.engine.integration import IntegrationSettings
+from ensemble.model.rotor_file import RotorFileError, load_rotor, parse_rotor
+rows = pd.DataFrame({"case": ["healthy", "coupled"], "gamma": [0.8, 2.5], "kappa": 4.0})
+s = IntegrationSettings(transient_revs=20, record_revs=4)
+plain = Ensemble(None, s)
+out = {"plain_n_nl": plain.layout.N_NL,
+       "plain_pp": plain.run(rows).table.filter(like="pp_").to_numpy().tolist()}
+if registered:
+    import tomllib
+    from ensemble.model.harmonic import unbalance_response
+    from ensemble.model.matrices import Matrices
+    from ensemble.study.tables import analyse
+    text = load_rotor(None).text + "\n[clamp]\nnode = 10\nk_y = 2.0e9\n"
+    spec = parse_rotor(tomllib.loads(text), "clamped", text)
+    clamped = Ensemble(spec, IntegrationSettings(transient_revs=60, record_revs=16))
+    out["clamped_n_nl"] = clamped.layout.N_NL
+    res = clamped.run(pd.DataFrame({"case": "healthy", "gamma": [0.8], "record": True}))
+    v = analyse(res).variants
+    m = clamped.model
+    omega = float(res.table["speed_rpm"].iloc[0]) * np.pi / 30
+    K = m.K.copy()
+    K[m.dof(10, "y"), m.dof(10, "y")] += 2.0e9
+    U = unbalance_response(Matrices(m.M, K, m.C, m.G), m.unbalance, [omega])[0]
+    d = m.dof(m.spec.rub.node, "y")
+    ch = res.channels
+    out["clamped"] = [v[f"amp_1x_{ch.rub_y}_m"].iloc[0], v[f"phase_1x_{ch.rub_y}_deg"].iloc[0]]
+    out["reference"] = [float(abs(U[d])), float(np.degrees(np.angle(U[d])))]
+    out["plain_after_pp"] = plain.run(rows).table.filter(like="pp_").to_numpy().tolist()
+    try:
+        bad = text.replace("node = 10\nk_y", "node = 99\nk_y")
+        parse_rotor(tomllib.loads(bad), "bad", bad)
+    except RotorFileError as e:
+        out["bad"] = str(e)
+    try:
+        parse_rotor(tomllib.loads(text.replace("[clamp]", "[clamps]")), "typo")
+    except RotorFileError as e:
+        out["typo"] = str(e)
+print("RESULT " + json.dumps(out))
+"""
+
+
+def test_an_optional_fault_with_its_own_table_acts_only_in_a_rotor_that_declares_it():
+    """``tests/faults_extra/clamp.py``: a spring to ground at the node its own rotor-file
+    table [clamp] names, present only in a rotor whose file has that table. Registered, a
+    rotor without [clamp] keeps the rub's and the pedestal's layout (3 fault DOFs) and
+    steps the same bits as with the plain registry (another process); a rotor with it gets a
+    fourth fault DOF (its own layout and kernel, in the same process as the first) and
+    moves as the full model with the spring in K (0.5 %, 0.5 deg); its table is checked
+    when the file is read, and a misspelt table is an unknown key."""
+    here = str(Path(__file__).parent / "faults_extra")
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+    outs = []
+    for registered in ("1", "0"):
+        r = subprocess.run([sys.executable, "-c", CLAMP_SCRIPT, here, registered],
+                           capture_output=True, text=True, env=env, timeout=900)
+        assert r.returncode == 0, r.stderr[-3000:]
+        outs.append(json.loads(r.stdout.split("RESULT ", 1)[1]))
+    with_clamp, without = outs
+    assert with_clamp["plain_n_nl"] == without["plain_n_nl"] == 3
+    assert with_clamp["plain_pp"] == without["plain_pp"]  # bit for bit
+    assert with_clamp["plain_after_pp"] == without["plain_pp"]  # after the clamped kernel ran
+    assert with_clamp["clamped_n_nl"] == 4
+    (a, p), (a_ref, p_ref) = with_clamp["clamped"], with_clamp["reference"]
+    assert abs(a / a_ref - 1) < 5e-3 and abs((p - p_ref + 180) % 360 - 180) < 0.5
+    assert "[clamp].node: 99 is out of range" in with_clamp["bad"]
+    assert "[clamps]: unknown key" in with_clamp["typo"] and "clamp" in with_clamp["typo"]

@@ -40,7 +40,7 @@ def test_fields_grow_and_hold_the_columns(engine, monkeypatch):
     import ensemble.kernels.operators as ko
 
     monkeypatch.setattr(ko, "MIN_GROUPS", 2)
-    fields = ko.OperatorFields(engine.reduced.n)
+    fields = ko.OperatorFields(engine.reduced.n, engine.layout.N_NL)
     for gammas, cap in (((1.0, 1.5, 2.0, 3.0, 4.5), 8), ((2.0, 3.0, 6.0), 8)):
         b = _batch(engine, gammas)
         cols = operator_columns(b.ops)

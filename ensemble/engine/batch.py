@@ -66,6 +66,7 @@ class Batch:
     twins: int = 0  # rows n_variants ... 2 n_variants - 1 are their twins (else 0)
     twin_d0: float = 0.0  # the twins' separation after each renormalisation
     extra: dict = field(default_factory=dict)
+    lay: L.DofLayout = L.DEFAULT  # where its rotor's faults act (its rotor's layout)
     # What the kernel only reads, made on the batch's first launch (``ensemble.engine.
     # driver.launch``): the number of its operators in the operator fields, then par, the
     # load vectors, the rotor angle's table and the kernel's scratch rows: device arrays
@@ -78,11 +79,12 @@ class Batch:
 
 
 def steps_and_dt(table: pd.DataFrame, lin: LinearPart, omega: np.ndarray,
-                 settings: IntegrationSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                 settings: IntegrationSettings, lay: L.DofLayout = L.DEFAULT
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(steps per revolution, dt in s, f_res in Hz) per row: the time-step rule of
     ``ensemble.engine.integration`` at each row's stiffest fault state (the springs each
     fault of ``ensemble.faults.FAULTS`` declares: ``stiffest_springs``)."""
-    springs = [s for f in FAULTS for s in f.stiffest_springs(table, lin, L)]
+    springs = [s for f in lay.FAULTS for s in f.stiffest_springs(table, lin, lay)]
     dofs = [dof for dof, _ in springs]
     k_top = np.column_stack([k for _, k in springs])
     f_res = np.empty(len(table))
@@ -95,8 +97,9 @@ def steps_and_dt(table: pd.DataFrame, lin: LinearPart, omega: np.ndarray,
     return steps, 2 * np.pi / (omega * steps), f_res
 
 
-def planned_transient(table: pd.DataFrame, lin: LinearPart, f_run: np.ndarray,
-                      decay_rate: float, settings: IntegrationSettings) -> np.ndarray:
+def planned_transient(table: pd.DataFrame, lin: LinearPart, f_run: np.ndarray,  # noqa: PLR0913
+                      decay_rate: float, settings: IntegrationSettings,
+                      lay: L.DofLayout = L.DEFAULT) -> np.ndarray:
     """Transient revolutions per row (``transient_revolutions`` of
     ``ensemble.engine.integration``) from the slowest decay of the healthy rotor and of the
     faults' slower states (``slowest_decay`` of each fault: a loosened pedestal's lifted
@@ -104,8 +107,8 @@ def planned_transient(table: pd.DataFrame, lin: LinearPart, f_run: np.ndarray,
     numbers and the fault's advice."""
     sigma = np.full(len(table), decay_rate)
     slowest = [None] * len(table)  # the fault that sets a row's sigma, with its (why, advice)
-    for f in FAULTS:
-        decay = f.slowest_decay(table, lin, L)
+    for f in lay.FAULTS:
+        decay = f.slowest_decay(table, lin, lay)
         if decay is not None:
             s_f, why, advice = decay
             for r in np.flatnonzero(s_f < sigma):
@@ -144,25 +147,28 @@ class _Rows:
 
 
 def _rows(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction: str,  # noqa: PLR0913
-          decay_rate: float, settings: IntegrationSettings, initial=None) -> _Rows:
-    """The rows of ``table``, all on the rotor of ``lin``."""
+          decay_rate: float, settings: IntegrationSettings, initial=None,
+          lay: L.DofLayout = L.DEFAULT, spec=None) -> _Rows:
+    """The rows of ``table``, all on the rotor of ``lin`` (its faults where ``lay`` says;
+    ``spec``: its rotor file's)."""
     V = len(table)
     omega = table["gamma"].to_numpy(float) * omega_n1
-    steps, dt, f_res = steps_and_dt(table, lin, omega, settings)
-    transient = planned_transient(table, lin, omega / (2 * np.pi), decay_rate, settings)
-    par, ipar = _parameters(table, lin, omega, dt, steps, direction, settings)
+    steps, dt, f_res = steps_and_dt(table, lin, omega, settings, lay)
+    transient = planned_transient(table, lin, omega / (2 * np.pi), decay_rate, settings, lay)
+    par, ipar = _parameters(table, lin, omega, dt, steps, direction, settings, spec)
     ops = step_operators(lin.M, lin.K, lin.C, lin.G, lin.f_u, lin.F_g, omega, dt,
-                         table["unbalance_scale"].to_numpy(float), L.N_NL)
+                         table["unbalance_scale"].to_numpy(float), lay.N_NL)
     n = lin.M.shape[0]
-    u = np.tile(lin.q_static, (V, 1)) + start_offsets(table, n)
+    u = np.tile(lin.q_static, (V, 1)) + start_offsets(table, n, lay)
     vel = np.zeros((V, n))
-    fnl = np.zeros((V, L.N_NL))
-    fnl[:, L.Q_PED] = lin.k_base * lin.q_static[L.Q_PED]  # pressed by gravity (or zero)
-    fnl = full_forces(fnl)  # (and the same force the two steps before)
+    fnl = np.zeros((V, lay.N_NL))
+    fnl[:, lay.Q_PED] = lin.k_base * lin.q_static[lay.Q_PED]  # pressed by gravity (or zero)
+    fnl = full_forces(fnl, lay)  # (and the same force the two steps before)
     h0 = None
     if initial is not None:
         u += initial.u[:, :n] - lin.q_static
-        vel, fnl, h0 = initial.v[:, :n].copy(), full_forces(initial.fnl), initial.hist
+        vel, fnl, h0 = (initial.v[:, :n].copy(), full_forces(initial.fnl, lay),
+                        initial.hist)
     rand = random_states(table, lin, omega)
     if rand is not None:
         u += rand[:, 0]
@@ -217,20 +223,24 @@ def _merge(parts: list[_Rows], where: list[np.ndarray], V: int) -> _Rows:
 
 def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction: str,  # noqa: PLR0913
                 decay_rate: float, settings: IntegrationSettings, initial=None,
-                rotors=None) -> Batch:
+                rotors=None, lay: L.DofLayout = L.DEFAULT, spec=None) -> Batch:
     """The batch of ``table``; ``initial`` (``ensemble.engine.starts.States``, one per row):
     the rows start there instead of at rest (continuation), random starts (a ``start``
     column) are added on top of either (``ensemble.engine.starts``). ``rotors``: (parts,
     index), the ``ensemble.engine.rotors.RotorPart`` of every row (``RotorFamily.groups``),
-    when the rows are on rotors of their own; else all are on ``lin``."""
+    when the rows are on rotors of their own; else all are on ``lin``. ``lay``: where the
+    rotor's faults act (``ensemble.kernels.layout.DofLayout``; every part's, with
+    ``rotors``); ``spec``: the rotor file's (each part's own, with ``rotors``)."""
     V = len(table)
     if rotors is None:
-        rows = _rows(table, lin, omega_n1, direction, decay_rate, settings, initial)
+        rows = _rows(table, lin, omega_n1, direction, decay_rate, settings, initial, lay,
+                     spec)
     else:
         parts, index = rotors
         where = [np.flatnonzero(index == g) for g in range(len(parts))]
         rows = _merge([_rows(table.iloc[w], p.linear, omega_n1, direction, p.decay_rate,
-                             settings, None if initial is None else initial.take(w))
+                             settings, None if initial is None else initial.take(w), lay,
+                             p.model.spec)
                        for p, w in zip(parts, where, strict=True)], where, V)
     par, ipar, ops, steps, transient = rows.par, rows.ipar, rows.ops, rows.steps, rows.transient
     u, vel, fnl, h0 = rows.u, rows.vel, rows.fnl, rows.hist
@@ -246,23 +256,23 @@ def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction
                             *(np.concatenate([a, a]) for a in (ops.wc, ops.ws, ops.wg,
                                                                ops.index)))
         u = np.concatenate([u, u])
-        u[V:, L.Q_RUB_Y] += settings.twin_perturbation
+        u[V:, lay.Q_RUB_Y] += settings.twin_perturbation
         vel = np.concatenate([vel, vel])
         fnl = np.concatenate([fnl, fnl])
         h0 = None if h0 is None else np.concatenate([h0, h0])
     Vt = len(u)
     S = L.STATS
     stats = padded(Vt, S.n)
-    stats[:, S.min : S.min + L.N_OUT] = np.inf
-    stats[:, S.max : S.max + L.N_OUT] = -np.inf
+    stats[:, S.min : S.min + lay.N_OUT] = np.inf
+    stats[:, S.max : S.max + lay.N_OUT] = -np.inf
     hist = padded(Vt, L.HIST.n)
     if h0 is not None:
         hist[:, :L.HIST.n] = h0
     else:
-        for f in FAULTS:
-            f.start_history(hist, u, L)
-    u_pad, v_pad, fnl_pad = padded(Vt, n), padded(Vt, n), padded(Vt, L.FNL.n)
-    u_pad[:, :n], v_pad[:, :n], fnl_pad[:, :L.FNL.n] = u, vel, fnl
+        for f in lay.FAULTS:
+            f.start_history(hist, u, lay)
+    u_pad, v_pad, fnl_pad = padded(Vt, n), padded(Vt, n), padded(Vt, lay.FNL.n)
+    u_pad[:, :n], v_pad[:, :n], fnl_pad[:, :lay.FNL.n] = u, vel, fnl
     n_rec = max(int(record.sum()), 1)
     return Batch(par=np.ascontiguousarray(par), ipar=np.ascontiguousarray(ipar), ops=ops,
                  u=u_pad, v=v_pad, fnl=fnl_pad, hist=hist,
@@ -271,22 +281,24 @@ def build_batch(table: pd.DataFrame, lin: LinearPart, omega_n1: float, direction
                  transient=transient, rec_slots=rec_slots, n_variants=V,
                  twins=V if settings.twin else 0, twin_d0=settings.twin_perturbation,
                  extra={"f_res_hz": rows.f_res, "dt": rows.dt, "u0": u[:V].copy(),
-                        "v0": vel[:V].copy()})
+                        "v0": vel[:V].copy()}, lay=lay)
 
 
 @dataclass(frozen=True)
 class PackContext:
     """What a fault's ``pack`` may need besides the variant table: the linear part, each
-    row's speed Omega (rad/s) and step dt (s), the rub's direction, the settings."""
+    row's speed Omega (rad/s) and step dt (s), the rub's direction, the settings, and the
+    rotor file's ``RotorSpec`` (a fault's own table: ``spec.sections``)."""
 
     lin: LinearPart
     omega: np.ndarray
     dt: np.ndarray
     direction: str
     settings: IntegrationSettings
+    spec: object = None
 
 
-def _parameters(table, lin, omega, dt, steps, direction, settings):
+def _parameters(table, lin, omega, dt, steps, direction, settings, spec=None):  # noqa: PLR0913
     """The per-row scalars ``par`` and switches ``ipar`` (``ensemble.kernels.layout``): the
     engine's, then each fault's own (``pack`` of ``ensemble.faults.FAULTS``)."""
     V = len(table)
@@ -304,7 +316,7 @@ def _parameters(table, lin, omega, dt, steps, direction, settings):
     ipar[:, IP.switch] = (L.SWITCH_LOCATED if settings.switching == "located"
                           else L.SWITCH_ENDPOINT)
     ipar[:, IP.rec] = -1
-    ctx = PackContext(lin, omega, dt, direction, settings)
+    ctx = PackContext(lin, omega, dt, direction, settings, spec)
     for f in FAULTS:
         f.pack(table, ctx, par, ipar, L)
     return par, ipar

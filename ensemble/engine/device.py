@@ -19,7 +19,6 @@ import numpy as np
 from ensemble.kernels import layout as L
 
 IP = L.IPAR
-OUT_Q = list(L.Q_OUT)
 
 
 class DeviceState:
@@ -51,10 +50,10 @@ class DeviceState:
         from ensemble.kernels.resident import gather_outputs
 
         b.stats[:] = self.stats.to_numpy()
-        gather_outputs(self.u, self.v, self.sample)
-        out = self.sample.to_numpy()
-        b.u[:, OUT_Q] = out[:, :L.N_OUT]
-        b.v[:, OUT_Q] = out[:, L.N_OUT:]
+        gather_outputs(self.u, self.v, self.sample, b.lay)
+        out, out_q = self.sample.to_numpy(), list(b.lay.Q_OUT)
+        b.u[:, out_q] = out[:, :L.N_OUT]
+        b.v[:, out_q] = out[:, L.N_OUT:]
         if (b.ipar[:, IP.rec] >= 0).any():
             b.rec[:] = self.rec.to_numpy()
 
@@ -65,7 +64,8 @@ class DeviceState:
 
         n = int(b.ops.P1.shape[1])
         renormalise_twins(self.par, self.u, self.v, self.fnl, self.hist, self.stats,
-                          np.ascontiguousarray(live, dtype=np.int32), self.d, b.twin_d0, n)
+                          np.ascontiguousarray(live, dtype=np.int32), self.d, b.twin_d0, n,
+                          b.lay)
         return self.d.to_numpy()[:b.twins]
 
     def fetch(self, b) -> None:

@@ -38,7 +38,6 @@ from .rotors import RotorFamily, build_part, own_rotors
 from .starts import States
 from .variants import prepare
 
-OUT_Q = list(L.Q_OUT)  # rub y, z; pedestal bearing y, z; y_p (ensemble.model.channels)
 IP, S = L.IPAR, L.STATS
 # Revolutions a variant in its transient runs in one launch while others sample theirs: a
 # launch then lasts at most this many of its revolutions longer than a sampling launch
@@ -93,9 +92,10 @@ def launch(b, revs=1, on_device: bool = False) -> None:
         b.device.before_launch(b) if b.device is not None
         else (b.ipar, b.u, b.v, b.fnl, b.hist, b.stats, b.rec))
     with LAUNCH_LOCK:
-        P1c, P2c, Hc = operator_fields(n).hold(owner, lambda: operator_columns(b.ops))
-        revolution(n)(par, ipar, P1c, P2c, Hc, wc, ws, wg, table, u, v, fnl, hist, stats, rec,
-                      work, b.twins, b.twin_d0)
+        fields = operator_fields(n, b.lay.N_NL)
+        P1c, P2c, Hc = fields.hold(owner, lambda: operator_columns(b.ops))
+        revolution(n, b.lay)(par, ipar, P1c, P2c, Hc, wc, ws, wg, table, u, v, fnl, hist,
+                             stats, rec, work, b.twins, b.twin_d0)
     if b.device is not None:
         b.device.after_launch(b)
 
@@ -135,6 +135,7 @@ class Ensemble:
         self.settings = settings or IntegrationSettings()
         base = build_part(self.model, self.settings.gravity)
         self.reduced, self.linear, self.decay_rate = base.reduced, base.linear, base.decay_rate
+        self.layout = base.layout  # where its faults act (ensemble.kernels.layout.DofLayout)
         # rows with rotor.<key> columns run on rotors of their own (ensemble.engine.rotors)
         self.family = RotorFamily(base)
         if backend not in ("taichi", "numpy"):
@@ -204,7 +205,8 @@ class Ensemble:
             starts = States.concat([starts] * (1 + len(verify.COPIES)))
         rotors = self.family.groups(rows) if own_rotors(rows) else None
         batch = build_batch(rows, self.linear, self.model.omega_n1,
-                            self.model.spec.rub.direction, self.decay_rate, s, starts, rotors)
+                            self.model.spec.rub.direction, self.decay_rate, s, starts, rotors,
+                            self.layout, self.model.spec)
         step = self._stepper()
         V = batch.n_variants
         # sigma / f_run of each variant, from its planned transient of DECAY_E_FOLDS e-folds
@@ -213,6 +215,7 @@ class Ensemble:
         n_rec = int((batch.rec_slots >= 0).sum())
         histories = np.full((n_rec, s.record_revs, s.samples_per_rev, L.REC.n), np.nan)
         omega = batch.par[:V, L.PAR.omega]
+        out_q = list(batch.lay.Q_OUT)  # rub y, z; pedestal bearing y, z; y_p (Channels)
         both = (lambda a: np.concatenate([a, a])) if s.twin else (lambda a: a)
         r = np.zeros(V, dtype=np.int64)  # each variant's revolutions so far
         per_variant = self.backend == "taichi"
@@ -232,7 +235,7 @@ class Ensemble:
                 step(batch, both(revs) if per_variant else int(revs[0]))
                 idx = np.flatnonzero(live[:V] & (w_all >= 0) & (w_all < win.length))
                 w, hw = w_all[idx], hw_all[idx]
-                state = np.concatenate([batch.u[idx][:, OUT_Q], batch.v[idx][:, OUT_Q]], axis=1)
+                state = np.concatenate([batch.u[idx][:, out_q], batch.v[idx][:, out_q]], axis=1)
                 logs = (self._renormalise_twins(batch, V, s.twin_perturbation, idx, live)
                         if s.twin else None)
                 win.store(idx, w, state, logs)
@@ -257,7 +260,7 @@ class Ensemble:
             self._start_columns(res.table, batch)
         n, V = batch.ops.P1.shape[1], len(table)  # (the largest rotor's, with rotor columns)
         final = States(batch.u[:V, :n].copy(), batch.v[:V, :n].copy(),
-                       batch.fnl[:V, :L.FNL.n].copy(), batch.hist[:V, :L.HIST.n].copy())
+                       batch.fnl[:V, :batch.lay.FNL.n].copy(), batch.hist[:V, :L.HIST.n].copy())
         res = verify.split(res) if s.verify else res
         res.final = final
         return res
@@ -283,7 +286,7 @@ class Ensemble:
         """Where each row started: ``start_<dof>_m`` and ``start_v<dof>_m_s`` of the five
         output DOFs (the rest of the state follows from the seed, ``ensemble.engine.starts``)."""
         ch = Channels.of_spec(self.model.spec)
-        for c, dof in zip(OUT_Q, ch.dofs, strict=True):
+        for c, dof in zip(batch.lay.Q_OUT, ch.dofs, strict=True):
             table[f"start_{dof}_m"] = batch.extra["u0"][:, c]
             table[f"start_v{dof}_m_s"] = batch.extra["v0"][:, c]
 
@@ -312,8 +315,9 @@ class Ensemble:
             omega = batch.par[:V, L.PAR.omega][:, None]
             du = batch.u[V:] - batch.u[:V]
             dv = batch.v[V:] - batch.v[:V]
-            d = np.sqrt(np.sum(du[:, OUT_Q] ** 2, axis=1)
-                        + np.sum((dv[:, OUT_Q] / omega) ** 2, axis=1))
+            out_q = list(batch.lay.Q_OUT)
+            d = np.sqrt(np.sum(du[:, out_q] ** 2, axis=1)
+                        + np.sum((dv[:, out_q] / omega) ** 2, axis=1))
         ok = live[:V] & live[V:] & calm[:V] & calm[V:] & (d > 0) & np.isfinite(d)
         logs = np.where(ok[idx], np.log(np.where(d[idx] > 0, d[idx], 1.0) / d0), np.nan)
         if batch.device is None:

@@ -37,24 +37,29 @@ class LinearPart:
     q_static: np.ndarray  # static equilibrium under gravity (zeros without)
     cutoff_hz: float
     rub_radius: float
+    ped_dof: int = L.Q_PED  # the pedestal's y_p in q (its layout's place)
 
 
 def healthy_matrices(lin: LinearPart) -> Matrices:
     """The healthy reduced rotor of ``lin``: the base spring and damping that
     ``linear_part`` takes out at the pedestal DOF put back."""
     K, C = lin.K.copy(), lin.C.copy()
-    K[L.Q_PED, L.Q_PED] += lin.k_base
-    C[L.Q_PED, L.Q_PED] += lin.c_base + lin.beta_s * lin.k_base
+    p = lin.ped_dof
+    K[p, p] += lin.k_base
+    C[p, p] += lin.c_base + lin.beta_s * lin.k_base
     return Matrices(lin.M, K, C, lin.G)
 
 
-def linear_part(model, red: ReducedModel, gravity: bool) -> LinearPart:
+def linear_part(model, red: ReducedModel, gravity: bool, lay=L.DEFAULT) -> LinearPart:
+    """The linear part of ``model`` reduced to ``red``, whose faults act where ``lay``
+    says: the pedestal's base spring and damping taken out at its y_p."""
     ped = model.spec.pedestals[0]
     beta_s = model.beta if model.spec.damping.beta_on == "structure" else 0.0
     K = red.K.copy()
     C = red.C.copy()
-    K[L.Q_PED, L.Q_PED] -= ped.k_base
-    C[L.Q_PED, L.Q_PED] -= ped.c_base + beta_s * ped.k_base
+    p = lay.Q_PED
+    K[p, p] -= ped.k_base
+    C[p, p] -= ped.c_base + beta_s * ped.k_base
     F_g = np.zeros(red.n)
     q_static = np.zeros(red.n)
     if gravity:
@@ -65,4 +70,4 @@ def linear_part(model, red: ReducedModel, gravity: bool) -> LinearPart:
         q_static = np.linalg.solve(red.K, F_g)  # pedestal pressed: the healthy base spring
     radius = rub_radius(model.spec)
     return LinearPart(red.M, K, C, red.G, red.unbalance, F_g, ped.k_base, ped.c_base, beta_s,
-                      ped.mass, q_static, red.cutoff_hz, radius)
+                      ped.mass, q_static, red.cutoff_hz, radius, lay.Q_PED)

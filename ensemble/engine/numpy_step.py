@@ -16,8 +16,6 @@ import numpy as np
 from ensemble.kernels import layout as L
 from ensemble.kernels.layout import BACKTRACK_MIN
 
-from ..faults import FAULTS
-
 P, IP, S = L.PAR, L.IPAR, L.STATS
 
 
@@ -30,19 +28,19 @@ def revolution(b) -> None:
         _advance(b, sel, int(steps), int(switching) == L.SWITCH_LOCATED)
 
 
-def _forces(located: bool):
+def _forces(located: bool, lay):
     """g (G, N_NL), its Jacobian (G, N_NL, N_NL) and the extras (G, EXTRA.n) of a group of
     variants (rows p, ip, h of par, ipar, hist; xo, vo: the fault DOFs and velocities at the
     step's start; ang: the rotor angle's (cos th_n, sin th_n, cos th_n+1, sin th_n+1)): every
     fault adds its own (``located_np`` or ``endpoint_np``), as in the kernel."""
-    laws = [f.located_np if located else f.endpoint_np for f in FAULTS]
+    laws = [f.located_np if located else f.endpoint_np for f in lay.FAULTS]
 
     def forces(p, ip, h, x, xo, vo, ang, lam):  # noqa: PLR0913
         G = len(p)
-        g, J = np.zeros((G, L.N_NL)), np.zeros((G, L.N_NL, L.N_NL))
+        g, J = np.zeros((G, lay.N_NL)), np.zeros((G, lay.N_NL, lay.N_NL))
         extra = np.tile(np.asarray(L.EXTRA_START, float), (G, 1))
         for law in laws:
-            law(p, ip, h, x, xo, vo, ang, lam, g, J, extra, L)
+            law(p, ip, h, x, xo, vo, ang, lam, g, J, extra, lay)
         return g, J, extra
 
     return forces
@@ -79,7 +77,7 @@ def _newton(forces, p, ip, h, lam, xs, uo, vo, ang, HNN, x, f, live):  # noqa: P
         x[tb] = x_prev[tb] - lam_step[tb, None] * dx[tb]
         new = ~ok & ~back
         tn = t[new]
-        jac = np.eye(L.N_NL) + np.einsum("kab,kbc->kac", HNN[tn], J[new])
+        jac = np.eye(HNN.shape[1]) + np.einsum("kab,kbc->kac", HNN[tn], J[new])
         dx[tn] = np.linalg.solve(jac, r[new][..., None])[..., 0]
         x_prev[tn], rn_prev[tn], lam_step[tn] = x[tn], rn[new], 1.0
         x[tn] = x[tn] - dx[tn]
@@ -94,12 +92,13 @@ def _advance(b, idx, steps, located):
     wc, ws, wg = b.ops.wc[idx], b.ops.ws[idx], b.ops.wg[idx]
     p, ip = b.par[idx], b.ipar[idx]
     dvdx = (2.0 / p[:, P.dt])[:, None]
-    HNN = H[:, :L.N_NL, :]
+    lay = b.lay
+    HNN = H[:, :lay.N_NL, :]
     n = P1.shape[1]
     u, v = b.u[idx, :n], b.v[idx, :n]
-    fp, fp1, fp2 = (b.fnl[idx, c: c + L.N_NL] for c in L.FNL_STEPS)
+    fp, fp1, fp2 = (b.fnl[idx, c: c + lay.N_NL] for c in lay.FNL_STEPS)
     live = np.ones(len(idx), dtype=bool)
-    forces = _forces(located)
+    forces = _forces(located, lay)
     for s in range(steps):
         th0, th1 = 2 * np.pi * s / steps, 2 * np.pi * (s + 1) / steps
         cs, sn = np.cos(th0) + np.cos(th1), np.sin(th0) + np.sin(th1)
@@ -107,12 +106,12 @@ def _advance(b, idx, steps, located):
                  + cs * wc - sn * ws + wg)
         if not located:  # the trapezoid f_n + f_n+1: f_n is known
             ustar = ustar - np.einsum("kim,km->ki", H, fp)
-        xs = ustar[:, :L.N_NL]
+        xs = ustar[:, :lay.N_NL]
         ang = (np.cos(th0), np.sin(th0), np.cos(th1), np.sin(th1))
         guess = 3.0 * fp - 3.0 * fp1 + fp2  # the kernel's start (solve_fault_dofs)
         x, f, extra, iters, converged = _newton(
-            forces, p, ip, b.hist[idx], b.hist[idx, L.HIST.lam], xs, u[:, :L.N_NL],
-            v[:, :L.N_NL], ang, HNN, xs - np.einsum("kab,kb->ka", HNN, guess), fp.copy(), live)
+            forces, p, ip, b.hist[idx], b.hist[idx, L.HIST.lam], xs, u[:, :lay.N_NL],
+            v[:, :lay.N_NL], ang, HNN, xs - np.einsum("kab,kb->ka", HNN, guess), fp.copy(), live)
         unew = ustar - np.einsum("kim,km->ki", H, f)
         v = np.where(live[:, None], dvdx * (unew - u) - v, v)
         u = np.where(live[:, None], unew, u)
@@ -127,8 +126,8 @@ def _advance(b, idx, steps, located):
             b.ipar[idx[bad], IP.active] = 0
             live &= ~bad
     b.u[idx, :n], b.v[idx, :n] = u, v
-    for c, f in zip(L.FNL_STEPS, (fp, fp1, fp2), strict=True):
-        b.fnl[idx, c: c + L.N_NL] = f
+    for c, f in zip(lay.FNL_STEPS, (fp, fp1, fp2), strict=True):
+        b.fnl[idx, c: c + lay.N_NL] = f
 
 
 def _bookkeeping(b, idx, live, extra, iters, converged, u, s):
@@ -145,17 +144,18 @@ def _bookkeeping(b, idx, live, extra, iters, converged, u, s):
     st[k, S.newton_max_it] = np.maximum(st[k, S.newton_max_it], iters[live])
     ka = k[a]
     st[ka, S.steps] += 1
-    for f in FAULTS:
-        f.accumulate_np(st, hist, k, ka, ex, a, L)
-    out = u[live][:, list(L.Q_OUT)][a]
+    lay = b.lay
+    for f in lay.FAULTS:
+        f.accumulate_np(st, hist, k, ka, ex, a, lay)
+    out = u[live][:, list(lay.Q_OUT)][a]
     st[ka, S.min : S.min + L.N_OUT] = np.minimum(st[ka, S.min : S.min + L.N_OUT], out)
     st[ka, S.max : S.max + L.N_OUT] = np.maximum(st[ka, S.max : S.max + L.N_OUT], out)
-    for f in FAULTS:
-        f.carry_np(hist, k, ex, L)
+    for f in lay.FAULTS:
+        f.carry_np(hist, k, ex, lay)
     rec = live & (slot >= 0) & ((s + 1) % decim == 0)
     if rec.any():
         j = (s + 1) // decim[rec] - 1
         r = np.empty((rec.sum(), L.REC.n))
-        r[:, :L.N_OUT] = u[rec][:, list(L.Q_OUT)]
+        r[:, :L.N_OUT] = u[rec][:, list(lay.Q_OUT)]
         r[:, L.N_OUT:] = extra[rec][:, list(L.RECORD_EXTRA)]
         b.rec[slot[rec], j] = r

@@ -95,7 +95,7 @@ class Results:
         out["record_revs"] = length
         measured = []  # a diverged variant's are blanked
         for f in FAULTS:
-            for col, val in f.results(st, batch, table, length, L).items():
+            for col, val in f.results(st, batch, table, length, batch.lay).items():
                 out[col] = val
                 if np.asarray(val).dtype.kind == "f":
                     measured.append(col)

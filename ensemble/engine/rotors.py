@@ -56,7 +56,8 @@ def own_rotors(table: pd.DataFrame) -> bool:
 class RotorPart:
     """One rotor of a batch: ``values`` ((key, value), ...) set on the engine's rotor (empty
     for the engine's own) and whether gravity acts, its model, reduction, linear part and
-    slowest decay rate (1/s)."""
+    slowest decay rate (1/s), and where its faults act in its reduced coordinates
+    (``ensemble.kernels.layout.DofLayout``)."""
 
     values: tuple
     gravity: bool
@@ -64,30 +65,36 @@ class RotorPart:
     reduced: ReducedModel
     linear: LinearPart
     decay_rate: float
+    layout: L.DofLayout = L.DEFAULT
 
     @property
     def n(self) -> int:
         return self.linear.M.shape[0]
 
 
-def fault_dofs(model: RotorModel) -> list[int]:
-    """The full-model DOFs the reduction keeps physical, in the order of
-    ``ensemble.kernels.layout.Q``: those each fault declares (``physical_dofs``)."""
-    declared = {}
-    for f in FAULTS:
-        declared.update(f.physical_dofs(model))
-    return [declared[name] for name in L.Q.names]
+def fault_dofs(model: RotorModel) -> tuple[list[int], L.DofLayout]:
+    """The full-model DOFs the reduction keeps physical (in their places' order), and the
+    layout of the rotor's faults: every fault of the registry but an ``OPTIONAL`` one the
+    rotor does not declare (its ``present``), at the DOFs it declares (``physical_dofs``)."""
+    faults = tuple(f for f in FAULTS if not f.OPTIONAL or f.present(model.spec))
+    roles = {}
+    for f in faults:
+        roles.update(f.physical_dofs(model))
+    lay = L.dof_layout(roles, faults)
+    if len(set(lay.Q_OUT)) != lay.N_OUT:
+        raise ValueError("the engine needs the rub node and a bearing on the pedestal, at "
+                         "two nodes")
+    return L.retained_dofs(roles, lay), lay
 
 
 def build_part(model: RotorModel, gravity: bool, values: tuple = ()) -> RotorPart:
     """The :class:`RotorPart` of ``model`` (the engine's reduction and linear part)."""
-    red = craig_bampton(model, retained=fault_dofs(model))
-    if red.n_retained != L.N_PHYS:
-        raise ValueError("the engine needs the rub node and a bearing on the pedestal")
-    lin = linear_part(model, red, gravity)
+    retained, lay = fault_dofs(model)
+    red = craig_bampton(model, retained=retained)
+    lin = linear_part(model, red, gravity, lay)
     healthy = red.matrices()
     return RotorPart(values, gravity, model, red, lin,
-                     slowest_decay_rate(healthy.M, healthy.K, healthy.C))
+                     slowest_decay_rate(healthy.M, healthy.K, healthy.C), lay)
 
 
 def _value(v):
@@ -134,6 +141,9 @@ class RotorFamily:
             model = RotorModel(spec)
             self._check(model, values)
         part = build_part(model, gravity, values)
+        if part.layout != self.base.layout:
+            raise RotorFileError(f"rotor values {dict(values)}: its faults would act on other "
+                                 "DOFs than the engine's rotor's")
         self._kept[key] = part
         while len(self._kept) > MAX_KEPT:
             self._kept.popitem(last=False)

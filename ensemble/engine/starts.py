@@ -66,11 +66,11 @@ class States:
             return cls(z["u"], z["v"], full_forces(z["fnl"]), z["hist"])
 
 
-def full_forces(fnl: np.ndarray) -> np.ndarray:
-    """The carried fault forces with all of FNL's columns: a state of the last step's force
-    alone (N_NL columns, as states were written before the solve started from the last
-    three) takes it for the two before as well."""
-    return np.tile(fnl, (1, L.FNL.n // L.N_NL)) if fnl.shape[1] == L.N_NL else fnl
+def full_forces(fnl: np.ndarray, lay=L.DEFAULT) -> np.ndarray:
+    """The carried fault forces with all of FNL's columns (of layout ``lay``): a state of
+    the last step's force alone (N_NL columns, as states were written before the solve
+    started from the last three) takes it for the two before as well."""
+    return np.tile(fnl, (1, lay.FNL.n // lay.N_NL)) if fnl.shape[1] == lay.N_NL else fnl
 
 
 def linear_amplitudes(lin, omega: np.ndarray, unbalance_scale: np.ndarray) -> np.ndarray:

@@ -45,13 +45,14 @@ def expand(table: pd.DataFrame, perturbation: float) -> pd.DataFrame:
     return pd.concat(parts, ignore_index=True)
 
 
-def start_offsets(table: pd.DataFrame, n: int) -> np.ndarray:
-    """(V, n) displacement added to the start of each row (zeros without ``start_offset``)."""
+def start_offsets(table: pd.DataFrame, n: int, lay=L.DEFAULT) -> np.ndarray:
+    """(V, n) displacement added to the start of each row (zeros without ``start_offset``)
+    at the rub node's y and z (their places in layout ``lay``)."""
     out = np.zeros((len(table), n))
     if "start_offset" in table:
         d = table["start_offset"].to_numpy(float)
-        out[:, L.Q_RUB_Y] = d
-        out[:, L.Q_RUB_Z] = d
+        out[:, lay.Q_RUB_Y] = d
+        out[:, lay.Q_RUB_Z] = d
     return out
 
 

@@ -6,8 +6,12 @@ their Taichi versions, and its declaration, which the engine reads and names no 
 - **where it acts**: ``DOFS`` (the physical DOFs its force acts on: the nonlinear DOFs),
   ``OBSERVED`` (physical DOFs it reports without acting on them), ``OUTPUTS`` (its output
   DOFs, in the results' order), and ``physical_dofs(model)``, their DOFs in a rotor's full
-  model; ``ensemble.kernels.layout`` numbers them (``Q``, ``N_NL``, ``Q_OUT``), the
-  reduction keeps them physical (``ensemble.engine.rotors.fault_dofs``);
+  model; each rotor's layout (``ensemble.kernels.layout.DofLayout``) places them (``Q``,
+  ``N_NL``, ``Q_OUT``), the reduction keeps them physical (``ensemble.engine.rotors.
+  fault_dofs``) and a kernel is compiled per layout;
+- **where it is**: ``OPTIONAL`` (False: in every rotor; True: only where ``present(spec)``)
+  and ``SECTION``, its own rotor-file table (or None), read by ``parse_section(table,
+  n_nodes)`` (errors name the key) into ``spec.sections``;
 - **its variant parameters**: ``SWITCH`` (the bool column that turns it on, or None),
   ``PARAMETERS`` (``ensemble.faults.parameters.Parameter``: column, SI unit, range),
   ``CHOICES`` (text columns and their values) and ``fill_variants(df, spec, defaults,
@@ -42,18 +46,29 @@ layout can be built from the faults). The full-order reference
 check; a new fault's check would be its own.
 
 What a new fault cannot yet change (``docs/architecture.md``, "Adding a fault"): the
-sources' case names (``ensemble.engine.variants.CASES``) combine the two switches of the rub
+source's case names (``ensemble.engine.variants.CASES``) combine the two switches of the rub
 and the pedestal; the output channels' names (``ensemble.model.channels``) are those of the
-rub node and the pedestal's bearing node; the Newton solve takes at most
-``ensemble.kernels.layout.N_NL_MAX`` fault DOFs; and the layout is the registry's, not the
-rotor's (every registered fault's DOFs are kept in every rotor).
+rub node and the pedestal's bearing node; and the Newton solve takes at most
+``ensemble.kernels.layout.N_NL_MAX`` fault DOFs.
 
 ``MULTIPLIER``: the fault whose normal force carries the augmented-Lagrangian multiplier
 lambda_N (``IntegrationSettings.augmented``): it provides ``passes_ti``, ``augment_ti`` and
 ``release_ti``, which the Newton solve of ``ensemble.kernels.newmark`` calls.
 """
 
+import sys
+
+from ..model import rotor_file
 from . import pedestal, rub
 
 FAULTS = (rub, pedestal)  # the order in which their forces are added (bit for bit)
 MULTIPLIER = rub
+
+
+def _sections() -> dict:
+    """The rotor-file tables of the registered faults (their ``SECTION``) and parsers."""
+    return {f.SECTION: f.parse_section for f in sys.modules[__name__].FAULTS
+            if f.SECTION is not None}
+
+
+rotor_file.provide_sections(_sections)

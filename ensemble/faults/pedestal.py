@@ -267,6 +267,8 @@ def pedestal_step_force_ti(  # noqa: PLR0913
 # -- the pedestal in the engine (ensemble.faults) --------------------------------------------
 NAME = "pedestal"  # its name in a fault set (``faults`` column, ensemble.engine.variants)
 SWITCH = "looseness"  # the variant column (bool) that loosens the pedestal
+OPTIONAL = False  # present in every rotor (the engine needs it)
+SECTION = None  # its [pedestal.NAME] is one of the rotor file's own tables
 DOFS = ("yp",)  # the physical DOFs its force acts on (``ensemble.kernels.layout.Q``)
 OBSERVED = ("brg_y", "brg_z")  # y, z of the node whose bearing sits on the pedestal
 OUTPUTS = ("brg_y", "brg_z", "yp")  # its output DOFs, in the results' order

@@ -318,6 +318,8 @@ def rub_step_force_ti(  # noqa: PLR0913
 # -- the rub in the engine (ensemble.faults) -------------------------------------------------
 NAME = "rub"  # its name in a fault set (``faults`` column, ensemble.engine.variants)
 SWITCH = "rub"  # the variant column (bool) that turns the rub on
+OPTIONAL = False  # present in every rotor (the engine needs it)
+SECTION = None  # its table [rub] is one of the rotor file's own (ensemble.model.rotor_file)
 DOFS = ("rub_y", "rub_z")  # the physical DOFs its force acts on (``ensemble.kernels.layout.Q``)
 OBSERVED = ()  # physical DOFs it reports without acting on them
 OUTPUTS = ("rub_y", "rub_z")  # its output DOFs, in the results' order

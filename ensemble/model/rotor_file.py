@@ -116,6 +116,25 @@ class RotorSpec:
     rub: Rub | None
     source: str = "<python>"
     text: str = field(default="", repr=False)  # the TOML text it was read from
+    # The tables of the faults that declare one (``SECTION_PARSERS``), parsed by them
+    sections: dict = field(default_factory=dict, compare=False, repr=False)
+
+
+# A fault's own table in a rotor file ([crack], ...): its name -> its parser
+# ``parse(table, n_nodes) -> value``, which raises RotorFileError naming the key. The fault
+# registry (``ensemble.faults``) provides them when it is imported; ``SECTION_PARSERS()``
+# asks it each time, so a fault added to the registry brings its table along.
+def _no_sections() -> dict:
+    return {}
+
+
+SECTION_PARSERS = _no_sections
+
+
+def provide_sections(provider) -> None:
+    """Set where the fault tables' parsers come from (``ensemble.faults`` does)."""
+    global SECTION_PARSERS
+    SECTION_PARSERS = provider
 
 
 # ---------------------------------------------------------------------------------------
@@ -204,8 +223,9 @@ def _per_element(table: dict, key: str, name: str, n: int, *, lo_open: bool = Tr
 
 def parse_rotor(data: dict, source: str = "<dict>", text: str = "") -> RotorSpec:
     """Validate a rotor table (as read from TOML) and build a :class:`RotorSpec`."""
+    parsers = SECTION_PARSERS()
     _check_keys(data, "", {"material", "shaft", "bearing"},
-                {"disc", "pedestal", "damping", "rub"})
+                {"disc", "pedestal", "damping", "rub", *parsers})
 
     mat = data["material"]
     _check_keys(mat, "[material]", {"E", "nu", "rho"}, set())
@@ -240,7 +260,10 @@ def parse_rotor(data: dict, source: str = "<dict>", text: str = "") -> RotorSpec
     bearings = _parse_bearings(data["bearing"], n_nodes, {p.name for p in pedestals})
     damping = _parse_damping(data.get("damping", {}))
     rub = _parse_rub(data["rub"], n_nodes) if "rub" in data else None
-    return RotorSpec(material, shaft, discs, bearings, pedestals, damping, rub, source, text)
+    sections = {name: parse(data[name], n_nodes) for name, parse in parsers.items()
+                if name in data}
+    return RotorSpec(material, shaft, discs, bearings, pedestals, damping, rub, source, text,
+                     sections)
 
 
 def _parse_pedestals(tab: Any) -> tuple[Pedestal, ...]:

@@ -120,9 +120,9 @@ def variant_work(ens, table: pd.DataFrame) -> np.ndarray:
     for g, part in enumerate(parts):
         w = np.flatnonzero(index == g)
         rows = table.iloc[w]
-        steps, _, _ = steps_and_dt(rows, part.linear, omega[w], s)
+        steps, _, _ = steps_and_dt(rows, part.linear, omega[w], s, part.layout)
         transient = planned_transient(rows, part.linear, omega[w] / (2 * np.pi),
-                                      part.decay_rate, s)
+                                      part.decay_rate, s, part.layout)
         work[w] = steps * (transient + s.record_revs)
     return work * integrated_copies(s)
 

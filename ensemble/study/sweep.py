@@ -118,8 +118,20 @@ class Sweep:
 
 
 def _shipped() -> dict[str, Path]:
+    """The shipped sweep and calibration files by name (a rotor file beside them, which a
+    sweep names by its path, is neither)."""
     root = resources.files("ensemble.sweeps")
-    return {Path(p.name).stem: Path(str(p)) for p in root.iterdir() if p.name.endswith(".toml")}
+    return {Path(p.name).stem: Path(str(p)) for p in root.iterdir()
+            if p.name.endswith(".toml") and not is_rotor_file(Path(str(p)))}
+
+
+def is_rotor_file(path: Path) -> bool:
+    """A rotor file (``ensemble.model.rotor_file``) has a ``[shaft]`` table, which no sweep
+    or calibration file has."""
+    try:
+        return "shaft" in tomllib.loads(path.read_text())
+    except (OSError, tomllib.TOMLDecodeError):
+        return False
 
 
 def is_calibration(path: Path) -> bool:

@@ -9,6 +9,8 @@ K_A = 1.0e8  # N/m
 
 NAME = "base_spring"
 SWITCH = None  # always on: no variant column switches it
+OPTIONAL = False
+SECTION = None
 DOFS = ()  # it acts on the pedestal's y_p, which the pedestal declares
 OBSERVED = ()
 OUTPUTS = ()

@@ -19,6 +19,8 @@ NODE = 10  # a disc node of the default rotor (no rub, no bearing)
 
 NAME = "node_spring"
 SWITCH = None  # acts on every row (k_node = f_sync = 0: no effect)
+OPTIONAL = False
+SECTION = None
 DOFS = ("node_y",)
 OBSERVED = ()
 OUTPUTS = ()

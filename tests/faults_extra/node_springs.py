@@ -17,6 +17,8 @@ NODE, OTHER = 10, 5  # a disc node and a bare shaft node of the default rotor
 
 NAME = "node_springs"
 SWITCH = None
+OPTIONAL = False
+SECTION = None
 DOFS = ("spring_y", "spring_z", "other_y")
 OBSERVED = ()
 OUTPUTS = ()

@@ -8,7 +8,10 @@ import taichi as ti
 
 def pivoted_error(n: int) -> float:
     """max |x - numpy's x| for a well-conditioned n x n system with a zero diagonal."""
+    from ensemble.kernels.layout import DEFAULT
     from ensemble.kernels.newmark import newton_step
+
+    assert DEFAULT.N_NL == n
 
     rng = np.random.default_rng(7)
     A = np.roll(np.eye(n) * 4 + rng.uniform(-1, 1, (n, n)) * 0.5, 2, axis=0)
@@ -25,7 +28,7 @@ def pivoted_error(n: int) -> float:
                 r[i] = b[i]
                 for j in ti.static(range(n)):
                     jac[i, j] = a[i, j]
-            dx = newton_step(jac, r)
+            dx = newton_step(DEFAULT, jac, r)
             for i in ti.static(range(n)):
                 x[i] = dx[i]
 
