@@ -61,11 +61,11 @@ PARAMETERS = (*ENGINE_PARAMETERS, *(p for f in FAULTS for p in f.PARAMETERS),
               *SCALE_PARAMETERS)
 RANGES = {p.name: p.range for p in PARAMETERS}
 INFINITE = {p.name for p in PARAMETERS if p.infinite}  # columns that may be inf
-CHOICES = {**{k: v for f in FAULTS for k, v in f.CHOICES.items()}, "case": tuple(CASES)}
+CHOICES = {k: v for f in FAULTS for k, v in f.CHOICES.items()}
 SWITCHES = tuple(f.SWITCH for f in SWITCHED)
 FLAGS = (*SWITCHES, "record")
 KNOWN = (set(RANGES) | set(CHOICES) | set(FLAGS)
-         | {"speed_rpm", "variant_id", "gravity", "faults"})
+         | {"speed_rpm", "variant_id", "gravity", "case", "faults"})
 # design_row: ensemble.analysis.design; start, cell, start_seed, start_box: ensemble.engine.starts;
 # direction, step: ensemble.study.continuation
 PASSTHROUGH = ("study", "label", "design_row", "start", "cell", "start_seed", "start_box",
@@ -178,6 +178,25 @@ def fault_set(value, where: str = "faults") -> tuple[bool, ...]:
     return tuple(name in names for name in known)
 
 
+def case_switches(case, where: str = "case") -> tuple[bool, ...]:
+    """Each switched fault on or off for a ``case``: one of the source's names (CASES) or
+    a fault set's text ("rub+crack")."""
+    if isinstance(case, str) and case in CASES:
+        return CASES[case]
+    try:
+        return fault_set(case, where)
+    except VariantError:
+        raise VariantError(f"{where}: {case!r}; allowed {', '.join(CASES)}, or a set of "
+                           f"faults joined by '+' ({', '.join(f.NAME for f in SWITCHED)})"
+                           ) from None
+
+
+def case_name(on) -> str:
+    """The case of switches ``on``: the source's name where the set has one, else its
+    faults' text."""
+    return next((k for k, v in CASES.items() if v == tuple(on)), None) or fault_names(on)
+
+
 def fault_names(on) -> str:
     """The ``faults`` text of switches ``on`` (SWITCHED order): "rub+pedestal", or "none"."""
     return "+".join(f.NAME for f, o in zip(SWITCHED, on, strict=True) if o) or NO_FAULTS
@@ -185,21 +204,22 @@ def fault_names(on) -> str:
 
 def _fill_faults(df: pd.DataFrame) -> None:
     case = df["case"] if "case" in df else pd.Series([None] * len(df))
+    named = [None if c is None or (isinstance(c, float) and math.isnan(c))
+             else case_switches(c, f"{row_name(df, r)}, column 'case'")
+             for r, c in enumerate(case)]
     if "faults" in df:
         sets = [None if f is None or (isinstance(f, float) and math.isnan(f))
                 else fault_set(f, f"{row_name(df, r)}, column 'faults'")
                 for r, f in enumerate(df["faults"])]
-        named = [CASES[c] if isinstance(c, str) else None for c in case]
         for r, (s, c) in enumerate(zip(sets, named, strict=True)):
             if s is not None and c is not None and s != c:
                 raise VariantError(f"{row_name(df, r)}, column 'faults': "
                                    f"{df['faults'].iloc[r]!r} contradicts case "
                                    f"{case.iloc[r]!r}")
-        case = pd.Series([c if isinstance(c, str) or s is None else
-                          next(k for k, v in CASES.items() if v == s)
-                          for c, s in zip(case, sets, strict=True)], index=df.index)
+        named = [c if c is not None else s for c, s in zip(named, sets, strict=True)]
     for k, col in enumerate(SWITCHES):
-        from_case = case.map(lambda c, k=k: CASES[c][k] if isinstance(c, str) else None)
+        from_case = pd.Series([None if c is None else c[k] for c in named], index=df.index,
+                              dtype=object)
         given = df[col] if col in df else pd.Series([None] * len(df))
         clash = given.notna() & from_case.notna() & (given.astype(object) != from_case)
         if clash.any():
@@ -215,7 +235,6 @@ def _fill_faults(df: pd.DataFrame) -> None:
             r = int(np.flatnonzero(bad)[0])
             raise VariantError(f"{row_name(df, r)}, column 'gravity': {df['gravity'].iloc[r]!r}; "
                                f"allowed true or false")
-    names = {v: k for k, v in CASES.items()}
     on = list(zip(*(df[s] for s in SWITCHES), strict=True))
-    df["case"] = [names.get(tuple(o), fault_names(o)) for o in on]
+    df["case"] = [case_name(o) for o in on]
     df["faults"] = [fault_names(o) for o in on]

@@ -53,7 +53,16 @@ import pandas as pd
 from ..analysis.design import Design, DesignError, parse_design
 from ..engine.integration import IntegrationSettings
 from ..engine.starts import DEFAULT_BOX
-from ..engine.variants import CASES, KNOWN, RANGES, ROTOR_PREFIX, VariantError, fault_set
+from ..engine.variants import (
+    CASES,
+    KNOWN,
+    RANGES,
+    ROTOR_PREFIX,
+    VariantError,
+    case_name,
+    case_switches,
+    fault_set,
+)
 from ..model.rotor_file import BUILTIN_ROTORS
 from .grid import Axis, VariantGrid
 from .refine import (
@@ -204,8 +213,7 @@ def _named_case(c: dict, i: int) -> dict:
         on = fault_set(c["faults"], f"[[cases]] #{i + 1}.faults")
     except VariantError as e:
         raise SweepError(str(e)) from None
-    name = next(k for k, v in CASES.items() if v == on)
-    return {"case": name, **{k: v for k, v in c.items() if k != "faults"}}
+    return {"case": case_name(on), **{k: v for k, v in c.items() if k != "faults"}}
 
 
 def _cases(raw) -> list[dict]:
@@ -215,9 +223,13 @@ def _cases(raw) -> list[dict]:
     for i, c in enumerate(items):
         if isinstance(c, dict) and "faults" in c and "case" not in c:
             items[i] = c = _named_case(c, i)
-        if not isinstance(c, dict) or c.get("case") not in CASES:
+        if not isinstance(c, dict) or not isinstance(c.get("case"), str):
             got = c.get("case") if isinstance(c, dict) else c
             raise SweepError(f"[[cases]] #{i + 1}.case: {got!r}; allowed {', '.join(CASES)}")
+        try:
+            case_switches(c["case"], f"[[cases]] #{i + 1}.case")
+        except VariantError as e:
+            raise SweepError(str(e)) from None
         bad = _not_parameters(c)
         if bad:
             raise SweepError(f"[[cases]] #{i + 1}.{sorted(bad)[0]}: not a variant parameter")
