@@ -406,3 +406,23 @@ def test_a_dense_regime_map_draws_runs_not_cells(tmp_path):
     assert len(ax.get_xticks()) <= 13 and len(ax.get_yticks()) <= 11
     save(fig, tmp_path / "dense.png")
     _check_png(tmp_path / "dense.png")
+
+
+def test_a_dense_sweep_is_labelled_by_runs_of_equal_labels():
+    """111 swept values (the crack's speed study): P1 over the whole range is one label, a
+    P2 stretch in it gets its own, and no two labels stand closer than MIN_LABEL_SPACING
+    of the range; a sparse sweep keeps a label per value."""
+    gammas = np.round(np.arange(0.25, 0.8001, 0.005), 4)
+    motion = np.where((gammas > 0.5) & (gammas < 0.6), "P2", "P1")
+    v = pd.DataFrame({"variant_id": range(len(gammas)), "case": "crack", "gamma": gammas,
+                      "motion": motion, "rub_node": 23, "pedestal_bearing_node": 26})
+    p = pd.DataFrame({"variant_id": np.repeat(v["variant_id"], 2), "rev": np.tile([0, 1],
+                      len(v)), "y23": 1e-5})
+    fig = bifurcation.bifurcation_figure(v, p)
+    texts = sorted(fig.axes[0].texts, key=lambda t: t.xy[0])
+    assert [t.get_text() for t in texts] == ["P1", "P2", "P1"]
+    xs = np.array([t.xy[0] for t in texts])
+    assert np.diff(xs).min() >= bifurcation.MIN_LABEL_SPACING * (gammas[-1] - gammas[0])
+    sparse = v.iloc[::20]
+    fig = bifurcation.bifurcation_figure(sparse, p[p["variant_id"].isin(sparse["variant_id"])])
+    assert len(fig.axes[0].texts) == len(sparse)

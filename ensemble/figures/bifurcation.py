@@ -117,14 +117,40 @@ def bifurcation_figure(  # noqa: PLR0913
     return fig
 
 
+# Labels closer than this share of the axis would overlap at print size: a dense sweep is
+# labelled by runs of equal labels instead of value by value.
+MIN_LABEL_SPACING = 0.03
+
+
 # Keyword drawing options of the caller, passed through.
 def _annotate(ax, rows: pd.DataFrame, shaky: pd.Series, sweep: str, k: float,  # noqa: PLR0913
               off: float, motion_col: str, j: int, colour) -> None:
-    """Motion labels above the axes, one row of text per case (row j); '?' if not robust."""
+    """Motion labels above the axes, one row of text per case (row j); '?' if not robust.
+    Where the swept values stand closer than MIN_LABEL_SPACING of their range, a run of
+    equal labels gets one, at its middle, and a run too close to the last labelled one
+    none."""
     tr = blended_transform_factory(ax.transData, ax.transAxes)
-    for i, r in rows.iterrows():
-        text = motion_abbreviation(r[motion_col]) + ("?" if shaky[i] else "")
-        ax.annotate(text, (r[sweep] * k + off, 1.0),
+    rows = rows.sort_values(sweep)
+    xs = rows[sweep].to_numpy(float) * k + off
+    texts = [motion_abbreviation(r[motion_col]) + ("?" if shaky[i] else "")
+             for i, r in rows.iterrows()]
+    span = xs.max() - xs.min() if len(xs) > 1 else 0.0
+    dense = span > 0 and np.median(np.diff(xs)) < MIN_LABEL_SPACING * span
+    if dense:
+        runs, start = [], 0
+        for i in range(1, len(xs) + 1):
+            if i == len(xs) or texts[i] != texts[start]:
+                runs.append(((xs[start] + xs[i - 1]) / 2, texts[start]))
+                start = i
+        labels, last = [], -np.inf
+        for x, text in runs:
+            if x - last >= MIN_LABEL_SPACING * span:
+                labels.append((x, text))
+                last = x
+    else:
+        labels = list(zip(xs, texts, strict=True))
+    for x, text in labels:
+        ax.annotate(text, (x, 1.0),
                     xycoords=tr, xytext=(0, 2 + 11 * j), textcoords="offset points",
                     ha="center", va="bottom", fontsize=6.5, color=colour,
                     annotation_clip=False)
