@@ -119,5 +119,5 @@ gamma = [1.0, 2.0]
 """)))
     assert s.variants["case"].tolist() == ["coupled", "coupled", "healthy", "healthy"]
     assert s.variants["kappa"].iloc[:2].tolist() == [2.0, 2.0]
-    with pytest.raises(SweepError, match=r"\[\[cases\]\] #1.faults: 'crack' is not a fault"):
-        load_sweep(str(_sweep(tmp_path, "[[cases]]\nfaults = ['crack']\n[axes]\ngamma = [1.0]\n")))
+    with pytest.raises(SweepError, match=r"\[\[cases\]\] #1.faults: 'bent' is not a fault"):
+        load_sweep(str(_sweep(tmp_path, "[[cases]]\nfaults = ['bent']\n[axes]\ngamma = [1.0]\n")))

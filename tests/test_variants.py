@@ -115,8 +115,8 @@ def test_a_variant_names_its_faults_as_a_set_and_the_source_cases_are_aliases(mo
     assert t.looseness.tolist() == [True, False, False, True, True]
     by_case = prepare(pd.DataFrame({"gamma": 1.0, "case": ["coupled", "healthy"]}), model)
     assert by_case.faults.tolist() == ["rub+pedestal", "none"]
-    with pytest.raises(VariantError, match=r"row 0 .*column 'faults': 'crack' is not a "
+    with pytest.raises(VariantError, match=r"row 0 .*column 'faults': 'bent' is not a "
                                            r"fault; allowed rub, pedestal"):
-        prepare(pd.DataFrame({"gamma": [1.0], "faults": ["rub+crack"]}), model)
+        prepare(pd.DataFrame({"gamma": [1.0], "faults": ["rub+bent"]}), model)
     with pytest.raises(VariantError, match="column 'faults': 'pedestal' contradicts case 'rub'"):
         prepare(pd.DataFrame({"gamma": [1.0], "faults": ["pedestal"], "case": ["rub"]}), model)

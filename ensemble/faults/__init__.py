@@ -59,9 +59,9 @@ lambda_N (``IntegrationSettings.augmented``): it provides ``passes_ti``, ``augme
 import sys
 
 from ..model import rotor_file
-from . import pedestal, rub
+from . import crack, pedestal, rub
 
-FAULTS = (rub, pedestal)  # the order in which their forces are added (bit for bit)
+FAULTS = (rub, pedestal, crack)  # the order in which their forces are added (bit for bit)
 MULTIPLIER = rub
 
 
