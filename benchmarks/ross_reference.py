@@ -10,7 +10,8 @@ bearing goes to ground, and on its base spring in y). It prints the first two fo
 synchronous critical speeds (``Rotor.run_critical_speed``, undamped) and the first
 natural frequencies at standstill, in r/min, beside this project's
 (``ensemble.model.modal``), and a RESULT line. Axes: the project's y (vertical) is ROSS's y,
-its z is ROSS's x.
+its z is ROSS's -x and its x (the shaft's axis) ROSS's z, so both frames are right-handed and
+both shafts turn the same way (``benchmarks/ross_crack_reference.py`` checks it on phases).
 """
 
 from __future__ import annotations
