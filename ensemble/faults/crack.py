@@ -221,7 +221,7 @@ def pack(table, ctx, par, ipar, lay) -> None:
     """Each row's tip stiffnesses (closed, open across and along) and the element's L; a
     row with the crack off gets it closed (kcx = kcz = ko: no softening)."""
     P = lay.PAR
-    if not present(ctx.spec):
+    if ctx.spec is None or not present(ctx.spec):  # (no rotor file: a bare batch)
         par[:, [P.crack_ko, P.crack_kx, P.crack_kz, P.crack_l]] = 0.0
         return
     el = element_of(ctx.spec)
