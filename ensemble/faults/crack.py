@@ -69,6 +69,24 @@ from ..model.elements import shear_coefficient
 from ..model.rotor_file import RotorFileError
 from .parameters import Parameter, VariantError, row_name
 
+# The declarations of a fault without state of its own, which the registry reads
+from .stateless import (  # noqa: F401
+    EXTRA,
+    EXTRA_START,
+    HIST,
+    IPAR,
+    RECORD,
+    STATS,
+    TWIN_SCALED,
+    accumulate_np,
+    accumulate_ti,
+    carry_np,
+    carry_ti,
+    results,
+    slowest_decay,
+    start_history,
+)
+
 NAME = "crack"
 SWITCH = "crack"  # the variant column (bool) that opens the crack (a row's faults: "crack")
 OPTIONAL = True  # only in a rotor whose file has [crack]
@@ -82,13 +100,6 @@ PARAMETERS = (Parameter("crack_depth", 0.0, MAX_DEPTH,
 CHOICES = {}
 
 PAR = ("crack_ko", "crack_kx", "crack_kz", "crack_l")  # N/m, N/m, N/m, m
-IPAR = ()
-HIST = ()
-STATS = ()
-EXTRA = ()
-EXTRA_START = ()
-RECORD = ()
-TWIN_SCALED = ()
 
 
 # -- the rotor file ---------------------------------------------------------------------
@@ -211,12 +222,6 @@ def stiffest_springs(table, lin, lay) -> list:
     return []
 
 
-def slowest_decay(table, lin, lay):
-    """None: the crack softens the element a little; the rotor's modes decay as before
-    within the transient rule's margin (18 e-folds)."""
-    return None
-
-
 def pack(table, ctx, par, ipar, lay) -> None:
     """Each row's tip stiffnesses (closed, open across and along) and the element's L; a
     row with the crack off gets it closed (kcx = kcz = ko: no softening)."""
@@ -231,10 +236,6 @@ def pack(table, ctx, par, ipar, lay) -> None:
     par[:, P.crack_kx] = [k[d][1] for d in depths]
     par[:, P.crack_kz] = [k[d][2] for d in depths]
     par[:, P.crack_l] = el["L"]
-
-
-def start_history(hist, u, lay) -> None:
-    pass
 
 
 @ti.func
@@ -310,16 +311,6 @@ def endpoint_ti(x, xo, vo, ang, lam: ti.f64, g, J, extra, par: ti.template(),  #
     return g, J, extra
 
 
-@ti.func
-def accumulate_ti(extra, stats: ti.template(), hist: ti.template(), lay: ti.template()):
-    pass
-
-
-@ti.func
-def carry_ti(extra, lam: ti.f64, hist: ti.template(), lay: ti.template()):
-    pass
-
-
 def softening(c, ko, kx, kz):
     """``softening_ti`` for arrays."""
     s2 = 1.0 - c * c
@@ -364,16 +355,3 @@ def endpoint_np(p, ip, h, x, xo, vo, ang, lam, g, J, extra, lay) -> None:  # noq
             g[:, qi] -= d1 * delta1 * t[:, i]
             for j, qj in enumerate(dofs):
                 J[:, qi, qj] -= d1 * t[:, i] * t[:, j]
-
-
-# Many arguments on purpose: the counts' arrays and the rows they go to.
-def accumulate_np(stats, hist, k, ka, ex, a, lay) -> None:  # noqa: PLR0913
-    pass
-
-
-def carry_np(hist, k, ex, lay) -> None:
-    pass
-
-
-def results(stats, batch, table, length, lay) -> dict:
-    return {}

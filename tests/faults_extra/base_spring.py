@@ -5,6 +5,23 @@ in this module; the test adds it to ``ensemble.faults.FAULTS`` and touches nothi
 import numpy as np
 import taichi as ti
 
+# The declarations of a fault without state of its own, which the registry reads
+from ensemble.faults.stateless import (  # noqa: F401
+    EXTRA,
+    EXTRA_START,
+    HIST,
+    IPAR,
+    RECORD,
+    STATS,
+    TWIN_SCALED,
+    accumulate_np,
+    accumulate_ti,
+    carry_np,
+    carry_ti,
+    slowest_decay,
+    start_history,
+)
+
 K_A = 1.0e8  # N/m
 
 NAME = "base_spring"
@@ -18,22 +35,11 @@ PARAMETERS = ()  # no variant column of its own (K_A is this module's)
 CHOICES = {}
 
 PAR = ("k_a", "c_a")
-IPAR = ()
-HIST = ()
-STATS = ()
-EXTRA = ()
-EXTRA_START = ()
-RECORD = ()
-TWIN_SCALED = ()
 
 
 def pack(table, ctx, par, ipar, lay) -> None:
     par[:, lay.PAR.k_a] = K_A
     par[:, lay.PAR.c_a] = ctx.lin.beta_s * K_A  # Rayleigh's beta on the added stiffness
-
-
-def start_history(hist, u, lay) -> None:
-    pass
 
 
 def physical_dofs(model) -> dict:
@@ -46,10 +52,6 @@ def fill_variants(df, spec, defaults, check) -> None:
 
 def stiffest_springs(table, lin, lay) -> list:
     return [(lay.Q_PED, np.full(len(table), K_A))]
-
-
-def slowest_decay(table, lin, lay):
-    return None
 
 
 @ti.func
@@ -75,16 +77,6 @@ def endpoint_ti(x, xo, vo, ang, lam: ti.f64, g, J, extra, par: ti.template(),  #
     return g, J, extra
 
 
-@ti.func
-def accumulate_ti(extra, stats: ti.template(), hist: ti.template(), lay: ti.template()):
-    pass
-
-
-@ti.func
-def carry_ti(extra, lam: ti.f64, hist: ti.template(), lay: ti.template()):
-    pass
-
-
 def located_np(p, ip, h, x, xo, vo, ang, lam, g, J, extra, lay) -> None:  # noqa: PLR0913
     q, dt = lay.Q_PED, p[:, lay.PAR.dt]
     ka, ca = p[:, lay.PAR.k_a], p[:, lay.PAR.c_a]
@@ -97,14 +89,6 @@ def endpoint_np(p, ip, h, x, xo, vo, ang, lam, g, J, extra, lay) -> None:  # noq
     ka, ca = p[:, lay.PAR.k_a], p[:, lay.PAR.c_a]
     g[:, q] += ka * x[:, q] + ca * (dvdx * (x[:, q] - xo[:, q]) - vo[:, q])
     J[:, q, q] += ka + ca * dvdx
-
-
-def accumulate_np(stats, hist, k, ka, ex, a, lay) -> None:  # noqa: PLR0913
-    pass
-
-
-def carry_np(hist, k, ex, lay) -> None:
-    pass
 
 
 def results(stats, batch, table, length, lay) -> dict:

@@ -13,6 +13,24 @@ registered. Everything it needs is in this module and one registry entry.
 import taichi as ti
 
 from ensemble.faults.parameters import Parameter
+
+# The declarations of a fault without state of its own, which the registry reads
+from ensemble.faults.stateless import (  # noqa: F401
+    EXTRA,
+    EXTRA_START,
+    HIST,
+    IPAR,
+    RECORD,
+    STATS,
+    TWIN_SCALED,
+    accumulate_np,
+    accumulate_ti,
+    carry_np,
+    carry_ti,
+    results,
+    slowest_decay,
+    start_history,
+)
 from ensemble.model.rotor_file import RotorFileError
 
 NAME = "clamp"
@@ -26,13 +44,6 @@ PARAMETERS = (Parameter("k_clamp", 0.0, 1e10, "N/m", meaning="the clamp's spring
 CHOICES = {}
 
 PAR = ("k_clamp",)
-IPAR = ()
-HIST = ()
-STATS = ()
-EXTRA = ()
-EXTRA_START = ()
-RECORD = ()
-TWIN_SCALED = ()
 
 
 def parse_section(table, n_nodes: int) -> dict:
@@ -65,16 +76,8 @@ def stiffest_springs(table, lin, lay) -> list:
     return [(lay.Q.clamp_y, table["k_clamp"].to_numpy(float))]
 
 
-def slowest_decay(table, lin, lay):
-    return None
-
-
 def pack(table, ctx, par, ipar, lay) -> None:
     par[:, lay.PAR.k_clamp] = table["k_clamp"].to_numpy(float)
-
-
-def start_history(hist, u, lay) -> None:
-    pass
 
 
 @ti.func
@@ -95,16 +98,6 @@ def endpoint_ti(x, xo, vo, ang, lam: ti.f64, g, J, extra, par: ti.template(),  #
     return g, J, extra
 
 
-@ti.func
-def accumulate_ti(extra, stats: ti.template(), hist: ti.template(), lay: ti.template()):
-    pass
-
-
-@ti.func
-def carry_ti(extra, lam: ti.f64, hist: ti.template(), lay: ti.template()):
-    pass
-
-
 def located_np(p, ip, h, x, xo, vo, ang, lam, g, J, extra, lay) -> None:  # noqa: PLR0913
     q, k = lay.Q.clamp_y, p[:, lay.PAR.k_clamp]
     g[:, q] += k * (xo[:, q] + x[:, q])
@@ -115,15 +108,3 @@ def endpoint_np(p, ip, h, x, xo, vo, ang, lam, g, J, extra, lay) -> None:  # noq
     q, k = lay.Q.clamp_y, p[:, lay.PAR.k_clamp]
     g[:, q] += k * x[:, q]
     J[:, q, q] += k
-
-
-def accumulate_np(stats, hist, k, ka, ex, a, lay) -> None:  # noqa: PLR0913
-    pass
-
-
-def carry_np(hist, k, ex, lay) -> None:
-    pass
-
-
-def results(stats, batch, table, length, lay) -> dict:
-    return {}

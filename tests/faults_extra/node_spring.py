@@ -15,6 +15,24 @@ import taichi as ti
 
 from ensemble.faults.parameters import Parameter
 
+# The declarations of a fault without state of its own, which the registry reads
+from ensemble.faults.stateless import (  # noqa: F401
+    EXTRA,
+    EXTRA_START,
+    HIST,
+    IPAR,
+    RECORD,
+    STATS,
+    TWIN_SCALED,
+    accumulate_np,
+    accumulate_ti,
+    carry_np,
+    carry_ti,
+    results,
+    slowest_decay,
+    start_history,
+)
+
 NODE = 10  # a disc node of the default rotor (no rub, no bearing)
 
 NAME = "node_spring"
@@ -29,13 +47,6 @@ PARAMETERS = (Parameter("k_node", 0.0, 1e10, "N/m", meaning="spring to ground at
 CHOICES = {}
 
 PAR = ("k_node", "f_sync")
-IPAR = ()
-HIST = ()
-STATS = ()
-EXTRA = ()
-EXTRA_START = ()
-RECORD = ()
-TWIN_SCALED = ()
 
 
 def physical_dofs(model) -> dict:
@@ -51,17 +62,9 @@ def stiffest_springs(table, lin, lay) -> list:
     return [(lay.Q.node_y, table["k_node"].to_numpy(float))]
 
 
-def slowest_decay(table, lin, lay):
-    return None
-
-
 def pack(table, ctx, par, ipar, lay) -> None:
     par[:, lay.PAR.k_node] = table["k_node"].to_numpy(float)
     par[:, lay.PAR.f_sync] = table["f_sync"].to_numpy(float)
-
-
-def start_history(hist, u, lay) -> None:
-    pass
 
 
 @ti.func
@@ -84,16 +87,6 @@ def endpoint_ti(x, xo, vo, ang, lam: ti.f64, g, J, extra, par: ti.template(),  #
     return g, J, extra
 
 
-@ti.func
-def accumulate_ti(extra, stats: ti.template(), hist: ti.template(), lay: ti.template()):
-    pass
-
-
-@ti.func
-def carry_ti(extra, lam: ti.f64, hist: ti.template(), lay: ti.template()):
-    pass
-
-
 def located_np(p, ip, h, x, xo, vo, ang, lam, g, J, extra, lay) -> None:  # noqa: PLR0913
     q, k = lay.Q.node_y, p[:, lay.PAR.k_node]
     g[:, q] += k * (xo[:, q] + x[:, q]) - p[:, lay.PAR.f_sync] * (ang[0] + ang[2])
@@ -104,17 +97,5 @@ def endpoint_np(p, ip, h, x, xo, vo, ang, lam, g, J, extra, lay) -> None:  # noq
     q, k = lay.Q.node_y, p[:, lay.PAR.k_node]
     g[:, q] += k * x[:, q] - p[:, lay.PAR.f_sync] * ang[2]
     J[:, q, q] += k
-
-
-def accumulate_np(stats, hist, k, ka, ex, a, lay) -> None:  # noqa: PLR0913
-    pass
-
-
-def carry_np(hist, k, ex, lay) -> None:
-    pass
-
-
-def results(stats, batch, table, length, lay) -> dict:
-    return {}
 
 

@@ -13,6 +13,24 @@ import taichi as ti
 
 from ensemble.faults.parameters import Parameter
 
+# The declarations of a fault without state of its own, which the registry reads
+from ensemble.faults.stateless import (  # noqa: F401
+    EXTRA,
+    EXTRA_START,
+    HIST,
+    IPAR,
+    RECORD,
+    STATS,
+    TWIN_SCALED,
+    accumulate_np,
+    accumulate_ti,
+    carry_np,
+    carry_ti,
+    results,
+    slowest_decay,
+    start_history,
+)
+
 NODE, OTHER = 10, 5  # a disc node and a bare shaft node of the default rotor
 
 NAME = "node_springs"
@@ -27,13 +45,6 @@ PARAMETERS = (Parameter("k_nodes", 0.0, 1e10, "N/m", meaning="springs to ground"
 CHOICES = {}
 
 PAR = ("k_nodes", "f_rot")
-IPAR = ()
-HIST = ()
-STATS = ()
-EXTRA = ()
-EXTRA_START = ()
-RECORD = ()
-TWIN_SCALED = ()
 
 
 def physical_dofs(model) -> dict:
@@ -51,17 +62,9 @@ def stiffest_springs(table, lin, lay) -> list:
     return [(lay.Q.spring_y, k), (lay.Q.spring_z, k), (lay.Q.other_y, k)]
 
 
-def slowest_decay(table, lin, lay):
-    return None
-
-
 def pack(table, ctx, par, ipar, lay) -> None:
     par[:, lay.PAR.k_nodes] = table["k_nodes"].to_numpy(float)
     par[:, lay.PAR.f_rot] = table["f_rot"].to_numpy(float)
-
-
-def start_history(hist, u, lay) -> None:
-    pass
 
 
 @ti.func
@@ -90,16 +93,6 @@ def endpoint_ti(x, xo, vo, ang, lam: ti.f64, g, J, extra, par: ti.template(),  #
     return g, J, extra
 
 
-@ti.func
-def accumulate_ti(extra, stats: ti.template(), hist: ti.template(), lay: ti.template()):
-    pass
-
-
-@ti.func
-def carry_ti(extra, lam: ti.f64, hist: ti.template(), lay: ti.template()):
-    pass
-
-
 def located_np(p, ip, h, x, xo, vo, ang, lam, g, J, extra, lay) -> None:  # noqa: PLR0913
     k, f = p[:, lay.PAR.k_nodes], p[:, lay.PAR.f_rot]
     for q in (lay.Q.spring_y, lay.Q.spring_z, lay.Q.other_y):
@@ -116,15 +109,3 @@ def endpoint_np(p, ip, h, x, xo, vo, ang, lam, g, J, extra, lay) -> None:  # noq
         J[:, q, q] += k
     g[:, lay.Q.spring_y] -= f * ang[2]
     g[:, lay.Q.spring_z] -= f * ang[3]
-
-
-def accumulate_np(stats, hist, k, ka, ex, a, lay) -> None:  # noqa: PLR0913
-    pass
-
-
-def carry_np(hist, k, ex, lay) -> None:
-    pass
-
-
-def results(stats, batch, table, length, lay) -> dict:
-    return {}
