@@ -253,28 +253,14 @@ def add_plane_ti(g, J, x, xo, lay: ti.template(), qa: ti.template(),  # noqa: PL
                  qt: ti.template(), qb: ti.template(), arm, d0, d1):
     """The crack's part of g (2 x its mean force: both ends') and J in one bending plane,
     delta = x_b - x_a + arm x_t (arm = -L in the y plane, +L in the z plane); d0, d1: its
-    softening at the step's start and end."""
+    softening at the step's start and end (d0 = 0: the end's force alone, the endpoint
+    treatment's)."""
     t = ti.Vector([-1.0, arm, 1.0], dt=ti.f64)
     delta0 = xo[qb] - xo[qa] + arm * xo[qt]
     delta1 = x[qb] - x[qa] + arm * x[qt]
     for i in ti.static(range(3)):
         qi = ti.static((qa, qt, qb)[i])
         g[qi] -= (d0 * delta0 + d1 * delta1) * t[i]
-        for j in ti.static(range(3)):
-            J[qi, ti.static((qa, qt, qb)[j])] -= d1 * t[i] * t[j]
-    return g, J
-
-
-@ti.func
-# Many arguments on purpose: a plane's DOFs (compile-time) and its numbers one by one.
-def add_plane_end_ti(g, J, x, lay: ti.template(), qa: ti.template(),  # noqa: PLR0913
-                     qt: ti.template(), qb: ti.template(), arm, d1):
-    """The endpoint treatment's part: the force at the step's end alone."""
-    t = ti.Vector([-1.0, arm, 1.0], dt=ti.f64)
-    delta1 = x[qb] - x[qa] + arm * x[qt]
-    for i in ti.static(range(3)):
-        qi = ti.static((qa, qt, qb)[i])
-        g[qi] -= d1 * delta1 * t[i]
         for j in ti.static(range(3)):
             J[qi, ti.static((qa, qt, qb)[j])] -= d1 * t[i] * t[j]
     return g, J
@@ -304,10 +290,10 @@ def endpoint_ti(x, xo, vo, ang, lam: ti.f64, g, J, extra, par: ti.template(),  #
     ko, kx, kz, L = (par[lay.PAR.crack_ko], par[lay.PAR.crack_kx], par[lay.PAR.crack_kz],
                      par[lay.PAR.crack_l])
     dy1, dz1 = softening_ti(ang[2], ko, kx, kz)
-    g, J = add_plane_end_ti(g, J, x, lay, lay.Q.crack_ya, lay.Q.crack_tza, lay.Q.crack_yb,
-                            -L, dy1)
-    g, J = add_plane_end_ti(g, J, x, lay, lay.Q.crack_za, lay.Q.crack_tya, lay.Q.crack_zb,
-                            L, dz1)
+    g, J = add_plane_ti(g, J, x, xo, lay, lay.Q.crack_ya, lay.Q.crack_tza, lay.Q.crack_yb,
+                        -L, 0.0, dy1)
+    g, J = add_plane_ti(g, J, x, xo, lay, lay.Q.crack_za, lay.Q.crack_tya, lay.Q.crack_zb,
+                        L, 0.0, dz1)
     return g, J, extra
 
 
@@ -325,12 +311,14 @@ def _planes(lay, L):
                                                          L))
 
 
-# Many arguments on purpose: the same inputs as located_ti, for a group of variants.
-def located_np(p, ip, h, x, xo, vo, ang, lam, g, J, extra, lay) -> None:  # noqa: PLR0913
-    """``located_ti`` for a group of variants, in place on g and J."""
+# Many arguments on purpose: a group's parameters, state and the arrays added to.
+def _add_planes(p, x, xo, c0, c1, g, J, lay) -> None:  # noqa: PLR0913
+    """``add_plane_ti`` in both planes for a group of variants, in place on g and J; c0,
+    c1: the rotor angle's cosine at the step's start and end (c0 None: the end alone)."""
     P = lay.PAR
     ko, kx, kz, L = p[:, P.crack_ko], p[:, P.crack_kx], p[:, P.crack_kz], p[:, P.crack_l]
-    soft0, soft1 = softening(ang[0], ko, kx, kz), softening(ang[2], ko, kx, kz)
+    soft1 = softening(c1, ko, kx, kz)
+    soft0 = (0.0, 0.0) if c0 is None else softening(c0, ko, kx, kz)
     for (dofs, arm), d0, d1 in zip(_planes(lay, L), soft0, soft1, strict=True):
         t = np.stack([-np.ones_like(arm), arm, np.ones_like(arm)], axis=1)
         qa, qt, qb = dofs
@@ -342,16 +330,13 @@ def located_np(p, ip, h, x, xo, vo, ang, lam, g, J, extra, lay) -> None:  # noqa
                 J[:, qi, qj] -= d1 * t[:, i] * t[:, j]
 
 
+# Many arguments on purpose: the same inputs as located_ti, for a group of variants.
+def located_np(p, ip, h, x, xo, vo, ang, lam, g, J, extra, lay) -> None:  # noqa: PLR0913
+    """``located_ti`` for a group of variants, in place on g and J."""
+    _add_planes(p, x, xo, ang[0], ang[2], g, J, lay)
+
+
 # Many arguments on purpose: the same inputs as endpoint_ti, for a group of variants.
 def endpoint_np(p, ip, h, x, xo, vo, ang, lam, g, J, extra, lay) -> None:  # noqa: PLR0913
     """``endpoint_ti`` for a group of variants, in place on g and J."""
-    P = lay.PAR
-    ko, kx, kz, L = p[:, P.crack_ko], p[:, P.crack_kx], p[:, P.crack_kz], p[:, P.crack_l]
-    for (dofs, arm), d1 in zip(_planes(lay, L), softening(ang[2], ko, kx, kz), strict=True):
-        t = np.stack([-np.ones_like(arm), arm, np.ones_like(arm)], axis=1)
-        qa, qt, qb = dofs
-        delta1 = x[:, qb] - x[:, qa] + arm * x[:, qt]
-        for i, qi in enumerate(dofs):
-            g[:, qi] -= d1 * delta1 * t[:, i]
-            for j, qj in enumerate(dofs):
-                J[:, qi, qj] -= d1 * t[:, i] * t[:, j]
+    _add_planes(p, x, xo, None, ang[2], g, J, lay)
