@@ -42,17 +42,18 @@ extras, slower decay or result columns) from ``ensemble.faults.stateless``.
 
 The Taichi functions see one variant: ``par``, ``ipar``, ``hist`` and ``stats`` are its
 rows, local vectors that the kernel reads once per launch and writes back at its end, so a
-parameter is ``par[lay.PAR.name]`` and a count ``stats[lay.STATS.name]``. ``lay`` is
-``ensemble.kernels.layout`` itself, passed in (so a fault module imports no layout and the
-layout can be built from the faults). The full-order reference
-(``ensemble.engine.reference``) writes the laws out once more on purpose, as an independent
-check; a new fault's check would be its own.
+parameter is ``par[lay.PAR.name]`` and a count ``stats[lay.STATS.name]``. ``lay`` is the
+rotor's ``ensemble.kernels.layout.DofLayout`` (the registry's columns and the rotor's
+places ``lay.Q.<role>``), passed in, so a fault module imports no layout and the layout can
+be built from the faults. The full-order reference (``ensemble.engine.reference``) writes
+the rub's and the pedestal's laws out once more on purpose, as an independent check; the
+crack's is ROSS (``tests/test_crack.py``).
 
 What a new fault cannot yet change (``docs/architecture.md``, "Adding a fault"): the
-source's case names (``ensemble.engine.variants.CASES``) combine the two switches of the rub
-and the pedestal; the output channels' names (``ensemble.model.channels``) are those of the
-rub node and the pedestal's bearing node; and the Newton solve takes at most
-``ensemble.kernels.layout.N_NL_MAX`` fault DOFs.
+source's case names (``ensemble.engine.variants.CASES``) are aliases of the sets of the rub
+and the pedestal only (another set goes by its faults' text); the output channels' names
+(``ensemble.model.channels``) are those of the rub node and the pedestal's bearing node;
+and the Newton solve takes at most ``ensemble.kernels.layout.N_NL_MAX`` fault DOFs.
 
 ``MULTIPLIER``: the fault whose normal force carries the augmented-Lagrangian multiplier
 lambda_N (``IntegrationSettings.augmented``): it provides ``passes_ti``, ``augment_ti`` and
