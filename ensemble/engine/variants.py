@@ -191,7 +191,7 @@ def case_switches(case, where: str = "case") -> tuple[bool, ...]:
                            ) from None
 
 
-def case_name(on) -> str:
+def case_of(on) -> str:
     """The case of switches ``on``: the source's name where the set has one, else its
     faults' text."""
     return next((k for k, v in CASES.items() if v == tuple(on)), None) or fault_names(on)
@@ -202,14 +202,17 @@ def fault_names(on) -> str:
     return "+".join(f.NAME for f, o in zip(SWITCHED, on, strict=True) if o) or NO_FAULTS
 
 
+def _blank(value) -> bool:
+    """A cell left empty: None or NaN (a fault set may be a list, so not pd.isna)."""
+    return value is None or (isinstance(value, float) and math.isnan(value))
+
+
 def _fill_faults(df: pd.DataFrame) -> None:
     case = df["case"] if "case" in df else pd.Series([None] * len(df))
-    named = [None if c is None or (isinstance(c, float) and math.isnan(c))
-             else case_switches(c, f"{row_name(df, r)}, column 'case'")
+    named = [None if _blank(c) else case_switches(c, f"{row_name(df, r)}, column 'case'")
              for r, c in enumerate(case)]
     if "faults" in df:
-        sets = [None if f is None or (isinstance(f, float) and math.isnan(f))
-                else fault_set(f, f"{row_name(df, r)}, column 'faults'")
+        sets = [None if _blank(f) else fault_set(f, f"{row_name(df, r)}, column 'faults'")
                 for r, f in enumerate(df["faults"])]
         for r, (s, c) in enumerate(zip(sets, named, strict=True)):
             if s is not None and c is not None and s != c:
@@ -236,5 +239,5 @@ def _fill_faults(df: pd.DataFrame) -> None:
             raise VariantError(f"{row_name(df, r)}, column 'gravity': {df['gravity'].iloc[r]!r}; "
                                f"allowed true or false")
     on = list(zip(*(df[s] for s in SWITCHES), strict=True))
-    df["case"] = [case_name(o) for o in on]
+    df["case"] = [case_of(o) for o in on]
     df["faults"] = [fault_names(o) for o in on]

@@ -59,7 +59,7 @@ from ..engine.variants import (
     RANGES,
     ROTOR_PREFIX,
     VariantError,
-    case_name,
+    case_of,
     case_switches,
     fault_set,
 )
@@ -213,7 +213,7 @@ def _named_case(c: dict, i: int) -> dict:
         on = fault_set(c["faults"], f"[[cases]] #{i + 1}.faults")
     except VariantError as e:
         raise SweepError(str(e)) from None
-    return {"case": case_name(on), **{k: v for k, v in c.items() if k != "faults"}}
+    return {"case": case_of(on), **{k: v for k, v in c.items() if k != "faults"}}
 
 
 def _cases(raw) -> list[dict]:
