@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from ensemble.faults import crack
+from ensemble.model.assembly import RotorModel
 from ensemble.model.rotor_file import RotorFileError, load_rotor, parse_rotor
 
 REFERENCE = json.loads((Path(__file__).parent / "data" / "ross_crack_reference.json")
@@ -49,15 +50,13 @@ def test_the_flexibility_is_the_table_ross_ships():
                                rtol=1e-6)
 
 
-@pytest.mark.parametrize("edit,words", [
-    ("element = 22", "[crack].element: 30 is out of range; allowed integers 1..25"),
-    ("depth = 0.3", "[crack].depth: 0.6 is out of range; allowed [0, 0.5]"),
+@pytest.mark.parametrize("old,new,words", [
+    ("element = 22", "element = 30", "[crack].element: 30 is out of range; allowed integers 1..25"),
+    ("depth = 0.3", "depth = 0.6", "[crack].depth: 0.6 is out of range; allowed [0, 0.5]"),
 ])
-def test_its_table_is_checked_when_the_file_is_read(edit, words):
-    text = _cracked_text().replace(edit, {"element = 22": "element = 30",
-                                          "depth = 0.3": "depth = 0.6"}[edit])
+def test_its_table_is_checked_when_the_file_is_read(old, new, words):
     with pytest.raises(RotorFileError) as err:
-        parse_rotor(tomllib.loads(text), "bad")
+        parse_rotor(tomllib.loads(_cracked_text().replace(old, new)), "bad")
     assert words in str(err.value)
     with pytest.raises(RotorFileError, match=r"\[crack\].size: unknown key"):
         parse_rotor(tomllib.loads(_cracked_text() + "size = 1\n"), "bad")
@@ -138,10 +137,7 @@ def test_the_signature_2x_near_half_and_3x_near_a_third_of_the_critical_speed():
     """A speed sweep of the cracked rotor (0.26 ... 0.62 of the first critical speed): the
     2x of y at the crack's node peaks within 0.46 ... 0.54 of it, the 3x (below 0.42) within
     0.30 ... 0.37, the crack's known signature."""
-    n1 = load_rotor(None)
-    from ensemble.model.assembly import RotorModel
-
-    rpm1 = RotorModel(n1).omega_n1_rpm
+    rpm1 = RotorModel(load_rotor(None)).omega_n1_rpm
     gammas = np.round(np.arange(0.26, 0.621, 0.02), 3)
     out = _harmonics(gammas * rpm1, [0.3] * len(gammas), transient=60, record=8)
     two = np.array([h["y23"]["2x_m"] for h in out["harmonics"]])
