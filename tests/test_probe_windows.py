@@ -59,9 +59,12 @@ def test_growing_or_aperiodic_windows_have_no_bound():
 
 
 def test_early_records_match_the_planned_ones():
-    """A P1 variant with a long planned transient is recorded at a probe, its label equal
-    and its amplitudes within the tolerance of the one recorded after the planned
-    transient; a chaotic variant gets no early record and is bit for bit the same."""
+    """A P1 variant with a long planned transient is recorded at a probe: by the bound
+    (the default, converged_tol) its amplitudes within that tolerance of the ones recorded
+    after the planned transient, by two steady windows alone (early_stop, converged_tol
+    off) within the period tolerance; its label is the planned one either way. A chaotic
+    variant whose windows do not pass is recorded where it was planned, bit for bit."""
+    from ensemble.analysis.poincare import RTOL
     from ensemble.engine.driver import Ensemble
     from ensemble.engine.integration import IntegrationSettings
     from ensemble.model.rotor_file import load_rotor
@@ -70,24 +73,31 @@ def test_early_records_match_the_planned_ones():
     rows = pd.DataFrame({"case": ["coupled", "coupled"], "gamma": [1.0, 5.5],
                          "kappa": [1.0, 1.2]})
     s = IntegrationSettings(record_revs=128)
+    modes = {"plan": dict(converged_tol=None, early_stop=False), "default": {},
+             "steady": dict(converged_tol=None)}
     out = {}
     ticks = []
-    for tol in (None, s.converged_tol):
+    for mode, change in modes.items():
         res = Ensemble(load_rotor("reconstruction"),  # (its P1 and chaotic variants)
-                       dataclasses.replace(s, converged_tol=tol)).run(
-            rows, progress=lambda r, total, tol=tol: ticks.append((tol, r / total)))
-        out[tol] = (analyse(res).variants, res.poincare)
-    for tol in (None, s.converged_tol):  # the share done never goes back at a hand-on
-        f = [x for t, x in ticks if t == tol]
+                       dataclasses.replace(s, **change)).run(
+            rows, progress=lambda r, total, mode=mode: ticks.append((mode, r / total)))
+        out[mode] = (analyse(res).variants, res.poincare)
+    for mode in modes:  # the share done never goes back at a hand-on
+        f = [x for t, x in ticks if t == mode]
         assert np.all(np.diff(f) >= 0) and f[-1] == 1.0
-    (plan, p_plan), (early, p_early) = out[None], out[s.converged_tol]
-    assert early.transient_converged.tolist() == [True, False]
+    plan, p_plan = out["plan"]
     assert not plan.transient_converged.any() and plan.transient_bound.isna().all()
-    assert early.transient_revs[0] < early.transient_planned_revs[0] == plan.transient_revs[0]
-    assert early.transient_bound[0] <= s.converged_tol
-    assert early.motion.tolist() == plan.motion.tolist() == ["P1", "chaotic"]
+    assert plan.transient_stop.tolist() == ["planned", "planned"]
     pp = [c for c in plan.columns if c.startswith("pp_") and c.endswith("_m")]
-    rel = np.abs(early.loc[0, pp].to_numpy(float) / plan.loc[0, pp].to_numpy(float) - 1)
-    assert rel.max() <= s.converged_tol
-    np.testing.assert_array_equal(p_early[1], p_plan[1])  # the chaotic one: same bits
-    assert early.loc[1, pp].tolist() == plan.loc[1, pp].tolist()
+    for mode, stop, tol in (("default", "converged", s.converged_tol),
+                            ("steady", "steady", RTOL)):
+        early, p_early = out[mode]
+        assert early.transient_stop.tolist() == [stop, "planned"], mode
+        assert early.transient_converged.tolist() == [True, False]
+        assert early.transient_revs[0] < early.transient_planned_revs[0] == plan.transient_revs[0]
+        assert early.transient_bound[0] <= tol
+        assert early.motion.tolist() == plan.motion.tolist() == ["P1", "chaotic"]
+        rel = np.abs(early.loc[0, pp].to_numpy(float) / plan.loc[0, pp].to_numpy(float) - 1)
+        assert rel.max() <= tol, mode
+        np.testing.assert_array_equal(p_early[1], p_plan[1])  # the chaotic one: same bits
+        assert early.loc[1, pp].tolist() == plan.loc[1, pp].tolist()

@@ -65,7 +65,7 @@ def test_windows_double_until_the_cap():
         seen.append((start, length))
         for i in range(length):
             win.store(rows, np.array([i]), trend[i: i + 1])
-        win.settle(start + length - 1, rows, np.ones((1, 5)), np.array([100.0]))
+        win.settle(start + length - 1, rows, np.zeros((1, 5)), np.ones((1, 5)), np.array([100.0]))
     assert seen == [(100, 80), (180, 160)]  # the next one would start at 340 > 200
     assert win.record(0).shape == (160, 10) and win.windows[0] == 2
 

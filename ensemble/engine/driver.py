@@ -245,8 +245,8 @@ class Ensemble:
                 win.done |= batch.stats[:V, S.diverged] > 0
                 ended = idx[(w == win.length[idx] - 1) & ~win.done[idx]]
                 st = batch.stats[ended]
-                again = win.settle(r[ended], ended, st[:, S.max:S.max + L.N_OUT]
-                                   - st[:, S.min:S.min + L.N_OUT], omega)
+                again = win.settle(r[ended], ended, st[:, S.min:S.min + L.N_OUT],
+                                   st[:, S.max:S.max + L.N_OUT], omega)
                 self._new_window(batch, again, V if s.twin else None)
                 r += revs
                 if progress is not None:

@@ -57,6 +57,9 @@ class IntegrationSettings:
     # A probe window whose Poincare map has converged to this share of the attractor's size
     # is the record (ensemble.engine.settle); 0 (or None): always the planned transient.
     converged_tol: float | None = 1e-6
+    # A probe window and the one after it, both steady to the labels' test, joined too and
+    # creeping toward nothing, end the transient (ensemble.engine.settle).
+    early_stop: bool = True
 
     def __post_init__(self):
         checks = [

@@ -19,8 +19,11 @@ and what the engine measured over the recorded window:
   steady; ``record_revs``: the length of the labelled window (longer than the setting for
   the variants that needed it; their whole window is in ``long_poincare``);
   ``transient_converged``: the record is a probe window that started before the planned
-  transient because its Poincare map had converged, ``transient_bound`` the bound on its
-  remaining drift, relative to the attractor's size (``ensemble.engine.settle``).
+  transient, ``transient_stop`` why the record starts where it does: ``planned`` (the
+  planned transient, and the windows that were not yet steady), ``converged`` (its Poincare
+  map had converged) or ``steady`` (it and the window before it were steady and nothing
+  crept); ``transient_bound`` the bound on its remaining drift, relative to the attractor's
+  size (``ensemble.engine.settle``).
 
 With verification (``IntegrationSettings.verify``) ``copies`` holds the Results of each
 variant's copies (``ensemble.engine.verify``), row for row.
@@ -91,6 +94,7 @@ class Results:
         out["transient_planned_revs"] = planned
         out["settle_windows"] = win.windows
         out["transient_converged"] = win.converged
+        out["transient_stop"] = win.stop
         out["transient_bound"] = win.bound
         out["record_revs"] = length
         measured = []  # a diverged variant's are blanked

@@ -1,22 +1,35 @@
-"""Settle before giving up, and record early what has converged.
+"""Settle before giving up, and stop the transient early where the motion is steady.
 
-**Probe windows.** A variant whose planned transient (18 e-folds of its slowest linear
-mode, ``ensemble.engine.integration``) is long first records a probe window at
-``FIRST_PROBE_REVS`` revolutions, then at twice that, ... while a probe ends before
-``PROBE_SHARE`` of the plan. A probe is kept as the variant's record when its Poincare
-map has converged, by an a-posteriori bound (:func:`remaining_drift`): a periodic branch
-whose points approach their limit at least as fast as the slowest linear mode decays,
-exp(-sigma t), and that moved by r over a span of T revolutions, is within
-r / (exp(sigma T / f_run) - 1) of that limit (used where the probe shows that rate); one
-whose steps do not grow moves by at most r x (revolutions left to the planned record) / T
-(used otherwise). The bound must be below
-``IntegrationSettings.converged_tol`` (1e-6 of the attractor's size: a thousandth of the
-period tolerance of the labels), the branch's spread over the second half of the probe no
-larger than over the first (it contracts: no orbit is being left), and the window steady
-to the labels' own test (``is_steady``); a probe that fails
-only hands the integration on (it was transient anyway), so aperiodic motion is recorded
-where it was planned, bit for bit as without probes. The table says which
-(``transient_converged``, ``transient_bound``).
+**Probe windows.** The planned transient (18 e-folds of the slowest linear mode,
+``ensemble.engine.integration``) is an upper bound: a variant whose plan is long records a
+probe window of ``record_revs`` revolutions at ``FIRST_PROBE_REVS`` revolutions, then at
+twice that, ... while two windows from there end before the planned record starts. A probe
+ends the transient in one of two ways (the table's ``transient_stop``):
+
+- ``converged``: its Poincare map has converged, by an a-posteriori bound
+  (:func:`remaining_drift`): a periodic branch whose points approach their limit at least
+  as fast as the slowest linear mode decays, exp(-sigma t), and that moved by r over a span
+  of T revolutions, is within r / (exp(sigma T / f_run) - 1) of that limit (used where the
+  probe shows that rate); one whose steps do not grow moves by at most r x (revolutions left
+  to the planned record) / T (used otherwise). The bound must be below
+  ``IntegrationSettings.converged_tol`` (1e-6 of the attractor's size: a thousandth of the
+  period tolerance of the labels), the branch's spread over the second half of the probe no
+  larger than over the first (it contracts: no orbit is being left), and the window steady
+  to the labels' own test (``is_steady``);
+- ``steady`` (``IntegrationSettings.early_stop``): the probe and the window right after it
+  are each steady to the labels' test, the two joined are too (twice the record: a slow
+  relaxation of fewer than eight cycles per 2 x record_revs is 'slow content', a periodic
+  orbit that creeps by more than the period tolerance over both no longer repeats), and
+  nothing creeps (:func:`creep`): extrapolated to the planned record's end, a periodic
+  branch moves by less than the period tolerance (``remaining_drift``), an aperiodic set's
+  mean or spread by less than the trend tolerance, where its trend is significant. The
+  second window is the record. A steady window whose pair fails is the first of the next
+  pair.
+
+A probe that fails only hands the integration on to the next probe, or to the planned
+transient (it was transient anyway), so motion that never passes is recorded where it was
+planned, bit for bit as without probes. ``transient_bound`` is the bound on the record's
+remaining drift (inf for aperiodic motion).
 
 At the end of a variant's window of ``record_revs`` revolutions its Poincare record is put
 to the classifier's steady-state test (``ensemble.analysis.steady.check_steady`` with the channel
@@ -40,11 +53,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..analysis.poincare import MAX_PERIOD, effective_scale
-from ..analysis.steady import check_steady
+from ..analysis.poincare import MAX_PERIOD, RTOL, effective_scale
+from ..analysis.steady import T_CRIT, TREND_TOL, block_trend, check_steady
 
 FIRST_PROBE_REVS = 256  # revolutions before the first probe window
-PROBE_SHARE = 0.5  # a probe ends before this share of the planned transient
+PROBE_WINDOWS = 2  # a probe starts where this many windows end before the planned record
 MIN_BRANCH = 6  # points per branch of a period in a probe
 CONTRACTION_FLOOR = 1e-11  # relative spread under which round-off hides the trend
 
@@ -111,6 +124,35 @@ def remaining_drift(samples: np.ndarray, pp: np.ndarray, omega: float,  # noqa: 
     return best
 
 
+def creep(samples: np.ndarray, pp: np.ndarray, omega: float, decay_per_rev: float,
+          remaining_revs: float) -> float:
+    """How far (relative to the attractor's size, as the labels scale it) a steady record
+    would still move by the planned record's end, ``remaining_revs`` later, over the
+    tolerance of the labels' test that it would cross. A periodic record (period p): its
+    :func:`remaining_drift`, or where its branches do not contract (round-off, or a slow
+    drift) their spread r over the record's span T = p (points per branch - 1) carried on
+    at that pace, r x remaining_revs / T; over the period tolerance RTOL. An aperiodic one:
+    the largest significant (t > T_CRIT) trend of a block mean or spread
+    (``ensemble.analysis.steady.block_trend``), carried on over remaining_revs, over
+    TREND_TOL. Above 1: the record creeps, too slowly for its own test to see, but not for
+    the planned record."""
+    s = np.asarray(samples, float)
+    scale = effective_scale(s, channel_scale=channel_scale(pp, omega))
+    p = check_steady(s, channel_scale=channel_scale(pp, omega)).period
+    left = max(remaining_revs, 0.0)
+    if p is not None:
+        bound = remaining_drift(s, pp, omega, decay_per_rev, remaining_revs)
+        if not np.isfinite(bound):
+            x = s / scale
+            spread = max(float(np.ptp(x[j::p], axis=0).max()) for j in range(p))
+            bound = spread * left / (p * (len(x) // p - 1))
+        return bound / RTOL
+    change, t = block_trend(s, scale)
+    if not t > T_CRIT:
+        return 0.0
+    return change * left / len(s) / TREND_TOL
+
+
 def transient_cap(transient: np.ndarray, record_revs: int, settle_factor: float) -> np.ndarray:
     """Largest transient (revolutions) a variant may reach while settling."""
     base = np.maximum(np.asarray(transient, float), record_revs)
@@ -133,13 +175,18 @@ class Windows:
         self.planned = np.asarray(transient, np.int64).copy()
         self.start = self.planned.copy()
         # Probe windows (module doc): only where the transient was planned from the decay.
-        self.tol = s.converged_tol if s.transient_revs is None and s.converged_tol else None
+        planned_from_decay = s.transient_revs is None
+        self.tol = s.converged_tol if planned_from_decay and s.converged_tol else None
+        self.early = planned_from_decay and s.early_stop
         self.decay = (np.zeros(V) if decay_per_rev is None
                       else np.asarray(decay_per_rev, float))
         self.probing = np.zeros(V, dtype=bool)
-        self.converged = np.zeros(V, dtype=bool)
+        self.converged = np.zeros(V, dtype=bool)  # the record started before the plan
+        self.stop = np.full(V, "planned", dtype=object)  # why it started where it did
         self.bound = np.full(V, np.nan)
-        if self.tol is not None and decay_per_rev is not None:
+        # a steady probe's record and extremes, while the window after it runs (its pair)
+        self.previous: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        if (self.tol is not None or self.early) and decay_per_rev is not None:
             first = np.array([self._next_probe(k, -1) for k in range(V)], dtype=float)
             self.probing = np.isfinite(first)
             self.start = np.where(self.probing, first, self.planned).astype(np.int64)
@@ -157,7 +204,7 @@ class Windows:
         p = FIRST_PROBE_REVS
         while p <= r:
             p *= 2
-        return float(p) if p + self.R <= PROBE_SHARE * self.planned[k] else np.inf
+        return float(p) if p + PROBE_WINDOWS * self.R <= self.planned[k] else np.inf
 
     def end(self) -> np.ndarray:
         """Revolution at which each row's record would end as things stand (a probing row's:
@@ -190,11 +237,13 @@ class Windows:
         """The whole window of row k."""
         return self.long.get(k, self.poincare[k])
 
-    def settle(self, r: np.ndarray, ended: np.ndarray, pp: np.ndarray, omega: np.ndarray
-               ) -> np.ndarray:
+    # Many arguments on purpose: the rows, where they ended, their extremes and speeds.
+    def settle(self, r: np.ndarray, ended: np.ndarray, lo: np.ndarray,  # noqa: PLR0913
+               hi: np.ndarray, omega: np.ndarray) -> np.ndarray:
         """Rows ``ended`` finished their window at their revolutions r (one per row of
-        ended; pp: their peak-to-peak amplitudes): a probe that converged is done, one that
-        did not hands on to the next probe or the planned transient; of the others, those
+        ended; lo, hi: the window's extremes of the output DOFs, m): a probe that ends the
+        transient (module doc) is done, a steady one is followed by the window of its pair,
+        any other hands on to the next probe or the planned transient; of the others, those
         that are steady, or may not go on, are done, the rest get a new, longer window from
         r + 1. Returns the rows with a new window."""
         again, probes = [], []
@@ -202,24 +251,18 @@ class Windows:
         for i, k in enumerate(ended):
             rk = int(r[i])
             nxt = rk + 1
+            pp = hi[i] - lo[i]
             if self.probing[k]:
-                left = self.planned[k] + self.R - (rk + 1)  # to the planned record's end
-                bound = remaining_drift(self.record(k), pp[i], omega[k], self.decay[k], left)
-                if bound <= self.tol and is_steady(self.record(k), pp[i], omega[k]):
-                    # converged, and steady to the labels' own test: this probe is the record
-                    self.done[k] = self.converged[k] = True
-                    self.bound[k] = bound
-                else:  # hand on to the next probe, or to the planned transient
-                    after = self._next_probe(k, rk)
-                    self.probing[k] = np.isfinite(after)
-                    self.start[k] = int(after) if self.probing[k] else self.planned[k]
+                steady = bool(is_steady(self.record(k), pp, omega[k]))
+                if not self._probe_ends_transient(k, rk, lo[i], hi[i], omega[k], steady):
+                    self._next_window_of_probe(k, rk, lo[i], hi[i], steady)
                     self.poincare[k] = np.nan
                     if self.twin is not None:
                         self.twin[k] = np.nan
                     probes.append(k)
                 continue
             if (self.settle_factor > 1 and nxt <= self.cap[k]
-                    and is_steady(self.record(k), pp[i], omega[k]) is False):
+                    and is_steady(self.record(k), pp, omega[k]) is False):
                 again.append(k)
                 self.windows[k] += 1
                 self.start[k] = nxt
@@ -233,3 +276,46 @@ class Windows:
             else:
                 self.done[k] = True
         return np.asarray(again + probes, dtype=np.int64)
+
+    # Many arguments on purpose: the row, where it ended, its extremes, speed and verdict.
+    def _probe_ends_transient(self, k: int, rk: int, lo: np.ndarray,  # noqa: PLR0913
+                              hi: np.ndarray, omega: float, steady: bool) -> bool:
+        """Whether row k's probe, ended at revolution rk (``steady`` to the labels' test),
+        is its record (module doc): converged by the bound, or the second of two steady
+        windows; sets done, converged, stop and bound if so."""
+        rec, pp = self.record(k), hi - lo
+        left = self.planned[k] + self.R - (rk + 1)  # to the planned record's end
+        bound = remaining_drift(rec, pp, omega, self.decay[k], left)
+        if self.tol is not None and steady and bound <= self.tol:
+            self.done[k] = self.converged[k] = True
+            self.stop[k], self.bound[k] = "converged", bound
+            return True
+        if not (self.early and steady and k in self.previous):
+            return False
+        first, lo0, hi0 = self.previous[k]
+        both = np.concatenate([first, rec])
+        pp2 = np.maximum(hi, hi0) - np.minimum(lo, lo0)
+        if not (is_steady(both, pp2, omega) and creep(both, pp2, omega, self.decay[k], left)
+                <= 1.0):
+            return False
+        del self.previous[k]
+        self.done[k] = self.converged[k] = True
+        self.stop[k], self.bound[k] = "steady", bound
+        return True
+
+    # Many arguments on purpose: the row, where it ended, its extremes and verdict.
+    def _next_window_of_probe(self, k: int, rk: int, lo: np.ndarray,  # noqa: PLR0913
+                              hi: np.ndarray, steady: bool) -> None:
+        """Where row k goes on after a probe that did not end its transient: a steady
+        probe (with early stop) is followed at once by the window of its pair, if that ends
+        before the planned record; any other hands on to the next probe, or to the planned
+        transient."""
+        self.previous.pop(k, None)
+        pair_fits = rk + 1 + self.R <= self.planned[k]
+        if self.early and pair_fits and steady:
+            self.previous[k] = (self.record(k).copy(), lo.copy(), hi.copy())
+            self.start[k] = rk + 1
+            return
+        after = self._next_probe(k, rk)
+        self.probing[k] = np.isfinite(after)
+        self.start[k] = int(after) if self.probing[k] else self.planned[k]
