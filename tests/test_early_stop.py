@@ -13,7 +13,6 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ensemble.analysis.poincare import RTOL
 from ensemble.engine import settle
 from ensemble.engine.integration import IntegrationSettings
 
