@@ -76,17 +76,36 @@ def test_tasks_cover_every_row_once_costliest_first():
         assert {t.parts for t in parts} == {len(parts)} and {t.key for t in parts} == {h}
 
 
+def test_verified_variants_go_apart_as_their_runs():
+    """With verification each part is a task per run (the main one, at half the step, from
+    a nudged start), each with its share of the part's work by its step factor."""
+    table = pd.DataFrame({"variant_id": range(8)}, index=range(8))
+    work = np.full(8, 4.0)  # planned variant-steps of a row, all four of its runs
+    tasks = split_tasks([(0, "h0", table)], [work], workers=2, verify=True)
+    assert {t.copy for t in tasks} == {"main", "half_step", "perturbed"}
+    for copy, cost in (("main", 1.0), ("half_step", 2.0), ("perturbed", 1.0)):
+        mine = sorted((t for t in tasks if t.copy == copy), key=lambda t: t.part)
+        assert pd.concat([t.rows for t in mine]).index.tolist() == list(range(8))
+        assert sum(t.cost for t in mine) == cost * 8
+    costs = [t.cost for t in tasks]
+    assert costs == sorted(costs, reverse=True)
+
+
 @pytest.mark.filterwarnings("ignore::DeprecationWarning", "ignore::ResourceWarning")
-def test_worker_processes_write_the_same_tables_as_one_process(tmp_path):
+@pytest.mark.parametrize("verify", [False, True])
+def test_worker_processes_write_the_same_tables_as_one_process(tmp_path, verify):
+    """Tasks on two worker processes (with verification, a variant's runs on different
+    workers and their labels compared when all are back) give one process's tables."""
     from ensemble.study.runner import run_sweep
     from ensemble.study.sweep import load_sweep
 
     p = tmp_path / "spread.toml"
-    p.write_text(SWEEP)
+    p.write_text(SWEEP + ("verify = true\ntwin = true\n" if verify else ""))
     sweep = load_sweep(str(p))
     one, _ = run_sweep(sweep, tmp_path / "one", progress=False, workers=1)
     two, summary = run_sweep(sweep, tmp_path / "two", progress=False, workers=2)
     assert summary["chunks_run"] == 2 and len(one.variants) == 42 and len(one.histories)
+    assert ("label_robust" in one.variants) == verify
     for name in ("variants", "poincare", "peaks", "histories"):
         pd.testing.assert_frame_equal(getattr(one, name), getattr(two, name))
 

@@ -188,20 +188,25 @@ class Ensemble:
         return pd.concat(out).sort_index()
 
     def run(self, variants: pd.DataFrame, progress: Callable[[int, int], None] | None = None,
-            starts: States | None = None) -> Results:
+            starts: States | None = None, copy: str | None = None) -> Results:
         """Integrate every variant; ``progress(revs_done, revs_planned)`` after each launch.
 
         ``starts``: a state per variant to start from (``ensemble.engine.starts``; default:
         at rest, or the random start of a ``start`` column); ``Results.final`` holds where
         each variant ended. With ``settings.verify`` each variant's verification copies
         (``ensemble.engine.verify``) run in the same batch and come back in
-        ``Results.copies``."""
+        ``Results.copies``; with ``copy`` (one of ``verify.RUNS``) only that copy of each
+        variant runs, and the Results are its (their labels are compared by
+        ``ensemble.study.tables.verification_columns``): a variant's copies are
+        independent runs, which may go to different workers."""
         table = self.prepare(variants)
         s = self.settings
         if starts is not None and len(starts) != len(table):
             raise ValueError(f"{len(starts)} start states for {len(table)} variants")
-        rows = verify.expand(table, s.verify_perturbation) if s.verify else table
-        if starts is not None and s.verify:
+        one_copy = s.verify and copy is not None
+        rows = (verify.copy_rows(table, copy, s.verify_perturbation) if one_copy
+                else verify.expand(table, s.verify_perturbation) if s.verify else table)
+        if starts is not None and s.verify and not one_copy:
             starts = States.concat([starts] * (1 + len(verify.COPIES)))
         rotors = self.family.groups(rows) if own_rotors(rows) else None
         batch = build_batch(rows, self.linear, self.model.omega_n1,
@@ -261,7 +266,7 @@ class Ensemble:
         n, V = batch.ops.P1.shape[1], len(table)  # (the largest rotor's, with rotor columns)
         final = States(batch.u[:V, :n].copy(), batch.v[:V, :n].copy(),
                        batch.fnl[:V, :batch.lay.FNL.n].copy(), batch.hist[:V, :L.HIST.n].copy())
-        res = verify.split(res) if s.verify else res
+        res = (verify.strip(res) if one_copy else verify.split(res) if s.verify else res)
         res.final = final
         return res
 

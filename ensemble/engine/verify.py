@@ -34,15 +34,33 @@ COPIES = {"half_step": 2, "perturbed": 1}  # copy -> step factor
 SUBHARMONIC_TOL = 0.02
 
 
+RUNS = ("main", *COPIES)  # what a verified variant integrates: itself and its copies
+COPY_COLUMNS = ["copy", "step_factor", "start_offset"]
+
+
+def copy_rows(table: pd.DataFrame, name: str, perturbation: float) -> pd.DataFrame:
+    """The rows of ``table`` as its copy ``name`` of RUNS (columns ``copy``,
+    ``step_factor``, ``start_offset``: m added to y and z at the rub node); a copy records
+    no history."""
+    if name == "main":
+        return table.assign(copy="main", step_factor=1, start_offset=0.0)
+    if name not in COPIES:
+        raise ValueError(f"verification copy {name!r}; allowed {', '.join(RUNS)}")
+    offset = perturbation if name == "perturbed" else 0.0
+    return table.assign(copy=name, step_factor=COPIES[name], start_offset=offset,
+                        record=False)
+
+
 def expand(table: pd.DataFrame, perturbation: float) -> pd.DataFrame:
-    """The table with its verification copies appended (columns ``copy``, ``step_factor``,
-    ``start_offset``: m added to y and z at the rub node)."""
-    parts = [table.assign(copy="main", step_factor=1, start_offset=0.0)]
-    for name, factor in COPIES.items():
-        offset = perturbation if name == "perturbed" else 0.0
-        parts.append(table.assign(copy=name, step_factor=factor, start_offset=offset,
-                                  record=False))
-    return pd.concat(parts, ignore_index=True)
+    """The table with its verification copies appended (``copy_rows``)."""
+    return pd.concat([copy_rows(table, name, perturbation) for name in RUNS],
+                     ignore_index=True)
+
+
+def strip(res):
+    """``res`` of the rows of one copy, without the copy columns."""
+    res.table = res.table.drop(columns=COPY_COLUMNS)
+    return res
 
 
 def start_offsets(table: pd.DataFrame, n: int, lay=L.DEFAULT) -> np.ndarray:
@@ -99,7 +117,7 @@ def split(res):
     main = res.subset(copy == "main")
     main.copies = {name: res.subset(copy == name) for name in COPIES}
     for r in (main, *main.copies.values()):
-        r.table = r.table.drop(columns=["copy", "step_factor", "start_offset"])
+        strip(r)
     for r in main.copies.values():
         r.histories = {}
     return main

@@ -152,34 +152,60 @@ def _twin_exponents(res: Results) -> np.ndarray | None:
     return out
 
 
-def _verification(main: list[dict], res: Results, max_period: int) -> pd.DataFrame:
+@dataclass
+class CopyLabels:
+    """What comparing a variant's labels (``ensemble.engine.verify.compare``) needs of one
+    of its runs (``ensemble.engine.verify.RUNS``), row for row: each label's motion,
+    period, decided_by and repeat residuals (``labels``), and the pp amplitudes (m) of the
+    output DOFs; for the main run, the column of its variant table where the verification
+    columns go (``at``)."""
+
+    labels: list[dict]
+    pp: np.ndarray
+    at: int | None = None
+
+
+def copy_labels(res: Results, max_period: int = 12) -> CopyLabels:
+    """The whole-state labels of a verification copy's Results."""
+    return CopyLabels(_label_all(res, max_period, nodes=False),
+                      res.table[res.channels.pp_columns].to_numpy(float))
+
+
+def verification_columns(main: CopyLabels, copies: dict[str, CopyLabels]) -> pd.DataFrame:
     """Columns of ``ensemble.engine.verify`` for the main rows, from the copies' labels."""
     cols: dict[str, list] = {"label_robust": [], "robust_note": []}
-    copies = {name: _label_all(r, max_period, nodes=False) for name, r in res.copies.items()}
-    for name, lab in copies.items():
-        cols[f"motion_{name}"] = [d["motion"] for d in lab]
-        cols[f"period_{name}"] = [d["period"] for d in lab]
-        cols[f"decided_by_{name}"] = [d["decided_by"] for d in lab]
-    for k, m in enumerate(main):
+    for name, c in copies.items():
+        cols[f"motion_{name}"] = [d["motion"] for d in c.labels]
+        cols[f"period_{name}"] = [d["period"] for d in c.labels]
+        cols[f"decided_by_{name}"] = [d["decided_by"] for d in c.labels]
+    for k, m in enumerate(main.labels):
         labels = {"main": (m["motion"], m["period"], m["_residual"])}
-        labels.update({name: (lab[k]["motion"], lab[k]["period"], lab[k]["_residual"])
-                       for name, lab in copies.items()})
+        labels.update({name: (c.labels[k]["motion"], c.labels[k]["period"],
+                              c.labels[k]["_residual"]) for name, c in copies.items()})
         ok, note = compare(labels)
         cols["label_robust"].append(ok)
         cols["robust_note"].append(note)
     out = pd.DataFrame(cols)
     for name in copies:
         out[f"period_{name}"] = pd.array(out[f"period_{name}"], dtype="Int64")
-    if "half_step" in res.copies:
-        pp = res.channels.pp_columns
-        a = res.table[pp].to_numpy(float)
-        b = res.copies["half_step"].table[pp].to_numpy(float)
+    if "half_step" in copies:
         with np.errstate(invalid="ignore", divide="ignore"):
-            change = np.abs(b / a - 1)
+            change = np.abs(copies["half_step"].pp / main.pp - 1)
         finite = np.isfinite(change)
         out["pp_change_half_step"] = np.where(finite.any(axis=1), np.where(
             finite, change, -np.inf).max(axis=1), np.nan)
     return out
+
+
+def with_verification(tables: Tables, main: CopyLabels, copies: dict[str, CopyLabels]
+                      ) -> Tables:
+    """``tables`` of the main rows with the verification columns of ``copies``, where
+    ``analyse`` puts them."""
+    v = tables.variants
+    ver = verification_columns(main, copies).set_axis(v.index)
+    tables.variants = pd.concat([v.iloc[:, :main.at], ver, v.iloc[:, main.at:]], axis=1)
+    return tables
+
 
 def _spectra(res: Results, natural_hz, periods: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Peaks of y at the rub node and at the pedestal bearing, and their 1x fit, for every
@@ -220,16 +246,25 @@ def _spectra(res: Results, natural_hz, periods: dict) -> tuple[pd.DataFrame, pd.
 
 def analyse(res: Results, max_period: int = 12, natural_hz=()) -> Tables:
     """Label every variant of ``res`` and build the tables of the module docstring."""
+    tables, main = analyse_main(res, max_period, natural_hz)
+    if not res.copies:
+        return tables
+    return with_verification(tables, main, {name: copy_labels(r, max_period)
+                                            for name, r in res.copies.items()})
+
+
+def analyse_main(res: Results, max_period: int = 12, natural_hz=()
+                 ) -> tuple[Tables, CopyLabels]:
+    """The tables of ``res``'s rows without the verification columns, and their labels
+    for them (``with_verification``)."""
     t = res.table.reset_index(drop=True)
     labels = _label_all(res, max_period)
     lab = pd.DataFrame([{k: v for k, v in d.items() if k != "_residual"} for d in labels])
     ch = res.channels
     for col in ("period", f"period_{ch.rub_y}", f"period_{ch.bearing_y}"):
         lab[col] = pd.array(lab[col], dtype="Int64")
-    parts = [t, lab]
-    if res.copies:
-        parts.append(_verification(labels, res, max_period))
-    variants = pd.concat(parts, axis=1)
+    variants = pd.concat([t, lab], axis=1)
+    main = CopyLabels(labels, t[ch.pp_columns].to_numpy(float), at=variants.shape[1])
     twin = _twin_exponents(res)
     if twin is not None:
         variants["lyapunov_twin_per_rev"] = twin
@@ -244,4 +279,4 @@ def analyse(res: Results, max_period: int = 12, natural_hz=()) -> Tables:
                  pd.DataFrame(columns=["variant_id", "t_s"]))
     if len(histories):
         histories = histories[["variant_id"] + [c for c in histories if c != "variant_id"]]
-    return Tables(variants, res.poincare_frame(), peaks, histories, dict(res.meta))
+    return Tables(variants, res.poincare_frame(), peaks, histories, dict(res.meta)), main

@@ -35,7 +35,8 @@ from ..model.modal import modes
 from ..model.rotor_file import parse_rotor
 from .chunks import Chunks
 from .store import RunDir
-from .tables import Tables, analyse
+from ..engine.verify import COPIES, RUNS
+from .tables import Tables, analyse, analyse_main, copy_labels, with_verification
 
 _WORKER_ENGINES: dict = {}  # one engine per (rotor, settings) in each worker process
 MIN_TASK = 2  # variants: a task costs ~0.3 s beside its integration (batch, labels, transfer)
@@ -75,13 +76,23 @@ def _engine(rotor_text: str, settings: dict, threads: int | None) -> Ensemble:
     return _WORKER_ENGINES[key]
 
 
-def run_chunk(rotor_text: str, settings: dict, rows: pd.DataFrame,
-              threads: int | None = None, progress: Callable | None = None) -> Tables:
-    """Integrate and label one chunk (runs in a Dask worker or in this process). The rotor
-    travels as its TOML text, so a worker needs no access to the client's files."""
+# Many arguments on purpose: the job, its rows, and how they run.
+def run_chunk(rotor_text: str, settings: dict, rows: pd.DataFrame,  # noqa: PLR0913
+              threads: int | None = None, progress: Callable | None = None,
+              copy: str | None = None):
+    """Integrate and label one chunk (runs in a Dask worker or in this process) and return
+    its Tables. The rotor travels as its TOML text, so a worker needs no access to the
+    client's files. With ``copy`` (one of ``ensemble.engine.verify.RUNS``, verification
+    on) only that run of each variant: the main one gives (its Tables without the
+    verification columns, its CopyLabels), a copy its CopyLabels
+    (``ensemble.study.tables.with_verification`` joins them)."""
     ens = _engine(rotor_text, settings, threads)
-    res = ens.run(rows, progress=progress)
-    return analyse(res, natural_hz=natural_frequencies(ens))
+    res = ens.run(rows, progress=progress, copy=copy)
+    if copy is None or not ens.settings.verify:
+        return analyse(res, natural_hz=natural_frequencies(ens))
+    if copy == "main":
+        return analyse_main(res, natural_hz=natural_frequencies(ens))
+    return copy_labels(res)
 
 
 def _client(dask: str):
@@ -100,7 +111,8 @@ def _client(dask: str):
 class Task:
     """A part of a pending chunk, the unit of scheduling (the chunk stays the unit of
     writing and resuming): chunk ``chunk`` with hash ``key``, ``part`` of ``parts``, its
-    rows and their planned variant-steps."""
+    rows and their planned variant-steps; ``copy``: which run of its variants
+    (``ensemble.engine.verify.RUNS``) where verification's runs go apart, else None."""
 
     chunk: int
     key: str
@@ -108,23 +120,31 @@ class Task:
     parts: int
     rows: pd.DataFrame
     cost: float
+    copy: str | None = None
 
 
-def split_tasks(pending: list, works: list[np.ndarray], workers: int) -> list[Task]:
+def split_tasks(pending: list, works: list[np.ndarray], workers: int,
+                verify: bool = False) -> list[Task]:
     """The pending chunks ((index, hash, rows), each with its rows' planned variant-steps
     in ``works``) cut into tasks of about max(MIN_TASK, n / (TASKS_PER_WORKER x workers))
     variants (a chunk into the nearest whole number of equal parts), costliest first: a
     worker that finishes early takes the next, so the last tasks are small and no core
-    waits long for the slowest."""
+    waits long for the slowest. With ``verify`` each part is a task per run of
+    ``ensemble.engine.verify.RUNS`` (the main run and each copy, its share of the work by
+    its step factor): a variant's copies are independent runs, and the longest variant of
+    a study no longer holds one worker for all of its copies while the others idle."""
     total = sum(len(rows) for *_, rows in pending)
     size = max(MIN_TASK, -(-total // (TASKS_PER_WORKER * workers)))
+    factors = {"main": 1, **COPIES} if verify else {None: 1}
     tasks = []
     for (i, h, rows), work in zip(pending, works, strict=True):
         n = max(1, round(len(rows) / size))  # parts of about the task size
         cuts = np.linspace(0, len(rows), n + 1).round().astype(int)
         for p in range(n):
-            tasks.append(Task(i, h, p, n, rows.iloc[cuts[p]: cuts[p + 1]],
-                              float(np.sum(work[cuts[p]: cuts[p + 1]]))))
+            cost = float(np.sum(work[cuts[p]: cuts[p + 1]]))
+            for copy, f in factors.items():
+                tasks.append(Task(i, h, p, n, rows.iloc[cuts[p]: cuts[p + 1]],
+                                  cost * f / sum(factors.values()), copy))
     tasks.sort(key=lambda t: -t.cost)
     return tasks
 
@@ -302,7 +322,8 @@ class Workers:
         pending = chunks.n - len(chunks.finished())
         waves = chunks.waves()
         first = next(waves, ([], []))
-        tasks = split_tasks(*first, self.n) if (self.dask or self.n > 1) else []
+        verify = bool(chunks.settings.get("verify"))
+        tasks = split_tasks(*first, self.n, verify) if (self.dask or self.n > 1) else []
         parallel = bool(self.dask) or len(tasks) > 1 or (self.n > 1 and pending > len(first[0]))
         if progress:
             how = (f"on the Dask cluster ({self.n} slots)" if self.dask else
@@ -311,7 +332,7 @@ class Workers:
         bar = Progress(planned_steps, planned_steps * done / max(n_grid, 1), n_grid, done,
                        progress, name or sweep.name)
         if parallel:
-            more = (t for wave in waves for t in split_tasks(*wave, self.n))
+            more = (t for wave in waves for t in split_tasks(*wave, self.n, verify))
             threads = (self.worker_threads if self.dask
                        else (self.threads or max(1, self.cores // self.n)))
             _run_parallel(job, run, decorate, itertools.chain(tasks, more), bar, self.client,
@@ -334,26 +355,39 @@ def _run_parallel(job, run, decorate, tasks, bar, client, threads,  # noqa: PLR0
     and write each chunk (``decorate(tables, index)`` first) when its last task is back."""
     rotor_text, settings = job
     parts: dict[int, list] = {}
+    runs: dict[tuple[int, int], dict] = {}  # a part's runs back so far, where they go apart
 
-    def on_part(task: Task, tab: Tables) -> None:
-        done = parts.setdefault(task.chunk, [None] * task.parts)
-        done[task.part] = tab
-        if all(p is not None for p in done):
-            run.write_chunk(task.chunk, task.key, decorate(Tables.concat(done), task.chunk))
-            del parts[task.chunk]
-        bar.advance(task.cost, len(task.rows))
+    def on_part(task: Task, tab) -> None:
+        share = 1.0
+        if task.copy is not None:
+            share = 1.0 / len(RUNS)
+            got = runs.setdefault((task.chunk, task.part), {})
+            got[task.copy] = tab
+            tab = None
+            if len(got) == len(RUNS):
+                main_tables, main = got.pop("main")
+                tab = with_verification(main_tables, main, {c: got[c] for c in COPIES})
+                del runs[task.chunk, task.part]
+        if tab is not None:
+            done = parts.setdefault(task.chunk, [None] * task.parts)
+            done[task.part] = tab
+            if all(p is not None for p in done):
+                run.write_chunk(task.chunk, task.key,
+                                decorate(Tables.concat(done), task.chunk))
+                del parts[task.chunk]
+        bar.advance(task.cost, share * len(task.rows))
 
     limit = IN_FLIGHT_PER_SLOT * n_workers
     if dask:
         from dask.distributed import wait
 
         _run_tasks(tasks, lambda t: client.submit(run_chunk, rotor_text, settings, t.rows,
-                                                  threads, pure=False),
+                                                  threads, None, t.copy, pure=False),
                    lambda fs: wait(fs, return_when="FIRST_COMPLETED").done, limit, on_part)
         return
     with _one_blas_thread(), _worker_pool(n_workers, threads) as pool:
         _run_tasks(tasks, lambda t: pool.submit(run_chunk, rotor_text, settings, t.rows,
-                                                threads),
+                                                threads, None, t.copy),
                    lambda fs: wait_futures(fs, return_when=FIRST_COMPLETED).done, limit,
                    on_part)
 
