@@ -31,11 +31,11 @@ import pandas as pd
 
 from ..engine.driver import Ensemble
 from ..engine.integration import IntegrationSettings
+from ..engine.verify import COPIES, RUNS
 from ..model.modal import modes
 from ..model.rotor_file import parse_rotor
 from .chunks import Chunks
 from .store import RunDir
-from ..engine.verify import COPIES, RUNS
 from .tables import Tables, analyse, analyse_main, copy_labels, with_verification
 
 _WORKER_ENGINES: dict = {}  # one engine per (rotor, settings) in each worker process
