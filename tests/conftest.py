@@ -5,10 +5,13 @@ runtime for the whole session, initialised by the first test that asks for it.
 """
 
 import os
+import tempfile
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("MPLBACKEND", "Agg")
+# Runs keep their pace per host (ensemble.study.pace): the tests' in a folder of their own.
+os.environ.setdefault("ROTOR_ENSEMBLE_CACHE", tempfile.mkdtemp(prefix="rotor-ensemble-"))
 
 import pytest  # noqa: E402
 

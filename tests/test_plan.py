@@ -76,7 +76,6 @@ def test_the_plan_counts_every_copy_and_every_table(tmp_path):
                            sw.settings)
     assert p.variant_steps == pytest.approx(2 * (steps * (tr + 128)).sum())  # with twins
     assert (p.variants, p.chunks, p.pending_chunks) == (512, 4, 4)
-    assert p.wall_s == pytest.approx(p.variant_steps / plan_mod.REFERENCE_RATE)
     text = p.describe()
     assert "512 variants in 4 chunks (4 to run)" in text and "variant-steps" in text
 

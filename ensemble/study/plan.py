@@ -3,8 +3,10 @@
 ``plan(ens, sample, chunk_size, pending, out, variants=...)`` counts the variants and chunks,
 the planned variant-steps (steps per revolution x (planned transient + record) per
 variant, twins and verification copies counted: settling can add up to ``settle_factor`` x
-the transient; from every row, or scaled from a sample of a large sweep), the wall time at
-``REFERENCE_RATE`` and the size of the tables it will write and hold:
+the transient, and a transient that ends early takes less; from every row, or scaled from a
+sample of a large sweep) and the size of the tables it will write and hold (the wall time
+is estimated where the run's tasks are known, from this host's pace:
+``ensemble.study.pace``):
 
 - disk: the variant table (~``VARIANT_ROW_BYTES`` a row), the Poincare table (record_revs x
   12 values), the histories of recorded variants (record_revs x samples_per_rev x 10
@@ -30,13 +32,6 @@ import pandas as pd
 from ..engine.batch import planned_transient, steps_and_dt
 from ..engine.verify import COPIES
 
-# Variant-steps per second end to end (integration, labelling, writing; every copy
-# counted) of the default settings on 2 cores, the order of what the main job's studies
-# reach (``benchmarks/throughput.py`` prints study_variant_steps_per_s for the host it runs
-# on). The planned variant-steps come before any settling and probe windows, so the
-# estimate errs long for the bolt studies and the atlas and short for the speed study. The
-# estimate says which rate it used; the progress bar's own rate takes over once chunks end.
-REFERENCE_RATE = 1.1e7
 # Chunks planned and cut into tasks together (costliest first within a wave); the tables of
 # the chunks in flight are at most this many variants' worth, whatever the sweep's size.
 WAVE_VARIANTS = 16_384
@@ -64,7 +59,6 @@ class Plan:
     chunks: int
     pending_chunks: int
     variant_steps: float
-    wall_s: float
     disk_bytes: float
     memory_bytes: float
     sampled: int = 0  # rows the planned work was scaled from (0: every row)
@@ -72,14 +66,12 @@ class Plan:
     def describe(self) -> str:
         basis = f", scaled from {self.sampled:,} rows" if self.sampled else ""
         return (f"{self.variants:,} variants in {self.chunks:,} chunks ({self.pending_chunks:,} "
-                f"to run); planned {self.variant_steps:.3g} variant-steps (before any "
-                f"settling{basis}), "
-                f"about {_duration(self.wall_s)} at {REFERENCE_RATE:.2g} variant-steps/s; "
-                f"tables about {_size(self.disk_bytes)} on disk, "
-                f"{_size(self.memory_bytes)} in memory")
+                f"to run); planned {self.variant_steps:.3g} variant-steps (the planned "
+                f"transients in full, before any settling{basis}); tables about "
+                f"{_size(self.disk_bytes)} on disk, {_size(self.memory_bytes)} in memory")
 
 
-def _duration(s: float) -> str:
+def duration(s: float) -> str:
     if s < 90:
         return f"{s:.0f} s"
     if s < 5400:
@@ -159,7 +151,7 @@ def plan(ens, sample: pd.DataFrame, chunk_size: int, pending: int, out,  # noqa:
     held = n if n <= IN_MEMORY_VARIANTS else min(n, WAVE_VARIANTS)  # tables in memory
     memory = chunk_mem + held * (VARIANT_ROW_BYTES + poincare_per
                                  + (rec / max(n, 1)) * history_per)
-    p = Plan(n, -(-n // chunk_size), pending, total, total / REFERENCE_RATE, disk, memory,
+    p = Plan(n, -(-n // chunk_size), pending, total, disk, memory,
              len(sample) if len(sample) < n else 0)
     out = Path(out)
     probe = next((q for q in (out, *out.parents) if q.exists()), Path("."))

@@ -22,6 +22,7 @@ from ..engine.driver import Ensemble
 from ..model.rotor_file import load_rotor
 from .chunks import Chunks
 from .grown import run_grown
+from .pace import record_pace
 from .plan import plan, variant_work
 from .refined import run_refined
 from .store import RunDir, RunLock
@@ -81,7 +82,20 @@ def _run_sweep(sweep: Sweep, out, dask, progress, threads, workers,  # noqa: PLR
     with Workers(dask, workers, threads) as pool:
         pool.run(chunks, run, lambda tab, i: _with_sweep(tab, sweep), progress,
                  cost.describe(), cost.variant_steps)
-    return _finish(sweep, run, chunks, t0)
+    tables, summary = _finish(sweep, run, chunks, t0)
+    return tables, keep_pace(summary, pool, sweep.name)
+
+
+def keep_pace(summary: dict, pool: Workers, name: str) -> dict:
+    """The run's estimate beside its wall time in the summary, and this run's pace kept
+    for the next on this host (``ensemble.study.pace``: worker processes on this machine
+    only)."""
+    summary["estimate_s"] = pool.estimate_s
+    m = getattr(pool, "measured", None)
+    if m and not m["dask"]:
+        record_pace(m["threads"], m["work"], m["busy_s"], summary["wall_s"] - m["busiest_s"],
+                    m["warm"], name)
+    return summary
 
 
 

@@ -71,8 +71,10 @@ def summary(variants: Iterable[pd.DataFrame], meta: dict, wall_s: float,  # noqa
 
 
 def print_summary(s: dict, out: Path) -> None:
+    est = s.get("estimate_s")
+    against = f" (estimated: {est:.1f} s)" if est is not None and s["chunks_run"] else ""
     print(f"\n{s['variants']} variants in {s['chunks']} chunks ({s['chunks_run']} run now, "
-          f"{s['chunks'] - s['chunks_run']} already done) in {s['wall_s']:.1f} s")
+          f"{s['chunks'] - s['chunks_run']} already done) in {s['wall_s']:.1f} s{against}")
     if s["chunks_run"]:
         print(f"  {s['variant_steps']:.3g} variant-steps (twins and verification copies "
               f"counted), {s['variant_steps_per_s']:.3g} per second (integration, labelling "

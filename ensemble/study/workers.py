@@ -35,6 +35,8 @@ from ..engine.verify import COPIES, RUNS
 from ..model.modal import modes
 from ..model.rotor_file import parse_rotor
 from .chunks import Chunks
+from .pace import WorkMemo, estimate_wall, load_pace
+from .plan import duration
 from .store import RunDir
 from .tables import Tables, analyse, analyse_main, copy_labels, with_verification
 
@@ -86,13 +88,41 @@ def run_chunk(rotor_text: str, settings: dict, rows: pd.DataFrame,  # noqa: PLR0
     on) only that run of each variant: the main one gives (its Tables without the
     verification columns, its CopyLabels), a copy its CopyLabels
     (``ensemble.study.tables.with_verification`` joins them)."""
+    return _integrate(_engine(rotor_text, settings, threads), rows, progress, copy)[0]
+
+
+# Many arguments on purpose: the job, its rows, and how they run.
+def run_task(rotor_text: str, settings: dict, rows: pd.DataFrame,  # noqa: PLR0913
+             threads: int | None = None, copy: str | None = None):
+    """``run_chunk`` as a worker runs a task, with what it cost: (its result, the
+    variant-steps each row integrated, seconds busy, the worker's process id), the
+    engine's set-up in a fresh
+    worker not counted (it is the run's overhead, ``ensemble.study.pace``)."""
     ens = _engine(rotor_text, settings, threads)
+    t = time.perf_counter()
+    out, work = _integrate(ens, rows, None, copy)
+    return out, work, time.perf_counter() - t, os.getpid()
+
+
+def integrated_work(res) -> np.ndarray:
+    """Variant-steps each row of ``res`` integrated: steps per revolution x every
+    revolution up to its record's end, its twin's and its verification copies' counted."""
+    twin = 2 if res.meta["settings"].get("twin") else 1
+    work = np.zeros(len(res.table))
+    for r in (res, *res.copies.values()):
+        t = r.table
+        work += (t.steps_per_rev * (t.transient_revs + t.record_revs)).to_numpy(float) * twin
+    return work
+
+
+def _integrate(ens: Ensemble, rows: pd.DataFrame, progress, copy):
     res = ens.run(rows, progress=progress, copy=copy)
+    work = integrated_work(res)
     if copy is None or not ens.settings.verify:
-        return analyse(res, natural_hz=natural_frequencies(ens))
+        return analyse(res, natural_hz=natural_frequencies(ens)), work
     if copy == "main":
-        return analyse_main(res, natural_hz=natural_frequencies(ens))
-    return copy_labels(res)
+        return analyse_main(res, natural_hz=natural_frequencies(ens)), work
+    return copy_labels(res), work
 
 
 def _client(dask: str):
@@ -121,6 +151,12 @@ class Task:
     rows: pd.DataFrame
     cost: float
     copy: str | None = None
+    first: int = 0  # the position of its first row in the chunk
+    size: int = 0  # the rows of its chunk
+
+    def place(self) -> slice:
+        """Its rows' positions in the chunk."""
+        return slice(self.first, self.first + len(self.rows))
 
 
 def split_tasks(pending: list, works: list[np.ndarray], workers: int,
@@ -144,7 +180,8 @@ def split_tasks(pending: list, works: list[np.ndarray], workers: int,
             cost = float(np.sum(work[cuts[p]: cuts[p + 1]]))
             for copy, f in factors.items():
                 tasks.append(Task(i, h, p, n, rows.iloc[cuts[p]: cuts[p + 1]],
-                                  cost * f / sum(factors.values()), copy))
+                                  cost * f / sum(factors.values()), copy, int(cuts[p]),
+                                  len(rows)))
     tasks.sort(key=lambda t: -t.cost)
     return tasks
 
@@ -258,6 +295,12 @@ def _worker_pool(n_workers: int, threads: int):
         raise
 
 
+def _pool_running(n_workers: int, threads: int) -> bool:
+    """Whether the shared pool holds worker processes of this shape already."""
+    held = _SHARED.get("pool")
+    return held is not None and held[0] == (n_workers, threads)
+
+
 def _exit_with_parent(parent: int, every_s: float = 1.0) -> None:
     """In a worker process: end it when the run that started it is gone (a killed run
     must not leave its workers behind, idle and holding their memory)."""
@@ -325,18 +368,27 @@ class Workers:
         verify = bool(chunks.settings.get("verify"))
         tasks = split_tasks(*first, self.n, verify) if (self.dask or self.n > 1) else []
         parallel = bool(self.dask) or len(tasks) > 1 or (self.n > 1 and pending > len(first[0]))
+        threads = (self.worker_threads if self.dask
+                   else (self.threads or max(1, self.cores // self.n)) if parallel
+                   else self.threads or self.cores)
+        memo = WorkMemo()
+        warm = parallel and not self.dask and _pool_running(self.n, threads)
+        self.estimate_s = self._estimate(first, tasks if parallel else None, planned_steps,
+                                         memo, threads, warm)
         if progress:
             how = (f"on the Dask cluster ({self.n} slots)" if self.dask else
                    f"{self.n} worker processes" if parallel else "this process")
             print(f"  {plan_line}; {how}", flush=True)
+            print(f"  about {duration(self.estimate_s)} on this host, from "
+                  f"{self.pace.source}", flush=True)
         bar = Progress(planned_steps, planned_steps * done / max(n_grid, 1), n_grid, done,
                        progress, name or sweep.name)
         if parallel:
             more = (t for wave in waves for t in split_tasks(*wave, self.n, verify))
-            threads = (self.worker_threads if self.dask
-                       else (self.threads or max(1, self.cores // self.n)))
-            _run_parallel(job, run, decorate, itertools.chain(tasks, more), bar, self.client,
-                          threads, self.n, bool(self.dask))
+            self.measured = _run_parallel(job, run, decorate, itertools.chain(tasks, more),
+                                          bar, self.client, threads, self.n, bool(self.dask),
+                                          memo)
+            self.measured.update(threads=threads, warm=warm)
         else:
             for wave, works in itertools.chain([first], waves):
                 for (i, h, rows), work in zip(wave, works, strict=True):
@@ -345,19 +397,47 @@ class Workers:
                     run.write_chunk(i, h, decorate(tab, i))
                     tick(1, 1)
         bar.close()
+        memo.save()
+
+    # Many arguments on purpose: the first wave, its tasks, and what the pace is read from.
+    def _estimate(self, first, tasks, planned_steps: float, memo: WorkMemo,  # noqa: PLR0913
+                  threads: int, warm: bool) -> float:
+        """Seconds the run will take (``ensemble.study.pace``): the first wave's tasks (or
+        chunks, run here one after another), each costed by what its rows needed last
+        time on this host or else by its plan, scaled to every wave by their plan."""
+        self.pace = load_pace(threads)
+        wave, works = first
+        if tasks is None:
+            costs = [memo.cost(h, slice(0, len(rows)), None) or float(w.sum())
+                     for (_, h, rows), w in zip(wave, works, strict=True)]
+            workers = 1
+        else:
+            costs = [memo.cost(t.key, t.place(), t.copy) or t.cost for t in tasks]
+            workers = self.n
+        first_plan = float(sum(float(w.sum()) for w in works))
+        scale = max(1.0, planned_steps / first_plan) if first_plan > 0 else 1.0
+        return estimate_wall([c * scale for c in costs], workers, self.pace, warm)
 
 
 
 # Many arguments on purpose: what the run is, where it goes, and who runs it.
 def _run_parallel(job, run, decorate, tasks, bar, client, threads,  # noqa: PLR0913
-                  n_workers: int, dask: bool) -> None:
+                  n_workers: int, dask: bool, memo: WorkMemo) -> dict:
     """Run the tasks on worker processes (or the Dask client), a few per slot in flight,
-    and write each chunk (``decorate(tables, index)`` first) when its last task is back."""
+    and write each chunk (``decorate(tables, index)`` first) when its last task is back.
+    Returns what the tasks cost: variant-steps integrated, seconds busy in all and of the
+    busiest worker (``ensemble.study.pace``); each task's work goes into ``memo``."""
     rotor_text, settings = job
     parts: dict[int, list] = {}
     runs: dict[tuple[int, int], dict] = {}  # a part's runs back so far, where they go apart
+    busy: dict[int, float] = {}
+    spent = {"work": 0.0}
 
-    def on_part(task: Task, tab) -> None:
+    def on_part(task: Task, back) -> None:
+        tab, work, seconds, pid = back
+        busy[pid] = busy.get(pid, 0.0) + seconds
+        spent["work"] += float(np.sum(work))
+        memo.keep(task.key, task.size, task.place(), task.copy, work)
         share = 1.0
         if task.copy is not None:
             share = 1.0 / len(RUNS)
@@ -381,15 +461,17 @@ def _run_parallel(job, run, decorate, tasks, bar, client, threads,  # noqa: PLR0
     if dask:
         from dask.distributed import wait
 
-        _run_tasks(tasks, lambda t: client.submit(run_chunk, rotor_text, settings, t.rows,
-                                                  threads, None, t.copy, pure=False),
+        _run_tasks(tasks, lambda t: client.submit(run_task, rotor_text, settings, t.rows,
+                                                  threads, t.copy, pure=False),
                    lambda fs: wait(fs, return_when="FIRST_COMPLETED").done, limit, on_part)
-        return
-    with _one_blas_thread(), _worker_pool(n_workers, threads) as pool:
-        _run_tasks(tasks, lambda t: pool.submit(run_chunk, rotor_text, settings, t.rows,
-                                                threads, None, t.copy),
-                   lambda fs: wait_futures(fs, return_when=FIRST_COMPLETED).done, limit,
-                   on_part)
+    else:
+        with _one_blas_thread(), _worker_pool(n_workers, threads) as pool:
+            _run_tasks(tasks, lambda t: pool.submit(run_task, rotor_text, settings, t.rows,
+                                                    threads, t.copy),
+                       lambda fs: wait_futures(fs, return_when=FIRST_COMPLETED).done, limit,
+                       on_part)
+    return {"work": spent["work"], "busy_s": float(sum(busy.values())),
+            "busiest_s": max(busy.values(), default=0.0), "dask": dask}
 
 
 def _ticker(bar, work: float, n: int) -> Callable[[int, int], None]:

@@ -1,0 +1,198 @@
+"""How long a sweep will take on this host: the pace of the last run here, kept per host.
+
+A run of tasks on worker processes ends by recording its pace (:func:`record_pace`):
+
+- ``rate``: the variant-steps its tasks integrated per second of a worker's busy time
+  (integration, labelling, packing the tables: all a task does), for the threads each
+  worker had;
+- ``overhead_s``: the seconds of the run beside the busiest worker's busy time (starting
+  the worker processes and their engines, the plan, assembling and writing the tables),
+  kept apart for a run that started its worker processes (``cold``) and one that found
+  them running (``warm``: the second sweep of a command).
+
+The next run on this host (the same machine name, processor and core count) plans with
+them (:func:`estimate_wall`): its tasks' costs, scheduled longest first on its workers as
+they will run (:func:`makespan`), over the rate, plus the overhead. A task's cost is the
+variant-steps its rows needed the last time they ran here (:class:`WorkMemo`, by chunk:
+the same rows, rotor and settings), else their planned variant-steps, which count the
+planned transient in full (an upper bound where a transient ends early,
+``ensemble.engine.settle``). A host with no run yet plans with ``REFERENCE_RATE`` scaled
+by how fast it multiplies matrices (:func:`dgemm_gflops`, a tenth of a second) against
+the host that rate was measured on, and says so.
+
+The file is ``$ROTOR_ENSEMBLE_CACHE`` or ``$XDG_CACHE_HOME/rotor-ensemble`` (default
+``~/.cache/rotor-ensemble``), ``pace.json`` and ``work.json``; a file that cannot be read
+or written is left alone (the plan falls back, the run goes on).
+"""
+
+from __future__ import annotations
+
+import functools
+import heapq
+import json
+import os
+import platform
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+# Variant-steps per second of one worker process with one Taichi thread, end to end, on
+# the host where it was measured (the main job's studies, default settings), and that
+# host's DGEMM rate on all its cores (GFLOP/s): what a host with no run yet is scaled from.
+REFERENCE_RATE = 3.3e6
+REFERENCE_DGEMM_GFLOPS = 90.0
+REFERENCE_OVERHEAD_S = {"cold": 4.0, "warm": 1.5}
+MEMO_ROWS = 200_000  # rows whose work WorkMemo keeps (the oldest chunks go first)
+
+
+def cache_dir() -> Path:
+    env = os.environ.get("ROTOR_ENSEMBLE_CACHE")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "rotor-ensemble"
+
+
+def host_id() -> str:
+    """This machine's name, processor and core count."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            cpu = next((line.split(":", 1)[1].strip() for line in fh
+                        if line.startswith("model name")), cpu)
+    except OSError:
+        pass
+    return f"{platform.node()} | {cpu} | {os.cpu_count()} cores"
+
+
+@functools.cache
+def dgemm_gflops(n: int = 768, repeats: int = 3) -> float:
+    """This host's rate of a float64 matrix product (GFLOP/s, the best of ``repeats``), on
+    the BLAS threads the process has."""
+    rng = np.random.default_rng(0)
+    a, b = rng.random((n, n)), rng.random((n, n))
+    a @ b  # (the threads started)
+    best = np.inf
+    for _ in range(repeats):
+        t = time.perf_counter()
+        a @ b
+        best = min(best, time.perf_counter() - t)
+    return 2 * n ** 3 / best / 1e9
+
+
+@dataclass
+class Pace:
+    """Variant-steps per second of one worker (``rate``), the run's overhead (s) with cold
+    and warm workers, and where they come from (``source``, for the plan line)."""
+
+    rate: float
+    overhead_s: dict
+    source: str
+
+
+def _read(name: str) -> dict:
+    try:
+        return json.loads((cache_dir() / name).read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def _write(name: str, data: dict) -> None:
+    path = cache_dir() / name
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(data))
+        os.replace(tmp, path)
+    except OSError:
+        pass
+
+
+def _key(threads: int) -> str:
+    return f"{host_id()} | {threads} threads a worker"
+
+
+def load_pace(threads: int) -> Pace:
+    """The pace of the last run on this host with ``threads`` Taichi threads a worker; with
+    none, the reference scaled by this host's DGEMM rate."""
+    kept = _read("pace.json").get(_key(threads))
+    if kept:
+        over = {**REFERENCE_OVERHEAD_S, **kept.get("overhead_s", {})}
+        return Pace(float(kept["rate"]), over,
+                    f"the pace of the last run on this host ({kept.get('sweep', '?')}, "
+                    f"{kept.get('when', '?')})")
+    g = dgemm_gflops()
+    rate = REFERENCE_RATE * threads * g / REFERENCE_DGEMM_GFLOPS
+    return Pace(rate, dict(REFERENCE_OVERHEAD_S),
+                f"no run on this host yet: the reference pace scaled by its DGEMM rate, "
+                f"{g:.0f} GFLOP/s against {REFERENCE_DGEMM_GFLOPS:.0f}")
+
+
+# Many arguments on purpose: what the run measured, and of what.
+def record_pace(threads: int, work: float, busy_s: float, overhead_s: float,  # noqa: PLR0913
+                warm: bool, sweep: str) -> None:
+    """Keep this run's pace for the next run on this host (module doc)."""
+    if not (work > 0 and busy_s > 0):
+        return
+    data = _read("pace.json")
+    key = _key(threads)
+    kept = data.get(key, {})
+    over = dict(kept.get("overhead_s", {}))
+    over["warm" if warm else "cold"] = max(0.0, float(overhead_s))
+    data[key] = {"rate": work / busy_s, "overhead_s": over, "sweep": sweep,
+                 "when": time.strftime("%Y-%m-%d %H:%M")}
+    _write("pace.json", data)
+
+
+def makespan(costs, workers: int) -> float:
+    """When the last of the tasks ends, taken longest first by ``workers`` workers that each
+    take the next task as they finish (the schedule of ``ensemble.study.workers``), in the
+    costs' units."""
+    loads = [0.0] * max(1, workers)
+    for c in sorted((float(c) for c in costs), reverse=True):
+        heapq.heappush(loads, heapq.heappop(loads) + c)
+    return max(loads)
+
+
+def estimate_wall(costs, workers: int, pace: Pace, warm: bool) -> float:
+    """Seconds a run of tasks of these costs (variant-steps) takes (module doc)."""
+    return makespan(costs, workers) / pace.rate + pace.overhead_s["warm" if warm else "cold"]
+
+
+class WorkMemo:
+    """The variant-steps each row of a chunk needed when it last ran on this host, by chunk
+    hash (the hash covers the rows, the rotor and the settings) and run (``None``: all of
+    a variant's runs together; else ``ensemble.engine.verify.RUNS``)."""
+
+    def __init__(self):
+        self.data = _read("work.json")
+        self.changed = False
+
+    def cost(self, key: str, rows: slice, run: str | None) -> float | None:
+        """The recorded work of rows ``rows`` of chunk ``key`` in run ``run``, or None."""
+        kept = self.data.get(key, {}).get(str(run))
+        if kept is None:
+            return None
+        part = kept[rows]
+        return float(sum(part)) if len(part) and None not in part else None
+
+    # Many arguments on purpose: where the rows sit, and what they needed.
+    def keep(self, key: str, n: int, rows: slice, run: str | None,  # noqa: PLR0913
+             work) -> None:
+        entry = self.data.pop(key, {})  # (re-inserted: the newest last)
+        kept = entry.get(str(run)) or [None] * n
+        kept[rows] = [float(w) for w in work]
+        entry[str(run)] = kept
+        self.data[key] = entry
+        self.changed = True
+
+    def save(self) -> None:
+        if not self.changed:
+            return
+        total = sum(len(v) for e in self.data.values() for v in e.values())
+        while total > MEMO_ROWS and len(self.data) > 1:
+            oldest = next(iter(self.data))
+            total -= sum(len(v) for v in self.data.pop(oldest).values())
+        _write("work.json", self.data)

@@ -1,0 +1,66 @@
+"""The plan's wall time (ensemble.study.pace): the schedule it assumes, the pace it keeps per
+host, and the work it remembers per chunk."""
+
+import numpy as np
+import pytest
+
+from ensemble.study import pace
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("ROTOR_ENSEMBLE_CACHE", str(tmp_path))
+    return tmp_path
+
+
+def test_the_makespan_is_that_of_longest_first_on_free_workers():
+    # 7 and 5 go to the two workers, 4 to the one with 5, 3 to the one with 7, ...
+    assert pace.makespan([3, 5, 7, 4], 2) == 10.0
+    assert pace.makespan([10, 1, 1, 1], 2) == 10.0  # one long task bounds it
+    assert pace.makespan([2.0] * 6, 3) == 4.0
+    assert pace.makespan([1, 2, 3], 1) == 6.0
+    assert pace.makespan([], 2) == 0.0
+
+
+def test_a_host_without_a_run_plans_from_the_reference_scaled_by_its_dgemm(cache):
+    p = pace.load_pace(threads=1)
+    g = pace.dgemm_gflops()
+    assert p.rate == pytest.approx(pace.REFERENCE_RATE * g / pace.REFERENCE_DGEMM_GFLOPS)
+    assert "DGEMM" in p.source and p.overhead_s == pace.REFERENCE_OVERHEAD_S
+
+
+def test_a_run_keeps_its_pace_for_the_next_on_this_host(cache):
+    pace.record_pace(1, work=8e7, busy_s=20.0, overhead_s=3.0, warm=False, sweep="s1")
+    pace.record_pace(1, work=6e7, busy_s=20.0, overhead_s=1.0, warm=True, sweep="s2")
+    p = pace.load_pace(threads=1)
+    assert p.rate == 3e6 and p.overhead_s == {"cold": 3.0, "warm": 1.0}
+    assert "last run on this host (s2" in p.source
+    assert pace.load_pace(threads=2).rate != 3e6  # another shape of worker: its own pace
+    # 4 tasks on 2 workers, longest first: 4 + 1 and 3 + 2 (1e7 variant-steps), 5e7 over
+    # 3e6 per second, and the warm overhead
+    assert pace.estimate_wall([4e7, 2e7, 3e7, 1e7], 2, p, warm=True) == pytest.approx(
+        5e7 / 3e6 + 1.0)
+    (cache / "pace.json").write_text("{not json")
+    assert "DGEMM" in pace.load_pace(threads=1).source  # a broken file is left alone
+
+
+def test_the_memo_gives_a_task_what_its_rows_needed_last_time(cache):
+    memo = pace.WorkMemo()
+    assert memo.cost("chunk-a", slice(0, 4), "main") is None
+    memo.keep("chunk-a", 8, slice(0, 4), "main", [1.0, 2.0, 3.0, 4.0])
+    assert memo.cost("chunk-a", slice(0, 4), "main") == 10.0
+    assert memo.cost("chunk-a", slice(2, 6), "main") is None  # rows 4, 5 never ran
+    assert memo.cost("chunk-a", slice(0, 4), "half_step") is None
+    memo.save()
+    again = pace.WorkMemo()
+    assert again.cost("chunk-a", slice(1, 3), "main") == 5.0
+
+
+def test_the_memo_keeps_the_newest_chunks(cache, monkeypatch):
+    monkeypatch.setattr(pace, "MEMO_ROWS", 10)
+    memo = pace.WorkMemo()
+    for k in range(4):
+        memo.keep(f"c{k}", 4, slice(0, 4), None, np.ones(4))
+    memo.save()
+    kept = pace.WorkMemo()
+    assert [kept.cost(f"c{k}", slice(0, 4), None) for k in range(4)] == [None, None, 4.0, 4.0]
