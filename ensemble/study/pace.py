@@ -40,9 +40,9 @@ import numpy as np
 
 # Variant-steps per second of one worker process with one Taichi thread, end to end, on
 # the host where it was measured (the main job's studies, default settings), and that
-# host's DGEMM rate on all its cores (GFLOP/s): what a host with no run yet is scaled from.
-REFERENCE_RATE = 3.3e6
-REFERENCE_DGEMM_GFLOPS = 90.0
+# host's DGEMM rate on one core (GFLOP/s): what a host with no run yet is scaled from.
+REFERENCE_RATE = 3.5e6
+REFERENCE_DGEMM_GFLOPS = 50.0
 REFERENCE_OVERHEAD_S = {"cold": 4.0, "warm": 1.5}
 MEMO_ROWS = 200_000  # rows whose work WorkMemo keeps (the oldest chunks go first)
 
@@ -69,16 +69,19 @@ def host_id() -> str:
 
 @functools.cache
 def dgemm_gflops(n: int = 768, repeats: int = 3) -> float:
-    """This host's rate of a float64 matrix product (GFLOP/s, the best of ``repeats``), on
-    the BLAS threads the process has."""
+    """This host's rate of a float64 matrix product on one core (GFLOP/s, the best of
+    ``repeats``): what one worker's thread has."""
+    from threadpoolctl import threadpool_limits
+
     rng = np.random.default_rng(0)
     a, b = rng.random((n, n)), rng.random((n, n))
-    a @ b  # (the threads started)
     best = np.inf
-    for _ in range(repeats):
-        t = time.perf_counter()
+    with threadpool_limits(limits=1):
         a @ b
-        best = min(best, time.perf_counter() - t)
+        for _ in range(repeats):
+            t = time.perf_counter()
+            a @ b
+            best = min(best, time.perf_counter() - t)
     return 2 * n ** 3 / best / 1e9
 
 
@@ -126,8 +129,8 @@ def load_pace(threads: int) -> Pace:
     g = dgemm_gflops()
     rate = REFERENCE_RATE * threads * g / REFERENCE_DGEMM_GFLOPS
     return Pace(rate, dict(REFERENCE_OVERHEAD_S),
-                f"no run on this host yet: the reference pace scaled by its DGEMM rate, "
-                f"{g:.0f} GFLOP/s against {REFERENCE_DGEMM_GFLOPS:.0f}")
+                f"no run on this host yet: the reference pace scaled by its DGEMM rate on one "
+                f"core, {g:.0f} GFLOP/s against {REFERENCE_DGEMM_GFLOPS:.0f}")
 
 
 # Many arguments on purpose: what the run measured, and of what.
