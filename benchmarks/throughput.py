@@ -11,11 +11,15 @@ run, after a warm-up launch that pays for the kernel compilation. Also prints th
 memory of the process and the wall time of one variant of the source's speed study.
 
 The last line reads ``RESULT variant_steps_per_s=<x> numpy_ratio=<y>
-study_variant_steps_per_s=<z>``: x and y for 1000 coupled variants with gamma spread over
-0.5 ... 6 (Taichi, the median of three revolutions, and Taichi against NumPy on the same
-batch), z for the source's speed
-study run end to end as ``rotor-ensemble run`` runs it, in a fresh process (``paper_speed``:
-twins and verification copies counted, labelling and writing included).
+atlas_variant_steps_per_s=<a> study_variant_steps_per_s=<z> dgemm_gflops=<g>``: x and y
+for the spread batch, 1000 coupled variants with gamma spread over 0.5 ... 6 (every variant
+its own operators: Taichi, the median of three revolutions, and Taichi against NumPy on the
+same batch); a for the atlas batch, 1008 coupled variants at 16 speeds with 63 (kappa x
+gap) values at each (63 variants a speed share their operators, as in an atlas); z for the
+source's speed study run end to end as ``rotor-ensemble run`` runs it, in a fresh process
+(``paper_speed``: twins and verification copies counted, labelling and writing included);
+g this host's DGEMM rate on all its cores in the same run (GFLOP/s), by which rates of
+different hosts are compared (the line above it scales x, a and z to a host of 120).
 """
 
 from __future__ import annotations
@@ -117,11 +121,62 @@ def main(argv=None) -> int:
     print(f"speed study, coupled, gamma = 1 ({total_steps} steps): engine {el_engine:.2f} s; "
           f"full-order reference {total_steps / rate_ref:.0f} s (from its step rate above)")
 
+    g = dgemm_rate()
     spread, ratio = spread_batch(ens, taichi_step, a.quick)
+    atlas = atlas_batch(ens, taichi_step)
     study = study_rate(a.threads)
+    g = max(g, dgemm_rate())  # (before and after: the host's speed drifts)
+    f = REFERENCE_DGEMM / g
+    print(f"scaled to a host with DGEMM at {REFERENCE_DGEMM:.0f} GFLOP/s (this one "
+          f"{g:.0f}): spread {spread * f:.3e}, atlas {atlas * f:.3e}, study {study * f:.3e} "
+          f"variant-steps/s")
     print(f"RESULT variant_steps_per_s={spread:.4g} numpy_ratio={ratio:.3g} "
-          f"study_variant_steps_per_s={study:.4g}")
+          f"atlas_variant_steps_per_s={atlas:.4g} study_variant_steps_per_s={study:.4g} "
+          f"dgemm_gflops={g:.4g}")
     return 0
+
+
+REFERENCE_DGEMM = 120.0  # GFLOP/s on 2 cores: the host the throughput targets are set for
+
+
+def dgemm_rate(n: int = 2000, repeats: int = 5) -> float:
+    """This host's DGEMM rate on all its cores (GFLOP/s, the best of ``repeats``)."""
+    from threadpoolctl import threadpool_limits
+
+    rng = np.random.default_rng(0)
+    x, y = rng.random((n, n)), rng.random((n, n))
+    best = np.inf
+    with threadpool_limits(limits=os.cpu_count()):
+        x @ y
+        for _ in range(repeats):
+            t = time.perf_counter()
+            x @ y
+            best = min(best, time.perf_counter() - t)
+    return 2 * n ** 3 / best / 1e9
+
+
+def atlas_batch(ens: Ensemble, step, repeats: int = 3) -> float:
+    """1008 coupled variants: 16 speeds (gamma 0.5 ... 6) x 9 bolt stiffnesses (kappa
+    0 ... 8) x 7 gaps (50 ... 80 um), the 63 variants of a speed sharing their operators;
+    Taichi, the median of ``repeats`` revolutions, each of a fresh batch past its first."""
+    g, k, gap = np.meshgrid(np.linspace(0.5, 6.0, 16), np.arange(9.0),
+                            np.linspace(50e-6, 80e-6, 7), indexing="ij")
+    df = pd.DataFrame({"gamma": g.ravel(), "case": "coupled", "kappa": k.ravel(),
+                       "gap": gap.ravel()})
+    table = ens.prepare(df)
+    rates = []
+    for _ in range(repeats):
+        b = build_batch(table, ens.linear, ens.model.omega_n1, ens.model.spec.rub.direction,
+                        ens.decay_rate, ens.settings)
+        b.ipar[:, L.IPAR.acc] = 1
+        step(b)  # past the start-up
+        rates.append(float(b.steps[:len(df)].sum()) / time_revolutions(step, b, 1))
+    groups = len(np.unique(b.ipar[:len(df), L.IPAR.op]))
+    rate = float(np.median(rates))
+    print(f"batch  1008, 16 speeds x 63 (kappa x gap), {groups} operator groups: taichi "
+          f"{rate:10.3e} variant-steps/s (median of {', '.join(f'{r:.3e}' for r in rates)})",
+          flush=True)
+    return rate
 
 
 def spread_batch(ens: Ensemble, step, quick: bool, repeats: int = 3) -> tuple[float, float]:
