@@ -1,5 +1,6 @@
 """Do probe windows change what the user reads? A sample of a sweep run twice, with the
-planned transient only (``converged_tol = None``) and with probe windows (the default), its
+planned transient only (``converged_tol = None``, ``early_stop = False``) and with probe
+windows (the default: a converged probe, or two steady windows, ends the transient), its
 labels, periods and amplitudes compared, and the work each took.
 
     python benchmarks/probe_windows.py [--sweep atlas_gamma_kappa] [--sample 120]
@@ -29,8 +30,8 @@ from ensemble.study.tables import analyse
 from ensemble.study.workers import natural_frequencies
 
 
-def _run(sweep, rows, tol, threads):
-    ens = Ensemble(sweep.rotor, dataclasses.replace(sweep.settings, converged_tol=tol),
+def _run(sweep, rows, change, threads):
+    ens = Ensemble(sweep.rotor, dataclasses.replace(sweep.settings, **change),
                    threads=threads)
     t = time.perf_counter()
     tab = analyse(ens.run(rows), natural_hz=natural_frequencies(ens)).variants
@@ -48,8 +49,9 @@ def main(argv=None) -> int:
     sweep = load_sweep(a.sweep)
     rows = sweep.variants if a.where is None else sweep.variants.query(a.where)
     rows = rows.sample(min(a.sample, len(rows)), random_state=a.seed).sort_values("variant_id")
-    planned, t_planned = _run(sweep, rows, None, a.threads)
-    probed, t_probed = _run(sweep, rows, sweep.settings.converged_tol, a.threads)
+    planned, t_planned = _run(sweep, rows, dict(converged_tol=None, early_stop=False),
+                              a.threads)
+    probed, t_probed = _run(sweep, rows, {}, a.threads)
     probed = probed.loc[planned.index]
     nodes = (planned.rub_node.iloc[0], planned.pedestal_bearing_node.iloc[0])
     labels = ["motion", *(f"motion_y{n}" for n in nodes)]
@@ -72,10 +74,12 @@ def main(argv=None) -> int:
           f"the others max {change[~early].max() if (~early).any() else 0:.2g} (0: bit for bit)")
     print("motion of the early ones: " + ", ".join(
         f"{m} {n}" for m, n in probed.motion[early].value_counts().items()))
+    print("why their records start where they do: " + ", ".join(
+        f"{m} {n}" for m, n in probed.transient_stop.value_counts().items()))
     for vid in planned.index[~same]:
         r, q = planned.loc[vid], probed.loc[vid]
         print(f"    differs: gamma {r.gamma:.2f} kappa {r.kappa:g}: {r.motion} -> {q.motion} "
-              f"(early: {bool(q.transient_converged)})")
+              f"(early: {q.transient_stop}, at {q.transient_revs} of {r.transient_revs})")
     print(f"variant-steps: planned {work['planned']:.3g} ({t_planned:.0f} s), probed "
           f"{work['probed']:.3g} ({t_probed:.0f} s)")
     print(f"RESULT labels_equal={int(same.sum())}/{len(same)} early={int(early.sum())} "

@@ -388,7 +388,7 @@ class Workers:
             self.measured = _run_parallel(job, run, decorate, itertools.chain(tasks, more),
                                           bar, self.client, threads, self.n, bool(self.dask),
                                           memo)
-            self.measured.update(threads=threads, warm=warm)
+            self.measured.update(threads=threads or 1, warm=warm)
         else:
             for wave, works in itertools.chain([first], waves):
                 for (i, h, rows), work in zip(wave, works, strict=True):
@@ -405,7 +405,7 @@ class Workers:
         """Seconds the run will take (``ensemble.study.pace``): the first wave's tasks (or
         chunks, run here one after another), each costed by what its rows needed last
         time on this host or else by its plan, scaled to every wave by their plan."""
-        self.pace = load_pace(threads)
+        self.pace = load_pace(threads or 1)  # (a Dask worker's threads: its own choice)
         wave, works = first
         if tasks is None:
             costs = [memo.cost(h, slice(0, len(rows)), None) or float(w.sum())
