@@ -58,9 +58,10 @@ def main(argv=None) -> int:
     pp = [c for c in planned.columns if c.startswith("pp_") and c.endswith("_m")][0]
     same = np.ones(len(planned), dtype=bool)
     for c in [*labels, "period"]:
-        eq = (planned[c] == probed[c]) | (planned[c].isna() & probed[c].isna())
+        both_na = planned[c].isna() & probed[c].isna()
+        eq = ((planned[c] == probed[c]).fillna(False).astype(bool) | both_na).to_numpy(bool)
         print(f"{c}: equal {int(eq.sum())}/{len(eq)}")
-        same &= eq.to_numpy()
+        same &= eq
     early = probed.transient_converged.to_numpy(bool)
     change = np.abs(probed[pp] / planned[pp] - 1).to_numpy()
     work = {name: float((t.steps_per_rev * (t.transient_revs + t.record_revs)).sum())

@@ -168,3 +168,41 @@ def test_a_creeping_pedestal_is_not_stopped_early(paper_runs):
     assert row.transient_revs >= row.transient_planned_revs
     assert row.transient_revs == plan.iloc[k[0]].transient_revs
     pd.testing.assert_series_equal(row, plan.iloc[k[0]], check_names=False)
+
+
+def test_an_orbit_closing_onto_a_long_period_is_not_stopped_early(engine):
+    """A cell of the gamma-kappa atlas (gamma = 2.75, kappa = 1) that closes onto P11: its
+    repeat residual at period 11 falls from 4 % to 0.7 % of the orbit between the first
+    probe and its pair, both of which the labels' tests call stationary (quasi-periodic).
+    ``settle.locking`` sees it closing, so the transient runs on past that pair (to a later
+    one, periodic by then, or to the plan); the label is the planned one."""
+    from ensemble.engine.driver import Ensemble
+    from ensemble.study.tables import analyse
+
+    rows = pd.DataFrame({"case": ["coupled"], "gamma": [2.75], "kappa": [1.0], "gap": [80e-6]})
+    out = {}
+    for mode, change in (("planned", dict(converged_tol=None, early_stop=False)),
+                         ("default", {})):
+        ens = Ensemble(engine.model, dataclasses.replace(engine.settings, **change))
+        out[mode] = analyse(ens.run(rows)).variants.iloc[0]
+    assert out["planned"].motion == "P11"
+    assert out["default"].motion == "P11" and out["default"].period == 11
+    first_pair = settle.FIRST_PROBE_REVS + engine.settings.record_revs
+    assert out["default"].transient_revs > first_pair
+
+
+def test_the_locking_guard_sees_a_residual_closing_geometrically():
+    """A P11 orbit approached geometrically (the deviation shrinks 6-fold a window of 128
+    revolutions) from a repeat residual of a few per cent: closing, at that pace it repeats
+    within the period tolerance in about a window, long before 8000 revolutions; a window
+    pair whose residuals do not shrink is not closing."""
+    rng = np.random.default_rng(5)
+    orbit = rng.uniform(-0.5, 0.5, (11, C))
+    k = np.arange(2 * R)
+    q = 6.0 ** (-1.0 / R)
+    dev = rng.standard_normal((2 * R, C)) * 0.02
+    x = orbit[k % 11] + dev * q ** k[:, None]
+    scale = settle.channel_scale(np.ptp(x[:, :5], axis=0), OMEGA)
+    assert settle.locking(x, scale, LEFT) > 1.0
+    flat = orbit[k % 11] + rng.standard_normal((2 * R, C)) * 0.02
+    assert settle.locking(flat, scale, LEFT) < 1.0

@@ -22,7 +22,8 @@ ends the transient in one of two ways (the table's ``transient_stop``):
   orbit that creeps by more than the period tolerance over both no longer repeats), and
   nothing creeps (:func:`creep`): extrapolated to the planned record's end, a periodic
   branch moves by less than the period tolerance (``remaining_drift``), an aperiodic set's
-  mean or spread by less than the trend tolerance, where its trend is significant. The
+  mean or spread by less than the trend tolerance, where its trend is significant, and an
+  aperiodic record does not close onto a period before then (:func:`locking`). The
   second window is the record. A steady window whose pair fails is the first of the next
   pair.
 
@@ -53,13 +54,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..analysis.poincare import MAX_PERIOD, RTOL, effective_scale
+from ..analysis.poincare import MAX_PERIOD, RTOL, detect_period, effective_scale
 from ..analysis.steady import T_CRIT, TREND_TOL, block_trend, check_steady
 
 FIRST_PROBE_REVS = 256  # revolutions before the first probe window
 PROBE_WINDOWS = 2  # a probe starts where this many windows end before the planned record
 MIN_BRANCH = 6  # points per branch of a period in a probe
 CONTRACTION_FLOOR = 1e-11  # relative spread under which round-off hides the trend
+NEAR_PERIOD = 0.1  # repeat residual below which an aperiodic record may be closing onto a period
 
 
 def channel_scale(pp: np.ndarray, omega: float) -> np.ndarray:
@@ -127,18 +129,21 @@ def remaining_drift(samples: np.ndarray, pp: np.ndarray, omega: float,  # noqa: 
 def creep(samples: np.ndarray, pp: np.ndarray, omega: float, decay_per_rev: float,
           remaining_revs: float) -> float:
     """How far (relative to the attractor's size, as the labels scale it) a steady record
-    would still move by the planned record's end, ``remaining_revs`` later, over the
-    tolerance of the labels' test that it would cross. A periodic record (period p): its
-    :func:`remaining_drift`, or where its branches do not contract (round-off, or a slow
-    drift) their spread r over the record's span T = p (points per branch - 1) carried on
-    at that pace, r x remaining_revs / T; over the period tolerance RTOL. An aperiodic one:
-    the largest significant (t > T_CRIT) trend of a block mean or spread
-    (``ensemble.analysis.steady.block_trend``), carried on over remaining_revs, over
-    TREND_TOL. Above 1: the record creeps, too slowly for its own test to see, but not for
-    the planned record."""
+    of two windows would still move by the planned record's end, ``remaining_revs`` later,
+    over the tolerance of the labels' test that it would cross; above 1 the record creeps,
+    too slowly for its own test to see, but not for the planned record.
+
+    A periodic record (period p): its :func:`remaining_drift`, or where its branches do
+    not contract (round-off, or a slow drift) their spread r over the record's span
+    T = p (points per branch - 1) carried on at that pace, r x remaining_revs / T; over
+    the period tolerance RTOL. An aperiodic one, the larger of: the largest significant
+    (t > T_CRIT) trend of a block mean or spread (``ensemble.analysis.steady.block_trend``)
+    carried on over remaining_revs, over TREND_TOL; and ``locking`` (an orbit still
+    closing onto a period)."""
     s = np.asarray(samples, float)
-    scale = effective_scale(s, channel_scale=channel_scale(pp, omega))
-    p = check_steady(s, channel_scale=channel_scale(pp, omega)).period
+    cs = channel_scale(pp, omega)
+    scale = effective_scale(s, channel_scale=cs)
+    p = check_steady(s, channel_scale=cs).period
     left = max(remaining_revs, 0.0)
     if p is not None:
         bound = remaining_drift(s, pp, omega, decay_per_rev, remaining_revs)
@@ -148,9 +153,30 @@ def creep(samples: np.ndarray, pp: np.ndarray, omega: float, decay_per_rev: floa
             bound = spread * left / (p * (len(x) // p - 1))
         return bound / RTOL
     change, t = block_trend(s, scale)
-    if not t > T_CRIT:
+    trend = change * left / len(s) / TREND_TOL if t > T_CRIT else 0.0
+    return max(trend, locking(s, cs, left))
+
+
+def locking(samples: np.ndarray, channel_scale_: np.ndarray, remaining_revs: float) -> float:
+    """An aperiodic record of two windows that is still closing onto a period: for each
+    candidate period p whose repeat residual r_p (``ensemble.analysis.poincare.
+    detect_period``, relative to the attractor's size) is below NEAR_PERIOD in the second
+    window and smaller than in the first, the revolutions n_p until it reaches the period
+    tolerance RTOL at that pace (a geometric approach: r_p shrinks by the same factor every
+    window); returns remaining_revs / min n_p (above 1: it would repeat, and be labelled
+    P_p, before the planned record ends), 0 if no period is closing. A torus near a
+    resonance that locks into it looks stationary to the labels' tests while it closes."""
+    s = np.asarray(samples, float)
+    m = len(s) // 2
+    first, second = (detect_period(h, channel_scale=channel_scale_).residual
+                     for h in (s[:m], s[m:2 * m]))
+    closing = (second < first) & (second <= NEAR_PERIOD) & (second > 0)
+    if not closing.any():
         return 0.0
-    return change * left / len(s) / TREND_TOL
+    with np.errstate(divide="ignore"):
+        n = m * np.log(RTOL / second[closing]) / np.log(second[closing] / first[closing])
+    n = np.maximum(n, 1.0)
+    return float(max(remaining_revs, 0.0) / n.min())
 
 
 def transient_cap(transient: np.ndarray, record_revs: int, settle_factor: float) -> np.ndarray:
