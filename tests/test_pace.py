@@ -64,3 +64,22 @@ def test_the_memo_keeps_the_newest_chunks(cache, monkeypatch):
     memo.save()
     kept = pace.WorkMemo()
     assert [kept.cost(f"c{k}", slice(0, 4), None) for k in range(4)] == [None, None, 4.0, 4.0]
+
+
+def test_an_estimate_whose_transients_may_end_early_is_a_range():
+    assert pace.describe_estimate(10.0, 12.0) == "about 12 s"
+    text = pace.describe_estimate(40.0, 180.0)
+    assert text.startswith("between 40 s and 3 min") and "first probe" in text
+
+
+def test_the_least_work_of_a_row_ends_its_transient_at_its_first_probes_pair():
+    from ensemble.engine.integration import IntegrationSettings
+    from ensemble.engine.settle import FIRST_PROBE_REVS
+    from ensemble.study.plan import earliest_transient
+
+    s = IntegrationSettings(record_revs=128)
+    planned = np.array([150, 511, 512, 8000])  # a probe and its pair fit from 512 on
+    pair = FIRST_PROBE_REVS + 128
+    np.testing.assert_array_equal(earliest_transient(planned, s), [150, 511, pair, pair])
+    off = IntegrationSettings(record_revs=128, converged_tol=None, early_stop=False)
+    np.testing.assert_array_equal(earliest_transient(planned, off), planned)

@@ -45,6 +45,7 @@ REFERENCE_RATE = 3.5e6
 REFERENCE_DGEMM_GFLOPS = 50.0
 REFERENCE_OVERHEAD_S = {"cold": 4.0, "warm": 1.5}
 MEMO_ROWS = 200_000  # rows whose work WorkMemo keeps (the oldest chunks go first)
+ESTIMATE_SPREAD = 1.3  # an estimate whose ends differ by less is said as one figure
 
 
 def cache_dir() -> Path:
@@ -162,6 +163,17 @@ def makespan(costs, workers: int) -> float:
 def estimate_wall(costs, workers: int, pace: Pace, warm: bool) -> float:
     """Seconds a run of tasks of these costs (variant-steps) takes (module doc)."""
     return makespan(costs, workers) / pace.rate + pace.overhead_s["warm" if warm else "cold"]
+
+
+def describe_estimate(low: float, high: float) -> str:
+    """'about 12 s', or 'between 40 s and 3 min' where a run's transients may end early
+    (a range wider than ESTIMATE_SPREAD)."""
+    from .plan import duration
+
+    if high <= ESTIMATE_SPREAD * low:
+        return f"about {duration(high)}"
+    return (f"between {duration(low)} and {duration(high)} (the short end if every "
+            f"transient that can end early does at its first probe)")
 
 
 class WorkMemo:

@@ -30,6 +30,7 @@ import numpy as np
 import pandas as pd
 
 from ..engine.batch import planned_transient, steps_and_dt
+from ..engine.settle import FIRST_PROBE_REVS, PROBE_WINDOWS
 from ..engine.verify import COPIES
 
 # Chunks planned and cut into tasks together (costliest first within a wave); the tables of
@@ -102,9 +103,11 @@ def available_memory() -> float:
     return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
 
 
-def variant_work(ens, table: pd.DataFrame) -> np.ndarray:
+def variant_work(ens, table: pd.DataFrame, earliest: bool = False) -> np.ndarray:
     """Planned variant-steps of each row (prepared): steps per revolution x (planned
-    transient + record), times its integrated copies (twin, verification copies)."""
+    transient + record), times its integrated copies (twin, verification copies). With
+    ``earliest``: where a probe window can end the transient (``ensemble.engine.settle``),
+    as if the first probe and its pair did (the least the row can take)."""
     s = ens.settings
     omega = table["gamma"].to_numpy(float) * ens.model.omega_n1
     parts, index = ens.family.groups(table)  # each row's rotor (ensemble.engine.rotors)
@@ -115,8 +118,20 @@ def variant_work(ens, table: pd.DataFrame) -> np.ndarray:
         steps, _, _ = steps_and_dt(rows, part.linear, omega[w], s, part.layout)
         transient = planned_transient(rows, part.linear, omega[w] / (2 * np.pi),
                                       part.decay_rate, s, part.layout)
+        if earliest:
+            transient = earliest_transient(transient, s)
         work[w] = steps * (transient + s.record_revs)
     return work * integrated_copies(s)
+
+
+def earliest_transient(transient: np.ndarray, s) -> np.ndarray:
+    """The shortest transient a row of planned ``transient`` can end with under settings
+    s: its first probe's pair as the record (``ensemble.engine.settle``), where probes run."""
+    if s.transient_revs is not None or not (s.converged_tol or s.early_stop):
+        return transient
+    pair_start = FIRST_PROBE_REVS + s.record_revs
+    can = transient >= FIRST_PROBE_REVS + PROBE_WINDOWS * s.record_revs
+    return np.where(can, pair_start, transient)
 
 
 def integrated_copies(s) -> int:

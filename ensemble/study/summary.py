@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 
 from ..engine.verify import COPIES, not_robust
+from .pace import ESTIMATE_SPREAD
 from .plan import IN_MEMORY_VARIANTS
 from .refine import ATLAS_FILE
 from .store import load_run, run_rows
@@ -72,7 +73,11 @@ def summary(variants: Iterable[pd.DataFrame], meta: dict, wall_s: float,  # noqa
 
 def print_summary(s: dict, out: Path) -> None:
     est = s.get("estimate_s")
-    against = f" (estimated: {est:.1f} s)" if est is not None and s["chunks_run"] else ""
+    against = ""
+    if est is not None and s["chunks_run"]:
+        low, high = est
+        against = (f" (estimated: {high:.1f} s)" if high <= ESTIMATE_SPREAD * low
+                   else f" (estimated: {low:.1f} to {high:.1f} s)")
     print(f"\n{s['variants']} variants in {s['chunks']} chunks ({s['chunks_run']} run now, "
           f"{s['chunks'] - s['chunks_run']} already done) in {s['wall_s']:.1f} s{against}")
     if s["chunks_run"]:

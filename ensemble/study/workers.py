@@ -35,8 +35,8 @@ from ..engine.verify import COPIES, RUNS
 from ..model.modal import modes
 from ..model.rotor_file import parse_rotor
 from .chunks import Chunks
-from .pace import WorkMemo, estimate_wall, load_pace
-from .plan import duration
+from .pace import WorkMemo, describe_estimate, estimate_wall, load_pace
+from .plan import variant_work
 from .store import RunDir
 from .tables import Tables, analyse, analyse_main, copy_labels, with_verification
 
@@ -373,13 +373,13 @@ class Workers:
                    else self.threads or self.cores)
         memo = WorkMemo()
         warm = parallel and not self.dask and _pool_running(self.n, threads)
-        self.estimate_s = self._estimate(first, tasks if parallel else None, planned_steps,
-                                         memo, threads, warm)
+        self.estimate_s = self._estimate(chunks, first, tasks if parallel else None,
+                                         planned_steps, memo, threads, warm)
         if progress:
             how = (f"on the Dask cluster ({self.n} slots)" if self.dask else
                    f"{self.n} worker processes" if parallel else "this process")
             print(f"  {plan_line}; {how}", flush=True)
-            print(f"  about {duration(self.estimate_s)} on this host, from "
+            print(f"  {describe_estimate(*self.estimate_s)} on this host, from "
                   f"{self.pace.source}", flush=True)
         bar = Progress(planned_steps, planned_steps * done / max(n_grid, 1), n_grid, done,
                        progress, name or sweep.name)
@@ -400,24 +400,37 @@ class Workers:
         memo.save()
 
     # Many arguments on purpose: the first wave, its tasks, and what the pace is read from.
-    def _estimate(self, first, tasks, planned_steps: float, memo: WorkMemo,  # noqa: PLR0913
-                  threads: int, warm: bool) -> float:
-        """Seconds the run will take (``ensemble.study.pace``): the first wave's tasks (or
-        chunks, run here one after another), each costed by what its rows needed last
-        time on this host or else by its plan, scaled to every wave by their plan."""
-        self.pace = load_pace(threads or 1)  # (a Dask worker's threads: its own choice)
+    def _estimate(self, chunks: Chunks, first, tasks, planned_steps: float,  # noqa: PLR0913
+                  memo: WorkMemo, threads: int, warm: bool) -> tuple[float, float]:
+        """Seconds the run will take, at least and at most (``ensemble.study.pace``): the
+        first wave's tasks (or chunks, run here one after another), each costed by what
+        its rows needed last time on this host, or else at least as if every transient
+        that can end early did at its first probe and at most by the plan; scaled to
+        every wave by their plan."""
+        self.pace = load_pace(threads)
         wave, works = first
+        least = [variant_work(chunks.ens, rows, earliest=True) for *_, rows in wave]
         if tasks is None:
-            costs = [memo.cost(h, slice(0, len(rows)), None) or float(w.sum())
-                     for (_, h, rows), w in zip(wave, works, strict=True)]
+            jobs = [(h, slice(0, len(rows)), None, float(w.sum()), float(e.sum()))
+                    for (_, h, rows), w, e in zip(wave, works, least, strict=True)]
             workers = 1
         else:
-            costs = [memo.cost(t.key, t.place(), t.copy) or t.cost for t in tasks]
+            index = {h: i for i, (_, h, _) in enumerate(wave)}
+            jobs = []
+            for t in tasks:
+                e = least[index[t.key]][t.place()].sum()
+                share = t.cost / max(float(works[index[t.key]][t.place()].sum()), 1e-300)
+                jobs.append((t.key, t.place(), t.copy, t.cost, float(e) * share))
             workers = self.n
+        low, high = [], []
+        for key, rows, copy, most, fewest in jobs:
+            known = memo.cost(key, rows, copy)
+            low.append(fewest if known is None else known)
+            high.append(most if known is None else known)
         first_plan = float(sum(float(w.sum()) for w in works))
         scale = max(1.0, planned_steps / first_plan) if first_plan > 0 else 1.0
-        return estimate_wall([c * scale for c in costs], workers, self.pace, warm)
-
+        return tuple(estimate_wall([c * scale for c in costs], workers, self.pace, warm)
+                     for costs in (low, high))
 
 
 # Many arguments on purpose: what the run is, where it goes, and who runs it.
