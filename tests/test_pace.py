@@ -22,18 +22,34 @@ def test_the_makespan_is_that_of_longest_first_on_free_workers():
     assert pace.makespan([], 2) == 0.0
 
 
-def test_a_host_without_a_run_plans_from_the_reference_scaled_by_its_dgemm(cache):
+@pytest.fixture
+def dgemm(monkeypatch):
+    """This host's DGEMM rate, as the test sets it (GFLOP/s on one core)."""
+    rate = {"now": 40.0}
+    monkeypatch.setattr(pace, "dgemm_gflops", lambda: rate["now"])
+    return rate
+
+
+def test_a_host_without_a_run_plans_from_the_reference_scaled_by_its_dgemm(cache, dgemm):
     p = pace.load_pace(threads=1)
-    g = pace.dgemm_gflops()
-    assert p.rate == pytest.approx(pace.REFERENCE_RATE * g / pace.REFERENCE_DGEMM_GFLOPS)
+    assert p.rate == pytest.approx(pace.REFERENCE_RATE * 40.0 / pace.REFERENCE_DGEMM_GFLOPS)
     assert "DGEMM" in p.source and p.overhead_s == pace.REFERENCE_OVERHEAD_S
 
 
-def test_a_run_keeps_its_pace_for_the_next_on_this_host(cache):
+def test_a_measured_dgemm_rate_is_a_rate():
+    assert 0.5 < pace.dgemm_gflops() < 1e4  # GFLOP/s of one core
+
+
+def test_a_run_keeps_its_pace_for_the_next_on_this_host(cache, dgemm):
     pace.record_pace(1, work=8e7, busy_s=20.0, overhead_s=3.0, warm=False, sweep="s1")
-    pace.record_pace(1, work=6e7, busy_s=20.0, overhead_s=1.0, warm=True, sweep="s2")
+    pace.record_pace(1, work=6e7, busy_s=20.0, overhead_s=1.0, warm=True, sweep="s2",
+                     dgemm=40.0)
     p = pace.load_pace(threads=1)
     assert p.rate == 3e6 and p.overhead_s == {"cold": 3.0, "warm": 1.0}
+    dgemm["now"] = 20.0  # the host at half its speed then: the pace too
+    assert pace.load_pace(threads=1).rate == pytest.approx(1.5e6)
+    assert "20 GFLOP/s now against 40 then" in pace.load_pace(threads=1).source
+    dgemm["now"] = 40.0
     assert "last run on this host (s2" in p.source
     assert pace.load_pace(threads=2).rate != 3e6  # another shape of worker: its own pace
     # 4 tasks on 2 workers, longest first: 4 + 1 and 3 + 2 (1e7 variant-steps), 5e7 over

@@ -11,14 +11,17 @@ A run of tasks on worker processes ends by recording its pace (:func:`record_pac
   them running (``warm``: the second sweep of a command).
 
 The next run on this host (the same machine name, processor and core count) plans with
-them (:func:`estimate_wall`): its tasks' costs, scheduled longest first on its workers as
+them, the rate scaled by the host's DGEMM rate on one core now against then (a host of
+this kind drifts in speed by tens of per cent within an hour; :func:`dgemm_gflops`, a
+tenth of a second), (:func:`estimate_wall`): its tasks' costs, scheduled longest first on its workers as
 they will run (:func:`makespan`), over the rate, plus the overhead. A task's cost is the
 variant-steps its rows needed the last time they ran here (:class:`WorkMemo`, by chunk:
 the same rows, rotor and settings), else their planned variant-steps, which count the
 planned transient in full (an upper bound where a transient ends early,
-``ensemble.engine.settle``). A host with no run yet plans with ``REFERENCE_RATE`` scaled
-by how fast it multiplies matrices (:func:`dgemm_gflops`, a tenth of a second) against
-the host that rate was measured on, and says so.
+``ensemble.engine.settle``: the estimate is then a range, its short end as if every
+transient that can end early did at its first probe). A host with no run yet plans with
+``REFERENCE_RATE`` scaled the same way against the host that rate was measured on, and
+says so.
 
 The file is ``$ROTOR_ENSEMBLE_CACHE`` or ``$XDG_CACHE_HOME/rotor-ensemble`` (default
 ``~/.cache/rotor-ensemble``), ``pace.json`` and ``work.json``; a file that cannot be read
@@ -27,7 +30,6 @@ or written is left alone (the plan falls back, the run goes on).
 
 from __future__ import annotations
 
-import functools
 import heapq
 import json
 import os
@@ -68,7 +70,6 @@ def host_id() -> str:
     return f"{platform.node()} | {cpu} | {os.cpu_count()} cores"
 
 
-@functools.cache
 def dgemm_gflops(n: int = 768, repeats: int = 3) -> float:
     """This host's rate of a float64 matrix product on one core (GFLOP/s, the best of
     ``repeats``): what one worker's thread has."""
@@ -89,11 +90,13 @@ def dgemm_gflops(n: int = 768, repeats: int = 3) -> float:
 @dataclass
 class Pace:
     """Variant-steps per second of one worker (``rate``), the run's overhead (s) with cold
-    and warm workers, and where they come from (``source``, for the plan line)."""
+    and warm workers, where they come from (``source``, for the plan line), and this host's
+    DGEMM rate on one core when they were read (GFLOP/s)."""
 
     rate: float
     overhead_s: dict
     source: str
+    dgemm: float
 
 
 def _read(name: str) -> dict:
@@ -119,25 +122,30 @@ def _key(threads: int) -> str:
 
 
 def load_pace(threads: int) -> Pace:
-    """The pace of the last run on this host with ``threads`` Taichi threads a worker; with
-    none, the reference scaled by this host's DGEMM rate."""
+    """The pace of the last run on this host with ``threads`` Taichi threads a worker,
+    scaled by its DGEMM rate now against then (a host of this kind drifts in speed by
+    tens of per cent within an hour); with none, the reference scaled the same way."""
     kept = _read("pace.json").get(_key(threads))
-    if kept:
-        over = {**REFERENCE_OVERHEAD_S, **kept.get("overhead_s", {})}
-        return Pace(float(kept["rate"]), over,
-                    f"the pace of the last run on this host ({kept.get('sweep', '?')}, "
-                    f"{kept.get('when', '?')})")
     g = dgemm_gflops()
+    if kept:
+        then = float(kept.get("dgemm_gflops") or g)
+        over = {**REFERENCE_OVERHEAD_S, **kept.get("overhead_s", {})}
+        return Pace(float(kept["rate"]) * g / then, over,
+                    f"the pace of the last run on this host ({kept.get('sweep', '?')}, "
+                    f"{kept.get('when', '?')}) scaled by its DGEMM rate on one core, "
+                    f"{g:.0f} GFLOP/s now against {then:.0f} then", g)
     rate = REFERENCE_RATE * threads * g / REFERENCE_DGEMM_GFLOPS
     return Pace(rate, dict(REFERENCE_OVERHEAD_S),
                 f"no run on this host yet: the reference pace scaled by its DGEMM rate on one "
-                f"core, {g:.0f} GFLOP/s against {REFERENCE_DGEMM_GFLOPS:.0f}")
+                f"core, {g:.0f} GFLOP/s against {REFERENCE_DGEMM_GFLOPS:.0f}", g)
 
 
 # Many arguments on purpose: what the run measured, and of what.
 def record_pace(threads: int, work: float, busy_s: float, overhead_s: float,  # noqa: PLR0913
-                warm: bool, sweep: str) -> None:
-    """Keep this run's pace for the next run on this host (module doc)."""
+                warm: bool, sweep: str, dgemm: float | None = None) -> None:
+    """Keep this run's pace for the next run on this host (module doc), with the host's
+    DGEMM rate on one core over the run (``dgemm``: at its start; the mean with one
+    measured now)."""
     if not (work > 0 and busy_s > 0):
         return
     data = _read("pace.json")
@@ -145,8 +153,10 @@ def record_pace(threads: int, work: float, busy_s: float, overhead_s: float,  # 
     kept = data.get(key, {})
     over = dict(kept.get("overhead_s", {}))
     over["warm" if warm else "cold"] = max(0.0, float(overhead_s))
+    now = dgemm_gflops()
     data[key] = {"rate": work / busy_s, "overhead_s": over, "sweep": sweep,
-                 "when": time.strftime("%Y-%m-%d %H:%M")}
+                 "when": time.strftime("%Y-%m-%d %H:%M"),
+                 "dgemm_gflops": now if dgemm is None else 0.5 * (dgemm + now)}
     _write("pace.json", data)
 
 

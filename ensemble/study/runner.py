@@ -94,7 +94,7 @@ def keep_pace(summary: dict, pool: Workers, name: str) -> dict:
     m = getattr(pool, "measured", None)
     if m and not m["dask"]:
         record_pace(m["threads"], m["work"], m["busy_s"], summary["wall_s"] - m["busiest_s"],
-                    m["warm"], name)
+                    m["warm"], name, pool.pace.dgemm)
     return summary
 
 
