@@ -14,8 +14,9 @@ The next run on this host (the same machine name, processor and core count) plan
 them, the rate scaled by the host's DGEMM rate on one core now against then (a host of
 this kind drifts in speed by tens of per cent within an hour; :func:`dgemm_gflops`, a
 tenth of a second; :func:`estimate_wall`): its tasks' costs, scheduled longest first on
-its workers as they will run (:func:`makespan`), over the rate, plus the overhead. A task's cost is the
-variant-steps its rows needed the last time they ran here (:class:`WorkMemo`, by chunk:
+its workers as they will run (:func:`makespan`), over the rate, plus the overhead. A
+task's cost is the variant-steps its rows needed the last time they ran here
+(:class:`WorkMemo`, by chunk:
 the same rows, rotor and settings), else their planned variant-steps, which count the
 planned transient in full (an upper bound where a transient ends early,
 ``ensemble.engine.settle``: the estimate is then a range, its short end as if every
