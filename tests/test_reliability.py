@@ -229,7 +229,9 @@ def test_a_killed_dask_worker_or_client_loses_nothing(tmp_path, taichi_cpu):
             run = _cli("run", str(sweep), "--out", str(out), "--dask", cluster.scheduler_address,
                        "--quiet", "--no-report")
             written = lambda out=out: list((out / "chunks").glob("*.done.json"))  # noqa: E731
-            assert _wait_for(written, timeout=300), "no chunk was written"
+            if not _wait_for(written, timeout=300):  # (the run's own words, if it failed)
+                run.kill()
+                raise AssertionError(f"no chunk was written: {run.communicate()[0][-4000:]}")
             assert not (out / "variants.parquet").exists(), "the kill should land mid-run"
             if case == "worker":
                 pid = next(iter(client.run(os.getpid).values()))
