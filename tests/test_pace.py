@@ -52,6 +52,8 @@ def test_a_run_keeps_its_pace_for_the_next_on_this_host(cache, dgemm):
     dgemm["now"] = 40.0
     assert "last run on this host (s2" in p.source
     assert pace.load_pace(threads=2).rate != 3e6  # another shape of worker: its own pace
+    assert pace.load_pace(threads=1, sweep="s1").rate == 4e6  # a sweep's own last run first
+    assert pace.load_pace(threads=1, sweep="s9").rate == 3e6  # else the host's last
     # 4 tasks on 2 workers, longest first: 4 + 1 and 3 + 2 (1e7 variant-steps), 5e7 over
     # 3e6 per second, and the warm overhead
     assert pace.estimate_wall([4e7, 2e7, 3e7, 1e7], 2, p, warm=True) == pytest.approx(

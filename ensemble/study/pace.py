@@ -11,7 +11,8 @@ A run of tasks on worker processes ends by recording its pace (:func:`record_pac
   them running (``warm``: the second sweep of a command).
 
 The next run on this host (the same machine name, processor and core count) plans with
-them, the rate scaled by the host's DGEMM rate on one core now against then (a host of
+them (those of the last run of the same sweep, where there is one, else of the last run
+of any), the rate scaled by the host's DGEMM rate on one core now against then (a host of
 this kind drifts in speed by tens of per cent within an hour; :func:`dgemm_gflops`, a
 tenth of a second; :func:`estimate_wall`): its tasks' costs, scheduled longest first on
 its workers as they will run (:func:`makespan`), over the rate, plus the overhead. A
@@ -118,15 +119,18 @@ def _write(name: str, data: dict) -> None:
         pass
 
 
-def _key(threads: int) -> str:
-    return f"{host_id()} | {threads} threads a worker"
+def _key(threads: int, sweep: str | None = None) -> str:
+    key = f"{host_id()} | {threads} threads a worker"
+    return key if sweep is None else f"{key} | {sweep}"
 
 
-def load_pace(threads: int) -> Pace:
-    """The pace of the last run on this host with ``threads`` Taichi threads a worker,
-    scaled by its DGEMM rate now against then (a host of this kind drifts in speed by
-    tens of per cent within an hour); with none, the reference scaled the same way."""
-    kept = _read("pace.json").get(_key(threads))
+def load_pace(threads: int, sweep: str | None = None) -> Pace:
+    """The pace of the last run of ``sweep`` on this host with ``threads`` Taichi threads a
+    worker (its tasks' sizes and transients are the run's), else of the last run of any
+    sweep, scaled by its DGEMM rate now against then (a host of this kind drifts in speed
+    by tens of per cent within an hour); with none, the reference scaled the same way."""
+    data = _read("pace.json")
+    kept = data.get(_key(threads, sweep)) or data.get(_key(threads))
     g = dgemm_gflops()
     if kept:
         then = float(kept.get("dgemm_gflops") or g)
@@ -150,14 +154,13 @@ def record_pace(threads: int, work: float, busy_s: float, overhead_s: float,  # 
     if not (work > 0 and busy_s > 0):
         return
     data = _read("pace.json")
-    key = _key(threads)
-    kept = data.get(key, {})
-    over = dict(kept.get("overhead_s", {}))
-    over["warm" if warm else "cold"] = max(0.0, float(overhead_s))
     now = dgemm_gflops()
-    data[key] = {"rate": work / busy_s, "overhead_s": over, "sweep": sweep,
-                 "when": time.strftime("%Y-%m-%d %H:%M"),
-                 "dgemm_gflops": now if dgemm is None else 0.5 * (dgemm + now)}
+    for key in (_key(threads), _key(threads, sweep)):  # the host's last, and this sweep's
+        over = dict(data.get(key, {}).get("overhead_s", {}))
+        over["warm" if warm else "cold"] = max(0.0, float(overhead_s))
+        data[key] = {"rate": work / busy_s, "overhead_s": over, "sweep": sweep,
+                     "when": time.strftime("%Y-%m-%d %H:%M"),
+                     "dgemm_gflops": now if dgemm is None else 0.5 * (dgemm + now)}
     _write("pace.json", data)
 
 

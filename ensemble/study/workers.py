@@ -407,7 +407,8 @@ class Workers:
         its rows needed last time on this host, or else at least as if every transient
         that can end early did at its first probe and at most by the plan; scaled to
         every wave by their plan."""
-        self.pace = load_pace(threads or 1)  # (a Dask worker's threads: its own choice)
+        # (a Dask worker's threads: its own choice)
+        self.pace = load_pace(threads or 1, chunks.sweep.name)
         wave, works = first
         least = [variant_work(chunks.ens, rows, earliest=True) for *_, rows in wave]
         if tasks is None:
