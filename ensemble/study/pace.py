@@ -72,7 +72,7 @@ def host_id() -> str:
     return f"{platform.node()} | {cpu} | {os.cpu_count()} cores"
 
 
-def dgemm_gflops(n: int = 768, repeats: int = 3) -> float:
+def dgemm_gflops(n: int = 768, repeats: int = 5) -> float:
     """This host's rate of a float64 matrix product on one core (GFLOP/s, the best of
     ``repeats``): what one worker's thread has."""
     from threadpoolctl import threadpool_limits
