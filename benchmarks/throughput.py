@@ -41,6 +41,7 @@ from ensemble.engine.integration import IntegrationSettings  # noqa: E402
 from ensemble.engine.numpy_step import revolution as numpy_revolution  # noqa: E402
 from ensemble.engine.reference import run_reference  # noqa: E402
 from ensemble.kernels import layout as L  # noqa: E402
+from ensemble.study.pace import dgemm_gflops  # noqa: E402
 
 
 def peak_mb() -> float:
@@ -139,20 +140,9 @@ def main(argv=None) -> int:
 REFERENCE_DGEMM = 120.0  # GFLOP/s on 2 cores: the host the throughput targets are set for
 
 
-def dgemm_rate(n: int = 2000, repeats: int = 5) -> float:
-    """This host's DGEMM rate on all its cores (GFLOP/s, the best of ``repeats``)."""
-    from threadpoolctl import threadpool_limits
-
-    rng = np.random.default_rng(0)
-    x, y = rng.random((n, n)), rng.random((n, n))
-    best = np.inf
-    with threadpool_limits(limits=os.cpu_count()):
-        x @ y
-        for _ in range(repeats):
-            t = time.perf_counter()
-            x @ y
-            best = min(best, time.perf_counter() - t)
-    return 2 * n ** 3 / best / 1e9
+def dgemm_rate() -> float:
+    """This host's DGEMM rate on all its cores (GFLOP/s, the best of five)."""
+    return dgemm_gflops(n=2000, repeats=5, threads=os.cpu_count() or 1)
 
 
 def atlas_batch(ens: Ensemble, step, repeats: int = 3) -> float:

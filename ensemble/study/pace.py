@@ -72,15 +72,15 @@ def host_id() -> str:
     return f"{platform.node()} | {cpu} | {os.cpu_count()} cores"
 
 
-def dgemm_gflops(n: int = 768, repeats: int = 5) -> float:
-    """This host's rate of a float64 matrix product on one core (GFLOP/s, the best of
-    ``repeats``): what one worker's thread has."""
+def dgemm_gflops(n: int = 768, repeats: int = 5, threads: int = 1) -> float:
+    """This host's rate of a float64 matrix product of order n on ``threads`` BLAS
+    threads (GFLOP/s, the best of ``repeats``); on one, what one worker's thread has."""
     from threadpoolctl import threadpool_limits
 
     rng = np.random.default_rng(0)
     a, b = rng.random((n, n)), rng.random((n, n))
     best = np.inf
-    with threadpool_limits(limits=1):
+    with threadpool_limits(limits=threads):
         a @ b
         for _ in range(repeats):
             t = time.perf_counter()
