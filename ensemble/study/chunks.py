@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from ..engine.driver import Ensemble
-from .plan import WAVE_VARIANTS, variant_work
+from .plan import WAVE_VARIANTS, work_bounds
 from .store import RunDir, chunk_hash
 from .sweep import Sweep
 
@@ -32,6 +32,7 @@ class Chunks:
         self.ran: list[int] = []  # chunks run now (their index in the run folder)
         self._finished: dict[int, str] = {}  # hashes of the chunks found written
         self._checked = False
+        self.least: dict[str, np.ndarray] = {}  # (waves)
 
     def chunk(self, i: int) -> tuple[str, pd.DataFrame]:
         """Hash and prepared rows of chunk i (its index in the run folder)."""
@@ -69,13 +70,23 @@ class Chunks:
                 yield i, h, rows
 
     def waves(self) -> Iterator[tuple[list, list[np.ndarray]]]:
+        """The pending chunks in waves, each with its rows' planned variant-steps; the least
+        each row can take (``ensemble.study.plan.work_bounds``) is kept in ``least`` by
+        chunk hash, for the estimate."""
         wave, count = [], 0
         for chunk in self:
             wave.append(chunk)
             count += len(chunk[2])
             if count >= WAVE_VARIANTS:
-                yield wave, [variant_work(self.ens, rows) for *_, rows in wave]
+                yield wave, self._works(wave)
                 wave, count = [], 0
         if wave:
-            yield wave, [variant_work(self.ens, rows) for *_, rows in wave]
+            yield wave, self._works(wave)
+
+    def _works(self, wave: list) -> list[np.ndarray]:
+        works = []
+        for _, h, rows in wave:
+            planned, self.least[h] = work_bounds(self.ens, rows)
+            works.append(planned)
+        return works
 

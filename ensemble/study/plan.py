@@ -103,25 +103,29 @@ def available_memory() -> float:
     return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
 
 
-def variant_work(ens, table: pd.DataFrame, earliest: bool = False) -> np.ndarray:
+def variant_work(ens, table: pd.DataFrame) -> np.ndarray:
     """Planned variant-steps of each row (prepared): steps per revolution x (planned
-    transient + record), times its integrated copies (twin, verification copies). With
-    ``earliest``: where a probe window can end the transient (``ensemble.engine.settle``),
-    as if the first probe and its pair did (the least the row can take)."""
+    transient + record), times its integrated copies (twin, verification copies)."""
+    return work_bounds(ens, table)[0]
+
+
+def work_bounds(ens, table: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """Each row's :func:`variant_work`, and the least it can take: where a probe window can
+    end the transient (``ensemble.engine.settle``), as if the first probe and its pair did
+    (``earliest_transient``)."""
     s = ens.settings
     omega = table["gamma"].to_numpy(float) * ens.model.omega_n1
     parts, index = ens.family.groups(table)  # each row's rotor (ensemble.engine.rotors)
-    work = np.empty(len(table))
+    work, least = np.empty(len(table)), np.empty(len(table))
     for g, part in enumerate(parts):
         w = np.flatnonzero(index == g)
         rows = table.iloc[w]
         steps, _, _ = steps_and_dt(rows, part.linear, omega[w], s, part.layout)
         transient = planned_transient(rows, part.linear, omega[w] / (2 * np.pi),
                                       part.decay_rate, s, part.layout)
-        if earliest:
-            transient = earliest_transient(transient, s)
         work[w] = steps * (transient + s.record_revs)
-    return work * integrated_copies(s)
+        least[w] = steps * (earliest_transient(transient, s) + s.record_revs)
+    return work * integrated_copies(s), least * integrated_copies(s)
 
 
 def earliest_transient(transient: np.ndarray, s) -> np.ndarray:

@@ -36,7 +36,6 @@ from ..model.modal import modes
 from ..model.rotor_file import parse_rotor
 from .chunks import Chunks
 from .pace import WorkMemo, describe_estimate, estimate_wall, load_pace
-from .plan import variant_work
 from .store import RunDir
 from .tables import Tables, analyse, analyse_main, copy_labels, with_verification
 
@@ -410,7 +409,7 @@ class Workers:
         # (a Dask worker's threads: its own choice)
         self.pace = load_pace(threads or 1, chunks.sweep.name)
         wave, works = first
-        least = [variant_work(chunks.ens, rows, earliest=True) for *_, rows in wave]
+        least = [chunks.least[h] for _, h, _ in wave]
         if tasks is None:
             jobs = [(h, slice(0, len(rows)), None, float(w.sum()), float(e.sum()))
                     for (_, h, rows), w, e in zip(wave, works, least, strict=True)]
