@@ -55,7 +55,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..analysis.poincare import MAX_PERIOD, RTOL, detect_period, effective_scale
-from ..analysis.steady import T_CRIT, TREND_TOL, block_trend, check_steady
+from ..analysis.steady import T_CRIT, TREND_TOL, SteadyState, block_trend, check_steady
 
 FIRST_PROBE_REVS = 256  # revolutions before the first probe window
 PROBE_WINDOWS = 2  # a probe starts where this many windows end before the planned record
@@ -71,17 +71,24 @@ def channel_scale(pp: np.ndarray, omega: float) -> np.ndarray:
     return np.concatenate([pp, omega * pp])
 
 
-def is_steady(samples: np.ndarray, pp: np.ndarray, omega: float,
-              max_period: int = MAX_PERIOD) -> bool | None:
-    """The classifier's steady-state verdict on one window; None when the window is too
+def steady_state(samples: np.ndarray, pp: np.ndarray, omega: float,
+                 max_period: int = MAX_PERIOD) -> SteadyState | None:
+    """The classifier's steady-state check of one window; None when the window is too
     short to judge (fewer revolutions than the tests need) or not finite."""
     if not np.all(np.isfinite(samples)) or not np.all(np.isfinite(pp)):
         return None
     try:
         return check_steady(samples, max_period=max_period,
-                            channel_scale=channel_scale(pp, omega)).steady
+                            channel_scale=channel_scale(pp, omega))
     except ValueError:
         return None
+
+
+def is_steady(samples: np.ndarray, pp: np.ndarray, omega: float,
+              max_period: int = MAX_PERIOD) -> bool | None:
+    """:func:`steady_state`'s verdict (None: the window cannot be judged)."""
+    v = steady_state(samples, pp, omega, max_period)
+    return None if v is None else v.steady
 
 
 # Many arguments on purpose: the window, its scales and the two rates of the bound.
@@ -126,8 +133,10 @@ def remaining_drift(samples: np.ndarray, pp: np.ndarray, omega: float,  # noqa: 
     return best
 
 
-def creep(samples: np.ndarray, pp: np.ndarray, omega: float, decay_per_rev: float,
-          remaining_revs: float) -> float:
+# Many arguments on purpose: the record, its scales, the two rates, and its verdict.
+def creep(samples: np.ndarray, pp: np.ndarray, omega: float,  # noqa: PLR0913
+          decay_per_rev: float, remaining_revs: float,
+          verdict: SteadyState | None = None) -> float:
     """How far (relative to the attractor's size, as the labels scale it) a steady record
     of two windows would still move by the planned record's end, ``remaining_revs`` later,
     over the tolerance of the labels' test that it would cross; above 1 the record creeps,
@@ -139,11 +148,12 @@ def creep(samples: np.ndarray, pp: np.ndarray, omega: float, decay_per_rev: floa
     the period tolerance RTOL. An aperiodic one, the larger of: the largest significant
     (t > T_CRIT) trend of a block mean or spread (``ensemble.analysis.steady.block_trend``)
     carried on over remaining_revs, over TREND_TOL; and ``locking`` (an orbit still
-    closing onto a period)."""
+    closing onto a period). ``verdict``: the record's :func:`steady_state`, if the caller
+    has it (it says whether the record is periodic)."""
     s = np.asarray(samples, float)
     cs = channel_scale(pp, omega)
     scale = effective_scale(s, channel_scale=cs)
-    p = check_steady(s, channel_scale=cs).period
+    p = (verdict or check_steady(s, channel_scale=cs)).period
     left = max(remaining_revs, 0.0)
     if p is not None:
         bound = remaining_drift(s, pp, omega, decay_per_rev, remaining_revs)
@@ -207,8 +217,7 @@ class Windows:
         self.decay = (np.zeros(V) if decay_per_rev is None
                       else np.asarray(decay_per_rev, float))
         self.probing = np.zeros(V, dtype=bool)
-        self.converged = np.zeros(V, dtype=bool)  # the record started before the plan
-        self.stop = np.full(V, "planned", dtype=object)  # why it started where it did
+        self.stop = np.full(V, "planned", dtype=object)  # why the record starts where it does
         self.bound = np.full(V, np.nan)
         # a steady probe's record and extremes, while the window after it runs (its pair)
         self.previous: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
@@ -224,6 +233,11 @@ class Windows:
         self.long: dict[int, np.ndarray] = {}
         self.twin = np.full((V, self.R), np.nan) if s.twin else None
         self.long_twin: dict[int, np.ndarray] = {}
+
+    @property
+    def converged(self) -> np.ndarray:
+        """Rows whose record is a probe that ended the transient before the plan."""
+        return self.stop != "planned"
 
     def _next_probe(self, k: int, r: int) -> float:
         """Start of row k's first probe window after revolution r (inf: none left)."""
@@ -308,12 +322,12 @@ class Windows:
                               hi: np.ndarray, omega: float, steady: bool) -> bool:
         """Whether row k's probe, ended at revolution rk (``steady`` to the labels' test),
         is its record (module doc): converged by the bound, or the second of two steady
-        windows; sets done, converged, stop and bound if so."""
+        windows; sets done, stop and bound if so."""
         rec, pp = self.record(k), hi - lo
         left = self.planned[k] + self.R - (rk + 1)  # to the planned record's end
         bound = remaining_drift(rec, pp, omega, self.decay[k], left)
         if self.tol is not None and steady and bound <= self.tol:
-            self.done[k] = self.converged[k] = True
+            self.done[k] = True
             self.stop[k], self.bound[k] = "converged", bound
             return True
         if not (self.early and steady and k in self.previous):
@@ -321,11 +335,12 @@ class Windows:
         first, lo0, hi0 = self.previous[k]
         both = np.concatenate([first, rec])
         pp2 = np.maximum(hi, hi0) - np.minimum(lo, lo0)
-        if not (is_steady(both, pp2, omega) and creep(both, pp2, omega, self.decay[k], left)
-                <= 1.0):
+        joined = steady_state(both, pp2, omega)
+        if not (joined is not None and joined.steady
+                and creep(both, pp2, omega, self.decay[k], left, joined) <= 1.0):
             return False
         del self.previous[k]
-        self.done[k] = self.converged[k] = True
+        self.done[k] = True
         self.stop[k], self.bound[k] = "steady", bound
         return True
 
