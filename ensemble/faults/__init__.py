@@ -37,7 +37,7 @@ their Taichi versions, and its declaration, which the engine reads and names no 
   ``carry_ti`` / ``carry_np`` (its history);
 - ``results(stats, batch, table, length, lay)``: its columns of the results table.
 
-A fault without state of its own imports the empty declarations (no history, counts,
+A fault without state of its own takes the empty declarations (no history, counts,
 extras, slower decay or result columns) from ``ensemble.faults.stateless``.
 
 The Taichi functions see one variant: ``par``, ``ipar``, ``hist`` and ``stats`` are its

@@ -69,23 +69,9 @@ from ..model.elements import shear_coefficient
 from ..model.rotor_file import RotorFileError
 from .parameters import Parameter, VariantError, row_name
 
-# The declarations of a fault without state of its own, which the registry reads
-from .stateless import (  # noqa: F401
-    EXTRA,
-    EXTRA_START,
-    HIST,
-    IPAR,
-    RECORD,
-    STATS,
-    TWIN_SCALED,
-    accumulate_np,
-    accumulate_ti,
-    carry_np,
-    carry_ti,
-    results,
-    slowest_decay,
-    start_history,
-)
+# The declarations of a fault without state of its own, which the registry reads (this
+# module's own, below, replace theirs)
+from .stateless import *  # noqa: F403
 
 NAME = "crack"
 SWITCH = "crack"  # the variant column (bool) that opens the crack (a row's faults: "crack")

@@ -1,9 +1,14 @@
 """The declarations of a fault without state of its own: no switches, history, counts,
 extras or recorded channels, no slower decay than the rotor's, no result columns. A fault
-module imports what it needs of them (``from ensemble.faults.stateless import ...``) instead
-of writing the empty ones out (``ensemble.faults``, the contract)."""
+module takes them all (``from ensemble.faults.stateless import *``) and defines after that
+line the ones it has of its own, instead of writing the empty ones out (``ensemble.faults``,
+the contract)."""
 
 import taichi as ti
+
+__all__ = ["EXTRA", "EXTRA_START", "HIST", "IPAR", "RECORD", "STATS", "TWIN_SCALED",
+           "accumulate_np", "accumulate_ti", "carry_np", "carry_ti", "results",
+           "slowest_decay", "start_history"]
 
 IPAR = ()
 HIST = ()

@@ -5,22 +5,9 @@ in this module; the test adds it to ``ensemble.faults.FAULTS`` and touches nothi
 import numpy as np
 import taichi as ti
 
-# The declarations of a fault without state of its own, which the registry reads
-from ensemble.faults.stateless import (  # noqa: F401
-    EXTRA,
-    EXTRA_START,
-    HIST,
-    IPAR,
-    RECORD,
-    STATS,
-    TWIN_SCALED,
-    accumulate_np,
-    accumulate_ti,
-    carry_np,
-    carry_ti,
-    slowest_decay,
-    start_history,
-)
+# The declarations of a fault without state of its own, which the registry reads (this
+# module's own, below, replace theirs)
+from ensemble.faults.stateless import *  # noqa: F403
 
 K_A = 1.0e8  # N/m
 

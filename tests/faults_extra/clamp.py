@@ -14,23 +14,9 @@ import taichi as ti
 
 from ensemble.faults.parameters import Parameter
 
-# The declarations of a fault without state of its own, which the registry reads
-from ensemble.faults.stateless import (  # noqa: F401
-    EXTRA,
-    EXTRA_START,
-    HIST,
-    IPAR,
-    RECORD,
-    STATS,
-    TWIN_SCALED,
-    accumulate_np,
-    accumulate_ti,
-    carry_np,
-    carry_ti,
-    results,
-    slowest_decay,
-    start_history,
-)
+# The declarations of a fault without state of its own, which the registry reads (this
+# module's own, below, replace theirs)
+from ensemble.faults.stateless import *  # noqa: F403
 from ensemble.model.rotor_file import RotorFileError
 
 NAME = "clamp"
