@@ -55,10 +55,15 @@ def coupled_batch(ens: Ensemble, n: int, gamma):
     df = pd.DataFrame({"gamma": gam, "case": "coupled", "kappa": 4.0,
                        "gap": rng.uniform(50e-6, 80e-6, n)})
     table = ens.prepare(df)
+    return table, recording_batch(ens, table)
+
+
+def recording_batch(ens: Ensemble, table: pd.DataFrame):
+    """The batch of prepared ``table``, every variant in its window (counting)."""
     b = build_batch(table, ens.linear, ens.model.omega_n1, ens.model.spec.rub.direction,
                     ens.decay_rate, ens.settings)
     b.ipar[:, L.IPAR.acc] = 1
-    return table, b
+    return b
 
 
 def time_revolutions(step, b, revs: int) -> float:
@@ -156,9 +161,7 @@ def atlas_batch(ens: Ensemble, step, repeats: int = 3) -> float:
     table = ens.prepare(df)
     rates = []
     for _ in range(repeats):
-        b = build_batch(table, ens.linear, ens.model.omega_n1, ens.model.spec.rub.direction,
-                        ens.decay_rate, ens.settings)
-        b.ipar[:, L.IPAR.acc] = 1
+        b = recording_batch(ens, table)
         step(b)  # past the start-up
         rates.append(float(b.steps[:len(df)].sum()) / time_revolutions(step, b, 1))
     groups = len(np.unique(b.ipar[:len(df), L.IPAR.op]))
@@ -186,9 +189,7 @@ def spread_batch(ens: Ensemble, step, quick: bool, repeats: int = 3) -> tuple[fl
     work = el_np = 0.0
     for n_steps in np.unique(b.steps[:1000]):
         rows = table[b.steps[:1000] == n_steps]
-        bn = build_batch(rows, ens.linear, ens.model.omega_n1, ens.model.spec.rub.direction,
-                         ens.decay_rate, ens.settings)
-        bn.ipar[:, L.IPAR.acc] = 1
+        bn = recording_batch(ens, rows)
         if quick:
             bn.ipar[:, L.IPAR.steps] = 128
         el_np += time_revolutions(numpy_revolution, bn, 1)
