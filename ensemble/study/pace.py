@@ -12,9 +12,8 @@ A run of tasks on worker processes ends by recording its pace (:func:`record_pac
 
 The next run on this host (the same machine name, processor and core count) plans with
 them (those of the last run of the same sweep, where there is one, else of the last run
-of any), the rate scaled by the host's DGEMM rate on one core now against then (a host of
-this kind drifts in speed by tens of per cent within an hour; :func:`dgemm_gflops`, a
-tenth of a second; :func:`estimate_wall`): its tasks' costs, scheduled longest first on
+of any), the rate scaled by the host's DGEMM rate on one core now against then (a host's
+speed drifts; :func:`dgemm_gflops`, a tenth of a second; :func:`estimate_wall`): its tasks' costs, scheduled longest first on
 its workers as they will run (:func:`makespan`), over the rate, plus the overhead. A
 task's cost is the variant-steps its rows needed the last time they ran here
 (:class:`WorkMemo`, by chunk:
@@ -127,8 +126,8 @@ def _key(threads: int, sweep: str | None = None) -> str:
 def load_pace(threads: int, sweep: str | None = None) -> Pace:
     """The pace of the last run of ``sweep`` on this host with ``threads`` Taichi threads a
     worker (its tasks' sizes and transients are the run's), else of the last run of any
-    sweep, scaled by its DGEMM rate now against then (a host of this kind drifts in speed
-    by tens of per cent within an hour); with none, the reference scaled the same way."""
+    sweep, scaled by its DGEMM rate now against then (a host's speed drifts); with none,
+    the reference scaled the same way."""
     data = _read("pace.json")
     kept = data.get(_key(threads, sweep)) or data.get(_key(threads))
     g = dgemm_gflops()
