@@ -13,8 +13,8 @@ A run of tasks on worker processes ends by recording its pace (:func:`record_pac
 The next run on this host (the same machine name, processor and core count) plans with
 them (those of the last run of the same sweep, where there is one, else of the last run
 of any), the rate scaled by the host's DGEMM rate on one core now against then (a host's
-speed drifts; :func:`dgemm_gflops`, a tenth of a second; :func:`estimate_wall`): its tasks' costs, scheduled longest first on
-its workers as they will run (:func:`makespan`), over the rate, plus the overhead. A
+speed drifts; :func:`dgemm_gflops`, a tenth of a second; :func:`estimate_wall`): its
+tasks' costs, scheduled longest first on its workers as they will run (:func:`makespan`), over the rate, plus the overhead. A
 task's cost is the variant-steps its rows needed the last time they ran here
 (:class:`WorkMemo`, by chunk:
 the same rows, rotor and settings), else their planned variant-steps, which count the
