@@ -14,15 +14,14 @@ The next run on this host (the same machine name, processor and core count) plan
 them (those of the last run of the same sweep, where there is one, else of the last run
 of any), the rate scaled by the host's DGEMM rate on one core now against then (a host's
 speed drifts; :func:`dgemm_gflops`, a tenth of a second; :func:`estimate_wall`): its
-tasks' costs, scheduled longest first on its workers as they will run (:func:`makespan`), over the rate, plus the overhead. A
-task's cost is the variant-steps its rows needed the last time they ran here
-(:class:`WorkMemo`, by chunk:
-the same rows, rotor and settings), else their planned variant-steps, which count the
-planned transient in full (an upper bound where a transient ends early,
-``ensemble.engine.settle``: the estimate is then a range, its short end as if every
-transient that can end early did at its first probe). A host with no run yet plans with
-``REFERENCE_RATE`` scaled the same way against the host that rate was measured on, and
-says so.
+tasks' costs, scheduled longest first on its workers as they will run
+(:func:`makespan`), over the rate, plus the overhead. A task's cost is the variant-steps
+its rows needed the last time they ran here (:class:`WorkMemo`, by chunk: the same rows,
+rotor and settings), else their planned variant-steps, which count the planned transient
+in full (an upper bound where a transient ends early, ``ensemble.engine.settle``: the
+estimate is then a range, its short end as if every transient that can end early did at
+its first probe). A host with no run yet plans with ``REFERENCE_RATE`` scaled the same
+way against the host that rate was measured on, and says so.
 
 The file is ``$ROTOR_ENSEMBLE_CACHE`` or ``$XDG_CACHE_HOME/rotor-ensemble`` (default
 ``~/.cache/rotor-ensemble``), ``pace.json`` and ``work.json``; a file that cannot be read
