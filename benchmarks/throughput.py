@@ -11,7 +11,8 @@ run, after a warm-up launch that pays for the kernel compilation. Also prints th
 memory of the process and the wall time of one variant of the source's speed study.
 
 The last line reads ``RESULT variant_steps_per_s=<x> numpy_ratio=<y>
-atlas_variant_steps_per_s=<a> study_variant_steps_per_s=<z> dgemm_gflops=<g>``: x and y
+atlas_variant_steps_per_s=<a> study_variant_steps_per_s=<z> dgemm_gflops=<g>
+lanes2_atlas_ratio=<l1> lanes2_spread_ratio=<l2>``: x and y
 for the spread batch, 1000 coupled variants with gamma spread over 0.5 ... 6 (every variant
 its own operators: Taichi, the median of three revolutions, and Taichi against NumPy on the
 same batch); a for the atlas batch, 1008 coupled variants at 16 speeds with 63 (kappa x
@@ -19,7 +20,9 @@ gap) values at each (63 variants a speed share their operators, as in an atlas);
 source's speed study run end to end as ``rotor-ensemble run`` runs it, in a fresh process
 (``paper_speed``: twins and verification copies counted, labelling and writing included);
 g this host's DGEMM rate on all its cores in the same run (GFLOP/s), by which rates of
-different hosts are compared (the line above it scales x, a and z to a host of 120).
+different hosts are compared (the line above it scales x, a and z to a host of 120); l1
+and l2 the rate with two variants a kernel thread over the rate with one
+(``Ensemble(lanes=2)``, ``ensemble.engine.lanes``), on the atlas and the spread batch.
 """
 
 from __future__ import annotations
@@ -130,6 +133,8 @@ def main(argv=None) -> int:
     g = dgemm_rate()
     spread, ratio = spread_batch(ens, taichi_step, a.quick)
     atlas = atlas_batch(ens, taichi_step)
+    two = Ensemble(settings=IntegrationSettings(), threads=a.threads, lanes=2)
+    lanes_atlas, lanes_spread = lanes_ratios(ens, two)
     study = study_rate(a.threads)
     g = max(g, dgemm_rate())  # (before and after: the host's speed drifts)
     f = REFERENCE_DGEMM / g
@@ -138,7 +143,8 @@ def main(argv=None) -> int:
           f"variant-steps/s")
     print(f"RESULT variant_steps_per_s={spread:.4g} numpy_ratio={ratio:.3g} "
           f"atlas_variant_steps_per_s={atlas:.4g} study_variant_steps_per_s={study:.4g} "
-          f"dgemm_gflops={g:.4g}")
+          f"dgemm_gflops={g:.4g} lanes2_atlas_ratio={lanes_atlas:.3g} "
+          f"lanes2_spread_ratio={lanes_spread:.3g}")
     return 0
 
 
@@ -199,6 +205,35 @@ def spread_batch(ens: Ensemble, step, quick: bool, repeats: int = 3) -> tuple[fl
           f"{', '.join(f'{r:.3e}' for r in rates)})   numpy "
           f"{rate_np:10.3e}   ratio {rate_ti / rate_np:6.1f}", flush=True)
     return rate_ti, rate_ti / rate_np
+
+
+def lanes_ratios(one: Ensemble, two: Ensemble, pairs: int = 3) -> tuple[float, float]:
+    """Two variants a kernel thread (``Ensemble(lanes=2)``, ``ensemble.engine.lanes``)
+    against one, on the atlas batch and the spread batch: revolutions timed in turn, one
+    lane then two, ``pairs`` times; the median of the pairs' ratios (rate with two lanes /
+    rate with one; above 1: two lanes are faster on this host)."""
+    import contextlib
+    import io
+
+    steps = one._stepper(), two._stepper()
+    _, warm = coupled_batch(two, 8, 5.0)
+    t = time.perf_counter()
+    steps[1](warm)
+    print(f"two lanes: warm-up launch (compile or cache load) {time.perf_counter() - t:.2f} s")
+    ratios = {"atlas": [], "spread": []}
+    for _ in range(pairs):
+        rate = {}
+        for lanes, step in zip((1, 2), steps, strict=True):
+            with contextlib.redirect_stdout(io.StringIO()):  # (the batches' own lines)
+                rate["atlas", lanes] = atlas_batch(one, step, repeats=1)
+                rate["spread", lanes] = spread_batch(one, step, True, repeats=1)[0]
+        for k in ratios:
+            ratios[k].append(rate[k, 2] / rate[k, 1])
+    out = [float(np.median(ratios[k])) for k in ("atlas", "spread")]
+    for k, r in zip(ratios, out, strict=True):
+        print(f"two lanes / one lane, {k} batch: {r:.3f} (pairs "
+              f"{', '.join(f'{x:.3f}' for x in ratios[k])})", flush=True)
+    return out[0], out[1]
 
 
 def study_rate(threads) -> float:

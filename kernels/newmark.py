@@ -41,6 +41,7 @@ lines (``ensemble.engine.batch.padded``): two threads stepping neighbouring vari
 write to one line, and its traffic between the cores costs more than the second core gives.
 """
 
+import dataclasses
 import functools
 
 import taichi as ti
@@ -48,7 +49,7 @@ import taichi as ti
 from ensemble.faults import MULTIPLIER
 
 from . import layout as L
-from .operators import lanes
+from .operators import lanes as lanes_of
 from .rotor_angle import angle
 
 F64 = ti.f64
@@ -58,19 +59,33 @@ IND2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
 P, IP, S = L.PAR, L.IPAR, L.STATS
 
 
+@dataclasses.dataclass(frozen=True)
+class Scheme:
+    """What one compiled kernel fixes beside the rotor's size and layout: ``lanes``
+    variants a thread, side by side (``advance``; ``ensemble.engine.lanes``); ``shared``:
+    a group's lanes share their operators (each column loaded once for all); ``located``:
+    the laws' switches located within the step (``SWITCH_LOCATED``), else the endpoint
+    treatment (``SWITCH_ENDPOINT``)."""
+
+    lanes: int = 1
+    shared: bool = True
+    located: bool = True
+
+
 @ti.func
 # Many arguments on purpose: Taichi functions take their arrays one by one.
-def fault_forces(lay: ti.template(), x, xo, vo, ang, par_k: ti.template(), ipar_k: ti.template(),  # noqa: PLR0913
-                 hist_k: ti.template(), lam: F64):
+def fault_forces(lay: ti.template(), located: ti.template(), x, xo, vo, ang,  # noqa: PLR0913
+                 par_k: ti.template(), ipar_k: ti.template(), hist_k: ti.template(), lam: F64):
     """g(x) of the module doc on the fault DOFs q[0:N_NL] (every fault of
     ``ensemble.faults.FAULTS`` adds its own, in registry order), dg/dx, and the faults'
     extras at the step's end (lay.EXTRA). ang: the rotor angle at the step's start and end,
     (cos th_n, sin th_n, cos th_n+1, sin th_n+1); par_k, ipar_k, hist_k: the variant's rows
-    of par, ipar and hist, local vectors (``advance``)."""
+    of par, ipar and hist, local vectors (``advance``); located: the laws' located switches
+    (``SWITCH_LOCATED``), else their values at the step's end (a kernel compiles one)."""
     g = ti.Vector.zero(F64, lay.N_NL)
     J = ti.Matrix.zero(F64, lay.N_NL, lay.N_NL)
     extra = ti.Vector(lay.EXTRA_START, dt=F64)
-    if ipar_k[IP.switch] == lay.SWITCH_LOCATED:
+    if ti.static(located):
         for f in ti.static(lay.FAULTS):
             g, J, extra = f.located_ti(x, xo, vo, ang, lam, g, J, extra, par_k, ipar_k,
                                        hist_k, lay)
@@ -118,102 +133,164 @@ def newton_step(lay: ti.template(), jac, r):
 
 @ti.func
 # Many arguments on purpose: Taichi functions and kernels take their arrays one by one.
-def predict(lay: ti.template(),   # noqa: PLR0913
-        k, op, cs: F64, sn: F64, carried: F64, fp, q, qd, xo, vo, P1c: ti.template(),
-        P2c: ti.template(), Hc: ti.template(), wc: ti.template(), ws: ti.template(),
-        wg: ti.template()):
-    """u_b of the module doc from the state q = u_n, qd = v_n (vectors of lanes(n), zero
-    past n, as the operators' columns: ``ensemble.kernels.operators``), whose fault DOFs are read
-    from xo = u_n[0:3], vo = v_n[0:3] (the same numbers, carried beside them: see
-    ``advance``); cs, sn: cos th_n + cos th_n+1 and sin th_n + sin th_n+1; carried: 1 with
-    the endpoint treatment (f_n = fp acts), else 0.
+def predict(lay: ti.template(), sc: ti.template(), rows: ti.template(),  # noqa: PLR0913
+            k: ti.template(), st: ti.template(), w: ti.template(),
+            P1c: ti.template(), P2c: ti.template(), Hc: ti.template(), wc: ti.template(),
+            ws: ti.template(), wg: ti.template(), n: ti.template()):
+    """w["ub"][l] = u_b of the module doc for every lane l (variant rows[l], operator
+    group k["op"][l]) from its state q = u_n, qd = v_n (vectors of lanes(n), zero past n,
+    as the operators' columns: ``ensemble.kernels.operators``), whose fault DOFs are read
+    from xo = u_n[0:N_NL], vo = v_n[0:N_NL] (the same numbers, carried beside them: see
+    ``advance``), and its rotor angle at the step's start and end (c0, s0, c1, s1); with
+    the endpoint treatment (``sc.located`` false) f_n = fp acts.
 
     The operators come by columns (``P1c[op, j]`` is column j of P1, a vector of n), so the
     product is a sum of n column vectors: its n rows advance side by side in SIMD lanes,
     and each row still adds its terms in the order j = 0 .. n - 1, the order of a row-by-row
-    product, so the result is the same bit for bit."""
-    ub = cs * wc[k] - sn * ws[k] + wg[k]
-    for j in ti.static(range(P1c.shape[1])):  # the n columns
-        if ti.static(j < lay.N_NL):
-            ub += P1c[op, j] * xo[j] + P2c[op, j] * vo[j]
-        else:
-            ub += P1c[op, j] * q[j] + P2c[op, j] * qd[j]
-    if carried != 0.0:  # (the default, located treatment skips 0 x H f_n: the same u_b)
-        for m in ti.static(range(lay.N_NL)):
-            ub -= carried * Hc[op, m] * fp[m]
-    return ub
+    product, so the result is the same bit for bit. The fault DOFs' columns are written
+    out, the others a loop (one copy of its code). With ``sc.shared`` every lane has lane
+    0's operators and a column is loaded once for all of them (a matrix-matrix product);
+    each lane's sums are the same either way."""
+    lanes = ti.static(sc.lanes)
+    shared = ti.static(sc.shared)
+    for l in ti.static(range(lanes)):
+        w["ub"][l] = ((st["c0"][l] + st["c1"][l]) * wc[rows[l]]
+                      - (st["s0"][l] + st["s1"][l]) * ws[rows[l]] + wg[rows[l]])
+    for j in ti.static(range(lay.N_NL)):
+        for l in ti.static(range(lanes)):
+            op = k["op"][ti.static(0 if shared else l)]
+            w["ub"][l] += P1c[op, j] * st["xo"][l][j] + P2c[op, j] * st["vo"][l][j]
+    for j in range(lay.N_NL, n):
+        p1 = P1c[k["op"][0], j]
+        p2 = P2c[k["op"][0], j]
+        for l in ti.static(range(lanes)):
+            if ti.static(not shared and l > 0):
+                p1 = P1c[k["op"][l], j]
+                p2 = P2c[k["op"][l], j]
+            w["ub"][l] += p1 * st["q"][l][j] + p2 * st["qd"][l][j]
+    if ti.static(not sc.located):
+        for l in ti.static(range(lanes)):
+            for m in ti.static(range(lay.N_NL)):
+                w["ub"][l] -= Hc[k["op"][l], m] * st["fp"][l][m]
 
 
 @ti.func
-# Many arguments on purpose: Taichi functions and kernels take their arrays one by one.
-def solve_fault_dofs(lay: ti.template(),   # noqa: PLR0913
-        xs, uo, vo, ang, guess, HNN, par_k: ti.template(), ipar_k: ti.template(),
-        hist_k: ti.template()):
-    """Newton with backtracking on r(x) = x - xs + HNN g(x), repeated for the
-    augmented-Lagrangian passes of ``ensemble.faults.MULTIPLIER``, from x = xs - HNN guess.
-    Returns x, g, the extras, lambda_N, converged, iterations.
+def solve_fault_dofs(lay: ti.template(), sc: ti.template(), k: ti.template(),
+                     st: ti.template(), w: ti.template()):
+    """For every lane l still stepping (st["run"][l] = 1): Newton with backtracking on
+    r(x) = x - xs + HNN g(x), xs = w["xs"][l] (u_b's fault rows), HNN = k["HNN"][l],
+    repeated for the augmented-Lagrangian passes of ``ensemble.faults.MULTIPLIER``, from
+    x = xs - HNN guess. Writes the lane's w["x"], w["g"], w["extra"] (the extras),
+    w["lam"] (lambda_N), w["converged"], w["iters"]. k, st, w: the lanes' constants,
+    state and step (``advance``).
+
+    The lanes' solves are independent and interleaved: each round takes one Newton
+    iteration (or the end of a pass) of every lane still open, so that one lane's latency
+    chain of law evaluation and N_NL x N_NL solve may overlap the others'. A lane's
+    sequence of operations is the one it has alone (a closed lane is skipped, not
+    stepped), so a variant gives the same bits in any lane.
 
     guess: g_n+1 extrapolated from the last three steps' (``advance``). The step's forces
     vary smoothly between the laws' switches, and there the quadratic extrapolation is good
     to O(dt^3): more steps end at the first evaluation than from g_n alone (the results'
     ``newton_iters_mean`` counts them). The start is accepted only within FIRST_TOL x tol
-    (``ensemble.kernels.layout``): a root found by a Newton step is good to rounding between the
-    laws' switches (they are piecewise linear), and a start taken within tol itself would
-    leave up to tol (1e-12 m) of noise in every step, enough that a P1 orbit's
+    (``ensemble.kernels.layout``): a root found by a Newton step is good to rounding between
+    the laws' switches (they are piecewise linear), and a start taken within tol itself
+    would leave up to tol (1e-12 m) of noise in every step, enough that a P1 orbit's
     once-a-revolution points no longer repeat to 1e-6 of its size
     (``tests/test_probe_windows.py`` saw that)."""
-    tol = par_k[P.newton_tol]
-    x = xs - HNN @ guess
-    g = guess
-    extra = ti.Vector(lay.EXTRA_START, dt=F64)
-    lam = hist_k[lay.HIST.lam]
-    passes = MULTIPLIER.passes_ti(ipar_k, lay)
-    converged = 0
-    iters = 0
-    aug = 0
-    while aug <= passes:
-        converged = 0
-        it = 0
-        # A step that does not lower max|r| is halved (plain Newton can cycle across the
-        # kinks of the piecewise-linear laws).
-        rn_prev = 1e300
-        x_prev = x
-        dx = ti.Vector.zero(F64, lay.N_NL)
-        lam_step = 1.0
-        while it < ipar_k[IP.max_it]:
-            # (assign element-wise: tuple unpacking would make new locals)
-            gg, J, ex = fault_forces(lay, x, uo, vo, ang, par_k, ipar_k, hist_k, lam)
-            for c in ti.static(range(lay.N_NL)):
-                g[c] = gg[c]
-            for c in ti.static(range(lay.EXTRA.n)):
-                extra[c] = ex[c]
-            r = x - xs + HNN @ gg
-            it += 1
-            rn = ti.abs(r[0])  # max |r|
-            for c in ti.static(range(1, lay.N_NL)):
-                rn = ti.max(rn, ti.abs(r[c]))
-            if rn <= (tol if it > 1 else lay.FIRST_TOL * tol):
-                converged = 1
-                break
-            if rn >= rn_prev and lam_step > lay.BACKTRACK_MIN:
-                lam_step *= 0.5
-                x = x_prev - lam_step * dx
-            else:
-                jac = ti.Matrix.identity(F64, lay.N_NL) + HNN @ J
-                dx = newton_step(lay, jac, r)
-                x_prev = x
-                rn_prev = rn
-                lam_step = 1.0
-                x = x - dx
-        iters += it
-        new_lam, again = MULTIPLIER.augment_ti(x, extra, lam, aug, HNN, par_k, ipar_k, lay)
-        lam = new_lam
-        if again == 1:
-            aug += 1
-        else:
-            aug = passes + 1
-    lam = MULTIPLIER.release_ti(extra, lam, lay)
-    return x, g, extra, lam, converged, iters
+    N = ti.static(lay.N_NL)
+    lanes = ti.static(sc.lanes)
+    # each lane's pass: its iteration count, the backtracking's last point, step and
+    # residual, whether it is still open
+    nw = {"it": [0 for _ in ti.static(range(lanes))],
+          "aug": [0 for _ in ti.static(range(lanes))],
+          "rn_prev": [1e300 for _ in ti.static(range(lanes))],
+          "lam_step": [1.0 for _ in ti.static(range(lanes))],
+          "x_prev": [ti.Vector.zero(F64, N) for _ in ti.static(range(lanes))],
+          "dx": [ti.Vector.zero(F64, N) for _ in ti.static(range(lanes))],
+          "open": [0 for _ in ti.static(range(lanes))]}
+    for l in ti.static(range(lanes)):
+        w["x"][l] = w["xs"][l] - k["HNN"][l] @ w["guess"][l]
+        w["g"][l] = w["guess"][l]
+        w["extra"][l] = ti.Vector(lay.EXTRA_START, dt=F64)
+        w["lam"][l] = st["hist"][l][lay.HIST.lam]
+        w["converged"][l] = 0
+        w["iters"][l] = 0
+        nw["x_prev"][l] = w["x"][l]
+        nw["open"][l] = st["run"][l]
+    busy = 1
+    while busy == 1:
+        busy = 0
+        for l in ti.static(range(lanes)):
+            if nw["open"][l] == 1:
+                ended = 1
+                if nw["it"][l] < k["ipar"][l][IP.max_it]:
+                    ended = newton_iteration(lay, sc, l, k, st, w, nw)
+                if ended == 1:
+                    end_pass(lay, l, k, w, nw)
+                if nw["open"][l] == 1:
+                    busy = 1
+
+
+@ti.func
+def newton_iteration(lay: ti.template(), sc: ti.template(), l: ti.template(),  # noqa: PLR0913
+                     k: ti.template(), st: ti.template(), w: ti.template(),
+                     nw: ti.template()) -> ti.i32:
+    """One iteration of lane l's Newton solve (``solve_fault_dofs``; nw: the lanes' pass
+    state): g(x) and its Jacobian, the residual, then a converged end (returns 1), a
+    halved step back along the last one, or a new Newton step (returns 0)."""
+    ended = 0
+    gg, J, ex = fault_forces(lay, sc.located, w["x"][l], st["xo"][l], st["vo"][l], w["ang"][l],
+                             k["par"][l], k["ipar"][l], st["hist"][l], w["lam"][l])
+    w["g"][l] = gg
+    w["extra"][l] = ex
+    r = w["x"][l] - w["xs"][l] + k["HNN"][l] @ gg
+    nw["it"][l] += 1
+    rn = ti.abs(r[0])  # max |r|
+    for c in ti.static(range(1, lay.N_NL)):
+        rn = ti.max(rn, ti.abs(r[c]))
+    tol = k["par"][l][P.newton_tol]
+    if rn <= (tol if nw["it"][l] > 1 else lay.FIRST_TOL * tol):
+        w["converged"][l] = 1
+        ended = 1
+    # A step that does not lower max|r| is halved (plain Newton can cycle across the kinks
+    # of the piecewise-linear laws).
+    elif rn >= nw["rn_prev"][l] and nw["lam_step"][l] > lay.BACKTRACK_MIN:
+        nw["lam_step"][l] *= 0.5
+        w["x"][l] = nw["x_prev"][l] - nw["lam_step"][l] * nw["dx"][l]
+    else:
+        jac = ti.Matrix.identity(F64, lay.N_NL) + k["HNN"][l] @ J
+        nw["dx"][l] = newton_step(lay, jac, r)
+        nw["x_prev"][l] = w["x"][l]
+        nw["rn_prev"][l] = rn
+        nw["lam_step"][l] = 1.0
+        w["x"][l] = w["x"][l] - nw["dx"][l]
+    return ended
+
+
+@ti.func
+def end_pass(lay: ti.template(), l: ti.template(), k: ti.template(), w: ti.template(),
+             nw: ti.template()):
+    """The end of a pass of lane l's solve: the multiplier's update, then the next pass
+    from where this one ended, or the lane's solve closed (lambda_N released out of
+    contact)."""
+    w["iters"][l] += nw["it"][l]
+    new_lam, again = MULTIPLIER.augment_ti(w["x"][l], w["extra"][l], w["lam"][l], nw["aug"][l],
+                                           k["HNN"][l], k["par"][l], k["ipar"][l], lay)
+    w["lam"][l] = new_lam
+    passes = MULTIPLIER.passes_ti(k["ipar"][l], lay)
+    nw["aug"][l] = nw["aug"][l] + 1 if again == 1 else passes + 1
+    if nw["aug"][l] <= passes:
+        w["converged"][l] = 0
+        nw["it"][l] = 0
+        nw["rn_prev"][l] = 1e300
+        nw["x_prev"][l] = w["x"][l]
+        nw["dx"][l] = ti.Vector.zero(F64, lay.N_NL)
+        nw["lam_step"][l] = 1.0
+    else:
+        nw["open"][l] = 0
+        w["lam"][l] = MULTIPLIER.release_ti(w["extra"][l], w["lam"][l], lay)
 
 
 @ti.func
@@ -227,35 +304,37 @@ def correct(lay: ti.template(), op, ub, g, q, qd, dvdx: F64, Hc: ti.template()):
 
 @ti.func
 def load_state(lay: ti.template(), k, u: ti.template(), v: ti.template(),  # noqa: PLR0913
-               n: ti.template(), width: ti.template()):
-    """Variant k's u_n, v_n as vectors of ``width`` (lanes(n), zero past n), and its fault
-    DOFs' xo = u_n[0:3], vo = v_n[0:3]: the state travels in locals through a launch
-    (whole-vector arithmetic), read from and written back to u, v at run-time indices."""
-    q = ti.Vector.zero(F64, width)
-    qd = ti.Vector.zero(F64, width)
+               n: ti.template(), q: ti.template(), qd: ti.template(), xo: ti.template(),
+               vo: ti.template()):
+    """Variant k's u_n, v_n into q, qd (vectors of lanes(n), zero past n), and its fault
+    DOFs' into xo = u_n[0:N_NL], vo = v_n[0:N_NL]: the state travels in locals through a
+    launch (whole-vector arithmetic), read from and written back to u, v at run-time
+    indices."""
     for i in range(n):
         q[i] = u[k, i]
         qd[i] = v[k, i]
-    xo = ti.Vector.zero(F64, lay.N_NL)
-    vo = ti.Vector.zero(F64, lay.N_NL)
     for m in range(lay.N_NL):
         xo[m] = u[k, m]
         vo[m] = v[k, m]
-    return q, qd, xo, vo
 
 
 @ti.func
-def load_forces(lay: ti.template(), k, fnl: ti.template()):
-    """Variant k's g of the last three steps (``lay.FNL``: g_n, g_n-1, g_n-2), read at run-time
-    indices, as every access to u, v and fnl here."""
-    fp = ti.Vector.zero(F64, lay.N_NL)
-    fp1 = ti.Vector.zero(F64, lay.N_NL)
-    fp2 = ti.Vector.zero(F64, lay.N_NL)
+def store_state(k, u: ti.template(), v: ti.template(), n: ti.template(), q, qd):
+    """``load_state``'s inverse for u, v, at the end of a launch."""
+    for i in range(n):
+        u[k, i] = q[i]
+        v[k, i] = qd[i]
+
+
+@ti.func
+def load_forces(lay: ti.template(), k, fnl: ti.template(), fp: ti.template(),
+                fp1: ti.template(), fp2: ti.template()):
+    """Variant k's g of the last three steps (``lay.FNL``: g_n, g_n-1, g_n-2) into fp, fp1,
+    fp2, read at run-time indices, as every access to u, v and fnl here."""
     for m in range(lay.N_NL):
         fp[m] = fnl[k, lay.FNL.g + m]
         fp1[m] = fnl[k, lay.FNL.g1 + m]
         fp2[m] = fnl[k, lay.FNL.g2 + m]
-    return fp, fp1, fp2
 
 
 @ti.func
@@ -352,100 +431,196 @@ def diverged(lay: ti.template(), x, lim: F64) -> ti.i32:
 @ti.func
 # Many arguments on purpose: Taichi functions take their arrays one by one.
 def advance(  # noqa: PLR0913
-        lay: ti.template(),
-        k, revs, par: ti.template(), ipar: ti.template(), P1c: ti.template(),
+        lay: ti.template(), sc: ti.template(), rows: ti.template(), on: ti.template(),
+        revs: ti.template(),
+        par: ti.template(), ipar: ti.template(), P1c: ti.template(),
         P2c: ti.template(), Hc: ti.template(), wc: ti.template(), ws: ti.template(),
         wg: ti.template(), table: ti.template(), u: ti.template(), v: ti.template(),
         fnl: ti.template(), hist: ti.template(), stats: ti.template(), rec: ti.template(),
         work: ti.template(), n: ti.template()):
-    """Variant k, ``revs`` revolutions of its own IPAR.steps steps: predict, solve the fault
-    DOFs, correct, count, carry the faults' history, record; a diverged variant is stopped
-    (IPAR.active = 0) and flagged.
+    """The variants rows[0 .. lanes - 1], one a lane (on[l] = 1: lane l steps; a lane
+    that is off is neither stepped nor written), each ``revs[l]`` revolutions of its own
+    IPAR.steps steps: predict, solve the fault DOFs, correct, count, carry the faults'
+    history, record; a diverged variant is stopped (IPAR.active = 0) and flagged, its lane
+    closed. Each lane keeps its own place (step and revolution), and the lanes step
+    together until the last is done: a thread has ``lanes`` independent chains of work
+    (``solve_fault_dofs``).
 
-    The fault DOFs u_n[0:3], v_n[0:3] travel twice: in the state vectors q, qd, and as
-    their own N_NL-vectors xo, vo (updated with the same operations, so the same numbers),
-    which the Newton solve, the counts and the predictor's first columns read; u_b's fault
-    rows are read back through ``work[k]`` (memory, at run-time indices). No lane of q, qd
-    or u_b is then taken out of its vector on its own, and LLVM's SLP vectoriser, which
-    builds the vector code from Taichi's scalars, keeps every column of the predictor in
-    whole AVX2 registers (5 multiplies and 5 adds per column at n = 19): taking lanes 0-2
-    out of the vector makes it split the first register into 1 + 2 + 1 lanes, 7 multiplies
-    and 7 adds a column. The same bits either way."""
-    # (read from the arrays, not from the rows par_k, ipar_k below: the same numbers, and
-    # the register allocation does better with these out of the rows)
-    steps = ipar[k, IP.steps]
-    dvdx = 2.0 / par[k, P.dt]
-    acc = ipar[k, IP.acc]
-    slot = ipar[k, IP.rec]
-    decim = ipar[k, IP.decim]
-    op = ipar[k, IP.op]
-    angles = ipar[k, IP.angles]
-    HNN = ti.Matrix.zero(F64, lay.N_NL, lay.N_NL)
+    The predictor runs for every lane (straight-line code: a lane that is done computes a
+    u_b nobody reads); everything after it runs for the lanes still stepping only. Each
+    lane's operations are those it has alone, in the same order: a variant's bits do not
+    depend on its lane, its group or its batch. A lane's values travel in three
+    dictionaries of lists (one entry a lane, Taichi locals): k, its constants; st, its
+    state from step to step; w, the step's.
+
+    The fault DOFs u_n[0:N_NL], v_n[0:N_NL] travel twice: in the state vectors q, qd, and
+    as their own N_NL-vectors xo, vo (updated with the same operations, so the same
+    numbers), which the Newton solve, the counts and the predictor's first columns read;
+    u_b's fault rows are read back through ``work[k]`` (memory, at run-time indices). No
+    lane of q, qd or u_b is then taken out of its vector on its own, and LLVM's SLP
+    vectoriser, which builds the vector code from Taichi's scalars, keeps every column of
+    the predictor in whole SIMD registers; taking lanes 0-2 out of the vector makes it
+    split the first register. The same bits either way."""
+    N = ti.static(lay.N_NL)
+    lanes = ti.static(sc.lanes)
+    # (steps ... op are read from the arrays, not from the rows par, ipar below: the same
+    # numbers, and the register allocation does better with these out of the rows)
+    k = {"steps": [ipar[rows[l], IP.steps] for l in ti.static(range(lanes))],
+         "angles": [ipar[rows[l], IP.angles] for l in ti.static(range(lanes))],
+         "dvdx": [2.0 / par[rows[l], P.dt] for l in ti.static(range(lanes))],
+         "acc": [ipar[rows[l], IP.acc] for l in ti.static(range(lanes))],
+         "slot": [ipar[rows[l], IP.rec] for l in ti.static(range(lanes))],
+         "decim": [ipar[rows[l], IP.decim] for l in ti.static(range(lanes))],
+         "op": [ipar[rows[l], IP.op] for l in ti.static(range(lanes))],
+         "HNN": [ti.Matrix.zero(F64, N, N) for _ in ti.static(range(lanes))],
+         # its rows of par and ipar in locals, for the Newton solve and the fault laws
+         # (read there at every iteration: from registers and the stack, not the arrays)
+         "par": [ti.Vector([par[rows[l], c] for c in ti.static(range(P.n))], dt=F64)
+                 for l in ti.static(range(lanes))],
+         "ipar": [ti.Vector([ipar[rows[l], c] for c in ti.static(range(IP.n))], dt=ti.i32)
+                  for l in ti.static(range(lanes))]}
+    st = {"q": [ti.Vector.zero(F64, P1c.n) for _ in ti.static(range(lanes))],
+          "qd": [ti.Vector.zero(F64, P1c.n) for _ in ti.static(range(lanes))],
+          "xo": [ti.Vector.zero(F64, N) for _ in ti.static(range(lanes))],
+          "vo": [ti.Vector.zero(F64, N) for _ in ti.static(range(lanes))],
+          "fp": [ti.Vector.zero(F64, N) for _ in ti.static(range(lanes))],
+          "fp1": [ti.Vector.zero(F64, N) for _ in ti.static(range(lanes))],
+          "fp2": [ti.Vector.zero(F64, N) for _ in ti.static(range(lanes))],
+          # its rows of hist and stats, which every step reads and writes, written back
+          # at the end (constant indices: nothing here writes them at run-time ones)
+          "hist": [ti.Vector([hist[rows[l], c] for c in ti.static(range(lay.HIST.n))], dt=F64)
+                   for l in ti.static(range(lanes))],
+          "stats": [ti.Vector([stats[rows[l], c] for c in ti.static(range(S.n))], dt=F64)
+                    for l in ti.static(range(lanes))],
+          # its place: step s of revolution rev, the rotor angle's cos and sin at th_s and
+          # th_s+1, and whether it is stepping
+          "s": [0 for _ in ti.static(range(lanes))],
+          "rev": [0 for _ in ti.static(range(lanes))],
+          "c0": [1.0 for _ in ti.static(range(lanes))],
+          "s0": [0.0 for _ in ti.static(range(lanes))],
+          "c1": [0.0 for _ in ti.static(range(lanes))],
+          "s1": [0.0 for _ in ti.static(range(lanes))],
+          "run": [0 for _ in ti.static(range(lanes))]}
+    w = {"ub": [ti.Vector.zero(F64, P1c.n) for _ in ti.static(range(lanes))],
+         "xs": [ti.Vector.zero(F64, N) for _ in ti.static(range(lanes))],
+         "guess": [ti.Vector.zero(F64, N) for _ in ti.static(range(lanes))],
+         "ang": [ti.Vector.zero(F64, 4) for _ in ti.static(range(lanes))],
+         "x": [ti.Vector.zero(F64, N) for _ in ti.static(range(lanes))],
+         "g": [ti.Vector.zero(F64, N) for _ in ti.static(range(lanes))],
+         "extra": [ti.Vector(lay.EXTRA_START, dt=F64) for _ in ti.static(range(lanes))],
+         "lam": [0.0 for _ in ti.static(range(lanes))],
+         "converged": [0 for _ in ti.static(range(lanes))],
+         "iters": [0 for _ in ti.static(range(lanes))]}
+    stepping = 0
+    for l in ti.static(range(lanes)):
+        load_lane(lay, l, rows[l], ipar, Hc, u, v, fnl, n, k, st)
+        if on[l] == 1 and revs[l] > 0 and k["steps"][l] > 0:
+            st["run"][l] = 1
+            stepping = 1
+    while stepping == 1:
+        for l in ti.static(range(lanes)):
+            if st["run"][l] == 1:
+                rotor_angle(l, table, k, st)
+        predict(lay, sc, rows, k, st, w, P1c, P2c, Hc, wc, ws, wg, n)
+        for l in ti.static(range(lanes)):
+            if st["run"][l] == 1:
+                w["xs"][l] = fault_rows_through(lay, work, rows[l], w["ub"][l])
+                w["guess"][l] = 3.0 * st["fp"][l] - 3.0 * st["fp1"][l] + st["fp2"][l]
+                w["ang"][l] = ti.Vector([st["c0"][l], st["s0"][l], st["c1"][l], st["s1"][l]],
+                                        dt=F64)  # th_n, th_n+1
+                st["c0"][l] = st["c1"][l]
+                st["s0"][l] = st["s1"][l]
+        solve_fault_dofs(lay, sc, k, st, w)
+        stepping = 0
+        for l in ti.static(range(lanes)):
+            if st["run"][l] == 1:
+                end_step(lay, l, rows[l], revs[l], ipar, Hc, rec, k, st, w)
+                if st["run"][l] == 1:
+                    stepping = 1
+    for l in ti.static(range(lanes)):
+        if on[l] == 1:
+            store_lane(lay, l, rows[l], u, v, fnl, hist, stats, n, st)
+
+
+@ti.func
+# Many arguments on purpose: Taichi functions take their arrays one by one.
+def load_lane(lay: ti.template(), l: ti.template(), row, ipar: ti.template(),  # noqa: PLR0913
+              Hc: ti.template(), u: ti.template(), v: ti.template(), fnl: ti.template(),
+              n: ti.template(), k: ti.template(), st: ti.template()):
+    """Lane l's H[0:N_NL, 0:N_NL], state and last three fault forces, from its variant's
+    row of the arrays."""
     for a in ti.static(range(lay.N_NL)):
         for b in ti.static(range(lay.N_NL)):
-            HNN[a, b] = Hc[op, b][a]
-    fp, fp1, fp2 = load_forces(lay, k, fnl)
-    carried = 1.0 if ipar[k, IP.switch] == lay.SWITCH_ENDPOINT else 0.0
-    q, qd, xo, vo = load_state(lay, k, u, v, n, P1c.n)
-    # Its rows of par and ipar in locals, for the Newton solve and the fault laws (read
-    # there at every iteration: from registers and the stack, not through the arrays)
-    par_k = ti.Vector([par[k, c] for c in ti.static(range(P.n))], dt=F64)
-    ipar_k = ti.Vector([ipar[k, c] for c in ti.static(range(IP.n))], dt=ti.i32)
-    # and its rows of hist and stats, which every step reads and writes, written back at
-    # the end (constant indices: nothing here writes them at run-time ones)
-    hist_k = ti.Vector([hist[k, c] for c in ti.static(range(lay.HIST.n))], dt=F64)
-    stats_k = ti.Vector([stats[k, c] for c in ti.static(range(S.n))], dt=F64)
-    rev = 0
-    while rev < revs:
-        s = 0
-        c0 = 1.0  # cos th_0, th_0 = 0
-        s0 = 0.0  # sin th_0
-        while s < steps:
-            # th_n+1's cos and sin are th_n's at the next step (the same number:
-            # 2 pi (s + 1) / N either way), so each step takes one pair, from the table
-            # (ensemble.kernels.rotor_angle) where the variant's N is in it
-            c1 = 0.0
-            s1 = 0.0
-            if angles >= 0:
-                c1 = table[angles + s, 0]
-                s1 = table[angles + s, 1]
-            else:
-                c1, s1 = angle(s, steps)
-            ub = predict(lay, k, op, c0 + c1, s0 + s1, carried, fp, q, qd, xo, vo, P1c, P2c,
-                         Hc, wc, ws, wg)
-            xs = fault_rows_through(lay, work, k, ub)
-            ang = ti.Vector([c0, s0, c1, s1], dt=F64)  # th_n, th_n+1
-            c0 = c1
-            s0 = s1
-            x, g, extra, lam, converged, iters = solve_fault_dofs(
-                lay, xs, xo, vo, ang, 3.0 * fp - 3.0 * fp1 + fp2, HNN, par_k, ipar_k, hist_k)
-            q, qd = correct(lay, op, ub, g, q, qd, dvdx, Hc)
-            xn = fault_rows(lay, xs, g, HNN)  # = q[0:3], the same operations
-            vo = dvdx * (xn - xo) - vo  # = qd[0:3]
-            xo = xn
-            uout = physical_dofs(lay, xn, q)
-            fp2 = fp1
-            fp1 = fp
-            fp = g
-            accumulate(lay, extra, iters, converged, uout, stats_k, hist_k, acc)
-            carry(lay, extra, lam, hist_k)
-            if slot >= 0 and (s + 1) % decim == 0:
-                record(lay, (s + 1) // decim - 1, uout, extra, rec, slot)
-            if diverged(lay, x, par_k[P.div_limit]) == 1:
-                stats_k[S.diverged] = 1.0
-                ipar[k, IP.active] = 0
-                s = steps
-                rev = revs
-            s += 1
-        rev += 1
-    for i in range(n):
-        u[k, i] = q[i]
-        v[k, i] = qd[i]
-    store_forces(lay, k, fnl, fp, fp1, fp2)
+            k["HNN"][l][a, b] = Hc[k["op"][l], b][a]
+    load_forces(lay, row, fnl, st["fp"][l], st["fp1"][l], st["fp2"][l])
+    load_state(lay, row, u, v, n, st["q"][l], st["qd"][l], st["xo"][l], st["vo"][l])
+
+
+@ti.func
+def rotor_angle(l: ti.template(), table: ti.template(), k: ti.template(), st: ti.template()):
+    """th_n+1's cos and sin of lane l. They are th_n's at the next step (the same number:
+    2 pi (s + 1) / N either way), so each step takes one pair, from the table
+    (ensemble.kernels.rotor_angle) where the variant's N is in it."""
+    if k["angles"][l] >= 0:
+        st["c1"][l] = table[k["angles"][l] + st["s"][l], 0]
+        st["s1"][l] = table[k["angles"][l] + st["s"][l], 1]
+    else:
+        cn, sn = angle(st["s"][l], k["steps"][l])
+        st["c1"][l] = cn
+        st["s1"][l] = sn
+
+
+@ti.func
+# Many arguments on purpose: Taichi functions take their arrays one by one.
+def end_step(lay: ti.template(), l: ti.template(), row, revs, ipar: ti.template(),  # noqa: PLR0913
+             Hc: ti.template(), rec: ti.template(), k: ti.template(), st: ti.template(),
+             w: ti.template()):
+    """Lane l after its Newton solve: correct, count, carry the faults' history, record,
+    then stop a diverged variant (IPAR.active = 0, flagged), or move to the next step, and
+    past its last revolution close the lane."""
+    qn, qdn = correct(lay, k["op"][l], w["ub"][l], w["g"][l], st["q"][l], st["qd"][l],
+                      k["dvdx"][l], Hc)
+    st["q"][l] = qn
+    st["qd"][l] = qdn
+    xn = fault_rows(lay, w["xs"][l], w["g"][l], k["HNN"][l])  # = q[0:N_NL], the same operations
+    st["vo"][l] = k["dvdx"][l] * (xn - st["xo"][l]) - st["vo"][l]  # = qd[0:N_NL]
+    st["xo"][l] = xn
+    uout = physical_dofs(lay, xn, st["q"][l])
+    st["fp2"][l] = st["fp1"][l]
+    st["fp1"][l] = st["fp"][l]
+    st["fp"][l] = w["g"][l]
+    accumulate(lay, w["extra"][l], w["iters"][l], w["converged"][l], uout, st["stats"][l],
+               st["hist"][l], k["acc"][l])
+    carry(lay, w["extra"][l], w["lam"][l], st["hist"][l])
+    s = st["s"][l]
+    if k["slot"][l] >= 0 and (s + 1) % k["decim"][l] == 0:
+        record(lay, (s + 1) // k["decim"][l] - 1, uout, w["extra"][l], rec, k["slot"][l])
+    st["s"][l] = s + 1
+    if diverged(lay, w["x"][l], k["par"][l][P.div_limit]) == 1:
+        st["stats"][l][S.diverged] = 1.0
+        ipar[row, IP.active] = 0
+        st["run"][l] = 0
+    elif s + 1 == k["steps"][l]:  # the revolution's end
+        st["s"][l] = 0
+        st["c0"][l] = 1.0
+        st["s0"][l] = 0.0
+        st["rev"][l] += 1
+        if st["rev"][l] == revs:
+            st["run"][l] = 0
+
+
+@ti.func
+# Many arguments on purpose: Taichi functions take their arrays one by one.
+def store_lane(lay: ti.template(), l: ti.template(), row, u: ti.template(),  # noqa: PLR0913
+               v: ti.template(), fnl: ti.template(), hist: ti.template(),
+               stats: ti.template(), n: ti.template(), st: ti.template()):
+    """Lane l's state, fault forces, history and counts back to its variant's row."""
+    store_state(row, u, v, n, st["q"][l], st["qd"][l])
+    store_forces(lay, row, fnl, st["fp"][l], st["fp1"][l], st["fp2"][l])
     for c in ti.static(range(lay.HIST.n)):
-        hist[k, c] = hist_k[c]
+        hist[row, c] = st["hist"][l][c]
     for c in ti.static(range(S.n)):
-        stats[k, c] = stats_k[c]
+        stats[row, c] = st["stats"][l][c]
 
 
 @ti.func
@@ -484,60 +659,123 @@ def renormalise_twin(lay: ti.template(), k, t, ok_start, d0: F64,  # noqa: PLR09
     return d
 
 
+@ti.func
+# Many arguments on purpose: Taichi functions take their arrays one by one.
+def step_variant(lay: ti.template(), sc: ti.template(), k, par: ti.template(),  # noqa: PLR0913
+                 ipar: ti.template(), P1c: ti.template(), P2c: ti.template(),
+                 Hc: ti.template(), wc: ti.template(), ws: ti.template(), wg: ti.template(),
+                 table: ti.template(), u: ti.template(), v: ti.template(),
+                 fnl: ti.template(), hist: ti.template(), stats: ti.template(),
+                 rec: ti.template(), work: ti.template(), twins, d0: F64, n: ti.template()):
+    """Variant k by its IPAR.revs revolutions, one lane a thread (``revolution``): with a
+    twin t = k + twins, the two a revolution at a time, the twin pulled back after each but
+    the last."""
+    revs = ipar[k, IP.revs]  # a twin's are its variant's
+    members = 1 if twins == 0 else 2  # the variant, and its twin t = k + twins
+    per_call = revs if twins == 0 else 1  # with a twin: a revolution at a time
+    t = k + twins
+    rev = 0
+    while rev < revs:
+        main_on = ipar[k, IP.active]
+        twin_on = ipar[t, IP.active] * main_on
+        # one call site of advance (a loop, not two calls: each call is inlined, and the
+        # compile time and memory go with the step's copies)
+        for j in range(members):
+            on = main_on if j == 0 else twin_on
+            advance(lay, sc, [k + j * twins], [on], [per_call], par, ipar, P1c, P2c, Hc, wc,
+                    ws, wg, table, u, v, fnl, hist, stats, rec, work, n)
+        if twins > 0 and rev < revs - 1:
+            renormalise_twin(lay, k, t, twin_on, d0, par, u, v, fnl, hist, stats, n)
+        rev += per_call
+
+
+@ti.func
+# Many arguments on purpose: Taichi functions take their arrays one by one.
+def step_group(lay: ti.template(), sc: ti.template(), gi, groups: ti.template(),  # noqa: PLR0913
+               par: ti.template(), ipar: ti.template(), P1c: ti.template(),
+               P2c: ti.template(), Hc: ti.template(), wc: ti.template(), ws: ti.template(),
+               wg: ti.template(), table: ti.template(), u: ti.template(), v: ti.template(),
+               fnl: ti.template(), hist: ti.template(), stats: ti.template(),
+               rec: ti.template(), work: ti.template(), twins, d0: F64, n: ti.template()):
+    """The variants of group gi (a row of ``groups``, -1 an empty lane) by their IPAR.revs
+    revolutions, side by side (``advance``); with twins the group is a variant and its twin,
+    a revolution at a time, the twin pulled back after each but the last."""
+    lanes = ti.static(sc.lanes)
+    first = -1  # the group's first row: what an empty lane reads (it writes none)
+    for l in ti.static(range(lanes)):
+        if first < 0:
+            first = groups[gi, l]
+    rows = [first for _ in ti.static(range(lanes))]
+    on = [0 for _ in ti.static(range(lanes))]
+    revs = [0 for _ in ti.static(range(lanes))]
+    for l in ti.static(range(lanes)):
+        if groups[gi, l] >= 0:
+            rows[l] = groups[gi, l]
+            on[l] = ipar[rows[l], IP.active]
+            revs[l] = ipar[rows[l], IP.revs]
+    total = revs[0] if twins > 0 else 1  # calls of advance
+    if first < 0:  # (no lane to step)
+        total = 0
+    rev = 0
+    while rev < total:
+        if twins > 0:  # lanes 0 and 1: a variant and its twin
+            on[0] = ipar[rows[0], IP.active]
+            on[1] = ipar[rows[1], IP.active] * on[0]
+            for l in ti.static(range(lanes)):
+                revs[l] = 1
+        advance(lay, sc, rows, on, revs, par, ipar, P1c, P2c, Hc, wc, ws, wg, table, u, v,
+                fnl, hist, stats, rec, work, n)
+        if twins > 0 and rev < total - 1:
+            renormalise_twin(lay, rows[0], rows[1], on[1], d0, par, u, v, fnl, hist, stats,
+                             n)
+        rev += 1
+
+
 def work_width(n: int) -> int:
     """Float64 columns of the kernel's scratch rows for n DOFs: u_b's lanes(n), rounded up
     to whole 64-byte cache lines, so two threads never write to one line."""
-    return 8 * -(-lanes(n) // 8)
+    return 8 * -(-lanes_of(n) // 8)
 
 
 @functools.cache
-def revolution(n: int, lay: L.DofLayout = L.DEFAULT):
+def revolution(n: int, lay: L.DofLayout = L.DEFAULT, sc: Scheme = Scheme()):
     """The kernel ``revolution`` for a reduced model of n DOFs whose faults act where
-    ``lay`` says (compiled once per size, layout and operator fields: its operators and
-    load vectors are vectors of lanes(n))."""
-    vec = ti.types.ndarray(dtype=ti.types.vector(lanes(n), F64), ndim=1)  # (V,) per variant
+    ``lay`` says, stepped as ``sc`` says (``Scheme``). Compiled once per size, layout,
+    scheme and operator fields: its operators and load vectors are vectors of lanes(n)."""
+    vec = ti.types.ndarray(dtype=ti.types.vector(lanes_of(n), F64), ndim=1)  # (V,) a variant
     row = ti.types.ndarray(dtype=ti.types.vector(work_width(n), F64), ndim=1)  # (V,) scratch
 
     @ti.kernel
     # Many arguments on purpose: Taichi kernels take their arrays one by one.
     def revolution(  # noqa: PLR0913
-            par: ND2, ipar: IND2, P1c: ti.template(), P2c: ti.template(), Hc: ti.template(),
-            wc: vec, ws: vec, wg: vec, table: ND2,
+            par: ND2, ipar: IND2, groups: IND2, P1c: ti.template(), P2c: ti.template(),
+            Hc: ti.template(), wc: vec, ws: vec, wg: vec, table: ND2,
             u: ND2, v: ND2, fnl: ND2, hist: ND2, stats: ND2, rec: ND3, work: row,
             twins: ti.i32, d0: F64):
-        """Advance every active variant by its IPAR.revs revolutions (``advance``). P1c,
-        P2c, Hc: the shared operators by columns, in fields (``ensemble.kernels.operators``); wc,
-        ws, wg: each variant's load vectors (padded as the columns); table: the rotor
-        angle's cos and sin (``ensemble.kernels.rotor_angle``); work: a scratch row per variant
-        (``work_width``), written and read within a step. The driver asks a
-        variant for more than one revolution only where nothing of it is recorded or
-        sampled in between (its transient), so a variant need not wait on Python for
-        each of those revolutions while others sample theirs.
+        """Advance the variants of every group (a row of ``groups``: its lanes' rows of the
+        arrays, -1 for a lane left empty) by their IPAR.revs revolutions (``advance``),
+        those that are active. P1c, P2c, Hc: the shared operators by columns, in fields
+        (``ensemble.kernels.operators``); wc, ws, wg: each variant's load vectors (padded
+        as the columns); table: the rotor angle's cos and sin (``ensemble.kernels.
+        rotor_angle``); work: a scratch row per variant (``work_width``), written and read
+        within a step. The driver asks a variant for more than one revolution only where
+        nothing of it is recorded or sampled in between (its transient), so a variant
+        need not wait on Python for each of those revolutions while others sample theirs.
 
         ``twins`` > 0: rows twins ... 2 twins - 1 are the perturbed twins of rows 0 ...
-        twins - 1; a variant and its twin then advance together, a revolution at a time,
-        and the twin is pulled back to the separation d0 after every revolution but the
-        launch's last (the driver does that one, with the exponent's logarithm); a twin
-        stops with its variant, from the next revolution on, as the driver stops it."""
-        ti.loop_config(block_dim=1)  # one variant a task, to the next free thread (runtime.py)
-        for k in range(u.shape[0] - twins):
-            revs = ipar[k, IP.revs]  # a twin's are its variant's
-            members = 1 if twins == 0 else 2  # the variant, and its twin t = k + twins
-            per_call = revs if twins == 0 else 1  # with a twin: a revolution at a time
-            t = k + twins
-            rev = 0
-            while rev < revs:
-                main_on = ipar[k, IP.active]
-                twin_on = ipar[t, IP.active] * main_on
-                # one call site of advance (a loop, not two calls: each call is inlined,
-                # and the compile time and memory go with the step's copies)
-                for j in range(members):
-                    on = main_on if j == 0 else twin_on
-                    if on == 1:
-                        advance(lay, k + j * twins, per_call, par, ipar, P1c, P2c, Hc, wc, ws, wg,
-                                table, u, v, fnl, hist, stats, rec, work, n)
-                if twins > 0 and rev < revs - 1:
-                    renormalise_twin(lay, k, t, twin_on, d0, par, u, v, fnl, hist, stats, n)
-                rev += per_call
+        twins - 1; a variant and its twin t = k + twins then advance together, a
+        revolution at a time, and the twin is pulled back to the separation d0 after every
+        revolution but the launch's last (the driver does that one, with the exponent's
+        logarithm); a twin stops with its variant, from the next revolution on, as the
+        driver stops it. With one lane a group is a variant (its twin follows it), with
+        two it is a variant and its twin."""
+        ti.loop_config(block_dim=1)  # one group a task, to the next free thread (runtime.py)
+        for gi in range(groups.shape[0]):
+            if ti.static(sc.lanes == 1):
+                step_variant(lay, sc, groups[gi, 0], par, ipar, P1c, P2c, Hc, wc, ws, wg,
+                             table, u, v, fnl, hist, stats, rec, work, twins, d0, n)
+            else:
+                step_group(lay, sc, gi, groups, par, ipar, P1c, P2c, Hc, wc, ws, wg, table, u,
+                           v, fnl, hist, stats, rec, work, twins, d0, n)
 
     return revolution

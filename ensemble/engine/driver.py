@@ -29,6 +29,7 @@ from ensemble.kernels import layout as L
 from ..model.assembly import RotorModel
 from ..model.channels import Channels
 from ..model.rotor_file import RotorSpec, load_rotor
+from . import lanes as lane_groups
 from . import settle, verify
 from .batch import build_batch, padded
 from .device import DeviceState
@@ -46,6 +47,9 @@ IP, S = L.IPAR, L.STATS
 RUN_AHEAD_REVS = 32
 
 
+LANES = (1, 2)  # variants a kernel thread may step side by side (ensemble.engine.lanes)
+
+
 def _threadpool_limit():
     """BLAS on one thread while kernels run: the 2 cores belong to Taichi's threads."""
     try:
@@ -58,7 +62,7 @@ def _threadpool_limit():
         return contextlib.nullcontext()
 
 
-def launch(b, revs=1, on_device: bool = False) -> None:
+def launch(b, revs=1, on_device: bool = False, lanes: int = 1) -> None:
     """Advance batch b by ``revs`` revolutions (one number, or one per row) with
     ``ensemble.kernels.newmark.revolution``. What the kernel only reads is made on the batch's
     first launch and kept in ``b.resident``: par and the load vectors (padded to
@@ -69,8 +73,9 @@ def launch(b, revs=1, on_device: bool = False) -> None:
     within a step (``ensemble.kernels.newmark.work_width``). With ``on_device`` the state stays on
     the device too (``b.device``, ``ensemble.engine.device``): after the launch b holds its
     statistics, its rows' output DOFs and the launch's history records, the rest at
-    ``fetch``."""
-    from ensemble.kernels.newmark import revolution, work_width
+    ``fetch``. ``lanes``: variants a thread steps side by side (``ensemble.engine.lanes``;
+    the same bits for any number)."""
+    from ensemble.kernels.newmark import Scheme, revolution, work_width
     from ensemble.kernels.operators import LAUNCH_LOCK, new_owner, operator_fields, padded_to_lanes
     from ensemble.kernels.rotor_angle import angle_table
     from ensemble.kernels.runtime import device_array
@@ -91,11 +96,16 @@ def launch(b, revs=1, on_device: bool = False) -> None:
     ipar, u, v, fnl, hist, stats, rec = (
         b.device.before_launch(b) if b.device is not None
         else (b.ipar, b.u, b.v, b.fnl, b.hist, b.stats, b.rec))
+    shared = lane_groups.sharing(b.ipar, b.twins, lanes)
+    located = bool(b.ipar[0, IP.switch] == L.SWITCH_LOCATED)  # (one switching a batch)
+    groups = lane_groups.groups(b.ipar, b.twins, lanes, shared)
     with LAUNCH_LOCK:
         fields = operator_fields(n, b.lay.N_NL)
         P1c, P2c, Hc = fields.hold(owner, lambda: operator_columns(b.ops))
-        revolution(n, b.lay)(par, ipar, P1c, P2c, Hc, wc, ws, wg, table, u, v, fnl, hist,
-                             stats, rec, work, b.twins, b.twin_d0)
+        if len(groups):
+            kernel = revolution(n, b.lay, Scheme(lanes, shared, located))
+            kernel(par, ipar, groups, P1c, P2c, Hc, wc, ws, wg, table, u, v, fnl, hist, stats,
+                   rec, work, b.twins, b.twin_d0)
     if b.device is not None:
         b.device.after_launch(b)
 
@@ -117,12 +127,16 @@ class Ensemble:
         launch (``ensemble.engine.device``: a launch moves ipar and the statistics, the
         output DOFs and the twins' separations). Default: on with CUDA; on the CPU it
         gives the same bits, which the tests check.
+    lanes : variants a kernel thread steps side by side, 1 or 2 (``ensemble.engine.lanes``);
+        the same bits either way, which the tests check. Default 1: two lanes double the
+        step's code, and on the hosts measured so far it no longer fits the instruction
+        cache and runs slower (``benchmarks/throughput.py`` prints the ratio on this one).
     """
 
     # Many arguments on purpose: the engine's options, all keywords with defaults.
     def __init__(self, rotor=None, settings: IntegrationSettings | None = None,  # noqa: PLR0913
                  arch: str = "cpu", threads: int | None = None, backend: str = "taichi",
-                 device_arrays: bool | None = None):
+                 device_arrays: bool | None = None, lanes: int = 1):
         if isinstance(rotor, RotorModel):
             self.model = rotor
         elif isinstance(rotor, RotorSpec) or rotor is None:
@@ -147,6 +161,9 @@ class Ensemble:
         self.arch = arch
         self.threads = threads
         self.device_arrays = device_arrays
+        if lanes not in LANES:
+            raise ValueError(f"lanes={lanes}; allowed {', '.join(map(str, LANES))}")
+        self.lanes = lanes
         self._step = None
 
     def _stepper(self) -> Callable:
@@ -159,7 +176,7 @@ class Ensemble:
                              else self.device_arrays)
 
                 def step(b, revs: int = 1):
-                    launch(b, revs, on_device)
+                    launch(b, revs, on_device, self.lanes)
             else:
                 from .numpy_step import revolution
 
