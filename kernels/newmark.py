@@ -49,7 +49,7 @@ import taichi as ti
 from ensemble.faults import MULTIPLIER
 
 from . import layout as L
-from .operators import lanes as lanes_of
+from .operators import register_rows
 from .rotor_angle import angle
 
 F64 = ti.f64
@@ -138,7 +138,7 @@ def predict(lay: ti.template(), sc: ti.template(), rows: ti.template(),  # noqa:
             P1c: ti.template(), P2c: ti.template(), Hc: ti.template(), wc: ti.template(),
             ws: ti.template(), wg: ti.template(), n: ti.template()):
     """w["ub"][l] = u_b of the module doc for every lane l (variant rows[l], operator
-    group k["op"][l]) from its state q = u_n, qd = v_n (vectors of lanes(n), zero past n,
+    group k["op"][l]) from its state q = u_n, qd = v_n (vectors of register_rows(n), zero past n,
     as the operators' columns: ``ensemble.kernels.operators``), whose fault DOFs are read
     from xo = u_n[0:N_NL], vo = v_n[0:N_NL] (the same numbers, carried beside them: see
     ``advance``), and its rotor angle at the step's start and end (c0, s0, c1, s1); with
@@ -306,7 +306,7 @@ def correct(lay: ti.template(), op, ub, g, q, qd, dvdx: F64, Hc: ti.template()):
 def load_state(lay: ti.template(), k, u: ti.template(), v: ti.template(),  # noqa: PLR0913
                n: ti.template(), q: ti.template(), qd: ti.template(), xo: ti.template(),
                vo: ti.template()):
-    """Variant k's u_n, v_n into q, qd (vectors of lanes(n), zero past n), and its fault
+    """Variant k's u_n, v_n into q, qd (vectors of register_rows(n), zero past n), and its fault
     DOFs' into xo = u_n[0:N_NL], vo = v_n[0:N_NL]: the state travels in locals through a
     launch (whole-vector arithmetic), read from and written back to u, v at run-time
     indices."""
@@ -732,17 +732,17 @@ def step_group(lay: ti.template(), sc: ti.template(), gi, groups: ti.template(),
 
 
 def work_width(n: int) -> int:
-    """Float64 columns of the kernel's scratch rows for n DOFs: u_b's lanes(n), rounded up
+    """Float64 columns of the kernel's scratch rows for n DOFs: u_b's register_rows(n), rounded up
     to whole 64-byte cache lines, so two threads never write to one line."""
-    return 8 * -(-lanes_of(n) // 8)
+    return 8 * -(-register_rows(n) // 8)
 
 
 @functools.cache
 def revolution(n: int, lay: L.DofLayout = L.DEFAULT, sc: Scheme = Scheme()):
     """The kernel ``revolution`` for a reduced model of n DOFs whose faults act where
     ``lay`` says, stepped as ``sc`` says (``Scheme``). Compiled once per size, layout,
-    scheme and operator fields: its operators and load vectors are vectors of lanes(n)."""
-    vec = ti.types.ndarray(dtype=ti.types.vector(lanes_of(n), F64), ndim=1)  # (V,) a variant
+    scheme and operator fields: its operators and load vectors are vectors of register_rows(n)."""
+    vec = ti.types.ndarray(dtype=ti.types.vector(register_rows(n), F64), ndim=1)  # (V,) a variant
     row = ti.types.ndarray(dtype=ti.types.vector(work_width(n), F64), ndim=1)  # (V,) scratch
 
     @ti.kernel

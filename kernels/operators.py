@@ -7,10 +7,12 @@ flattened 32-bit index, which LLVM cannot prove contiguous across a vector's com
 so it loads a column with gathers; a field's element is one struct, loaded whole
 (``benchmarks/linear_step_layouts.py`` compares the layouts).
 
-The columns are padded with zero rows to ``lanes(n)``, a whole number of SIMD registers (4
+The columns are padded with zero rows to ``register_rows(n)``, a whole number of SIMD registers (4
 float64 in an AVX2 register): at n = 19 a column was 4 + 4 + 4 + 4 + 2 + 1 lanes, six
 registers and their shuffles, with three vectors of 19 (u_n, v_n, u_b) live in more than
-the 16 registers; at 20 it is five. The padded rows stay zero (each adds 0 x q_j + 0) and
+the 16 registers; at 20 it is five. (Taichi's optimiser vectorises for the processor LLVM
+names the host; one its LLVM does not know is "generic", with 2 float64 a register: 20 rows
+are whole registers there too.) The padded rows stay zero (each adds 0 x q_j + 0) and
 every real row adds the same terms in the same order, so the results are the same bit for
 bit.
 
@@ -29,7 +31,7 @@ import numpy as np
 import taichi as ti
 
 MIN_GROUPS = 1024  # the fields' first capacity, in operator groups
-LANES = 4  # float64 per SIMD register (AVX2)
+PER_REGISTER = 4  # float64 per SIMD register (AVX2)
 
 _BY_SIZE: "dict[tuple[int, int], OperatorFields]" = {}
 # Held from ``hold`` to the end of the launch that reads the fields: a worker process whose
@@ -45,20 +47,20 @@ def new_owner() -> int:
     return next(_SERIAL)
 
 
-def lanes(n: int) -> int:
+def register_rows(n: int) -> int:
     """The length of the kernel's vectors for a reduced model of n DOFs: n rounded up to
     whole SIMD registers."""
-    return LANES * -(-n // LANES)
+    return PER_REGISTER * -(-n // PER_REGISTER)
 
 
-def padded_to_lanes(a: np.ndarray) -> np.ndarray:
-    """a (..., n) with zero columns up to lanes(n), contiguous."""
+def padded_to_registers(a: np.ndarray) -> np.ndarray:
+    """a (..., n) with zero columns up to register_rows(n), contiguous."""
     n = a.shape[-1]
-    return np.ascontiguousarray(np.pad(a, [(0, 0)] * (a.ndim - 1) + [(0, lanes(n) - n)]))
+    return np.ascontiguousarray(np.pad(a, [(0, 0)] * (a.ndim - 1) + [(0, register_rows(n) - n)]))
 
 
 class OperatorFields:
-    """Fields P1c, P2c (capacity, n) and Hc (capacity, n_nl) of vectors of lanes(n)
+    """Fields P1c, P2c (capacity, n) and Hc (capacity, n_nl) of vectors of register_rows(n)
     (float64, zero past row n), n_nl the fault DOFs of the layout."""
 
     def __init__(self, n: int, n_nl: int):
@@ -75,7 +77,7 @@ class OperatorFields:
         while cap < groups:
             cap *= 4
         fb = ti.FieldsBuilder()
-        P1c, P2c, Hc = (ti.Vector.field(lanes(self.n), ti.f64) for _ in range(3))
+        P1c, P2c, Hc = (ti.Vector.field(register_rows(self.n), ti.f64) for _ in range(3))
         fb.dense(ti.ij, (cap, self.n)).place(P1c)
         fb.dense(ti.ij, (cap, self.n)).place(P2c)
         fb.dense(ti.ij, (cap, self.n_nl)).place(Hc)

@@ -36,7 +36,7 @@ def test_batches_taking_turns_step_with_their_own_operators(engine):
 def test_fields_grow_and_hold_the_columns(engine, monkeypatch):
     """With a first capacity of 2 groups, 5 groups grow the fields to 8 (by 4x) and 3 later
     keep them; the held rows are the batch's operators by columns, bit for bit, with zero
-    rows up to whole SIMD registers (lanes(n))."""
+    rows up to whole SIMD registers (register_rows(n))."""
     import ensemble.kernels.operators as ko
 
     monkeypatch.setattr(ko, "MIN_GROUPS", 2)
@@ -48,7 +48,7 @@ def test_fields_grow_and_hold_the_columns(engine, monkeypatch):
         assert fields.capacity == cap
         G = len(gammas)
         n = engine.reduced.n
-        assert held[0].n == ko.lanes(n) == 20  # n = 19 for the default rotor
+        assert held[0].n == ko.register_rows(n) == 20  # n = 19 for the default rotor
         for f, c in zip(held, cols, strict=True):
             np.testing.assert_array_equal(f.to_numpy()[:G, :, :n], c)
             assert not f.to_numpy()[:G, :, n:].any()

@@ -76,12 +76,17 @@ def launch(b, revs=1, on_device: bool = False, lanes: int = 1) -> None:
     ``fetch``. ``lanes``: variants a thread steps side by side (``ensemble.engine.lanes``;
     the same bits for any number)."""
     from ensemble.kernels.newmark import Scheme, revolution, work_width
-    from ensemble.kernels.operators import LAUNCH_LOCK, new_owner, operator_fields, padded_to_lanes
+    from ensemble.kernels.operators import (
+        LAUNCH_LOCK,
+        new_owner,
+        operator_fields,
+        padded_to_registers,
+    )
     from ensemble.kernels.rotor_angle import angle_table
     from ensemble.kernels.runtime import device_array
 
     if not b.resident:
-        kept = (b.par, *(padded_to_lanes(w) for w in (b.ops.wc, b.ops.ws, b.ops.wg)))
+        kept = (b.par, *(padded_to_registers(w) for w in (b.ops.wc, b.ops.ws, b.ops.wg)))
         kept = (tuple(device_array(a, vector=a is not b.par) for a in kept) if on_device
                 else kept)
         table = angle_table(b.ipar[:, IP.steps], b.ipar, on_device)
