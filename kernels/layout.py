@@ -10,7 +10,7 @@ a Taichi function it is a compile-time constant like any Python integer.
 - ``hist``: float64 (V, HIST.n), fault state carried from step to step;
 - ``fnl``: float64 (V, FNL.n), the fault forces g on q[0:N_NL] of the last three steps
   (``FNL.g`` the last, then ``g1``, ``g2``): the carried f_n of the endpoint treatment, and
-  the Newton solve's start (``ensemble.kernels.newmark.solve_fault_dofs``);
+  the Newton solve's start (``ensemble.kernels.newton.solve_fault_dofs``);
 - ``stats``: float64 (V, STATS.n): the engine's Newton and divergence counts (always), the
   running minimum and maximum of the output DOFs and the faults' counts (over the recorded
   window, ``acc`` = 1; they restart with each window);
@@ -177,5 +177,5 @@ SWITCH_ENDPOINT, SWITCH_LOCATED = 0, 1
 # Newton: smallest fraction of a step tried by the backtracking before a new full step
 BACKTRACK_MIN = 1e-3
 # Newton: the start (extrapolated forces) is accepted within FIRST_TOL x the tolerance only
-# (ensemble.kernels.newmark.solve_fault_dofs)
+# (ensemble.kernels.newton.solve_fault_dofs)
 FIRST_TOL = 1e-2

@@ -1,4 +1,4 @@
-"""The kernel's eliminating Newton solve (``ensemble.kernels.newmark.newton_step``, used
+"""The kernel's eliminating Newton solve (``ensemble.kernels.newton.newton_step``, used
 above 4 fault DOFs) on a system that needs its pivots, against numpy's solve: a Taichi kernel
 needs its source in a file, so the registry test's script calls this."""
 
@@ -9,7 +9,7 @@ import taichi as ti
 def pivoted_error(n: int) -> float:
     """max |x - numpy's x| for a well-conditioned n x n system with a zero diagonal."""
     from ensemble.kernels.layout import DEFAULT
-    from ensemble.kernels.newmark import newton_step
+    from ensemble.kernels.newton import newton_step
 
     assert DEFAULT.N_NL == n
 
