@@ -1,6 +1,7 @@
 """Throughput of the ensemble engine against a NumPy implementation of the same step.
 
     python benchmarks/throughput.py [--gamma 5.0] [--revs 2] [--threads N] [--quick]
+                                    [--lanes-pairs 3]
 
 Measures variant-steps per second (one Newmark-Newton step of one variant) of the Taichi
 kernel for batches of 1, 100, 1000 and 4000 coupled-fault variants (rub + loosened
@@ -83,6 +84,8 @@ def main(argv=None) -> int:
     p.add_argument("--threads", type=int, default=None, help="Taichi CPU threads")
     p.add_argument("--sizes", default="1,100,1000,4000", help="batch sizes")
     p.add_argument("--quick", action="store_true", help="smaller NumPy runs (for CI smoke)")
+    p.add_argument("--lanes-pairs", type=int, default=3,
+                   help="pairs of revolutions timed in turn, one lane and two (default 3)")
     a = p.parse_args(argv)
 
     ens = Ensemble(settings=IntegrationSettings(), threads=a.threads)
@@ -134,7 +137,7 @@ def main(argv=None) -> int:
     spread, ratio = spread_batch(ens, taichi_step, a.quick)
     atlas = atlas_batch(ens, taichi_step)
     two = Ensemble(settings=IntegrationSettings(), threads=a.threads, lanes=2)
-    lanes_atlas, lanes_spread = lanes_ratios(ens, two)
+    lanes_atlas, lanes_spread = lanes_ratios(ens, two, a.lanes_pairs)
     study = study_rate(a.threads)
     g = max(g, dgemm_rate())  # (before and after: the host's speed drifts)
     f = REFERENCE_DGEMM / g

@@ -72,15 +72,17 @@ def _compare(a, b):
     pd.testing.assert_frame_equal(a.table[num], b.table[num])
 
 
-@pytest.mark.parametrize("twin", [False, True])
-def test_two_lanes_give_one_lanes_bits(twin, taichi_cpu):
+@pytest.mark.parametrize(("twin", "device"), [(False, False), (True, False), (True, True)])
+def test_two_lanes_give_one_lanes_bits(twin, device, taichi_cpu):
     """The same rows with one and two variants a thread: the same bits in every state,
     Poincare point and table column (with twins: the Lyapunov exponents too; with the
-    verification copies, whose half step runs in lanes of its own)."""
+    verification copies, whose half step runs in lanes of its own; with the state kept in
+    device arrays, ensemble.engine.device)."""
     from ensemble.engine.driver import Ensemble
 
     s = IntegrationSettings(twin=twin, verify=twin, transient_revs=60, record_revs=16)
-    _compare(Ensemble(settings=s, lanes=1).run(CASES), Ensemble(settings=s, lanes=2).run(CASES))
+    two = Ensemble(settings=s, lanes=2, device_arrays=device)
+    _compare(Ensemble(settings=s, lanes=1).run(CASES), two.run(CASES))
 
 
 @pytest.mark.parametrize("arrangement", ["swapped", "alone", "strangers"])
