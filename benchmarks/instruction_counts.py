@@ -9,9 +9,9 @@ Taichi thread; L1 instruction cache 32 kB, L1 data 48 kB, last level 1 MB), once
 timed launch and once with ``--launches`` launches of one revolution of 64 coupled
 variants at gamma 2 (8 bolt stiffnesses x 8 gaps, one operator group), and divides the
 difference by the variant-steps of those launches: instructions, data reads and writes,
-and L1 instruction and data misses per variant-step. The kernel is compiled once outside
-Valgrind first (Taichi's offline cache), so neither count holds a compilation. Needs
-``valgrind`` on the PATH; each child takes a few minutes under it.
+and L1 instruction and data misses per variant-step. A first child under Valgrind fills
+Taichi's offline cache, so neither counted one holds a compilation. Needs ``valgrind`` on
+the PATH; each child takes minutes under it.
 
 Last line: ``RESULT lanes=<l> instructions=<i> reads=<r> writes=<w> i1_misses=<m>
 d1_misses=<d>`` for each number of lanes, ``;``-separated.
@@ -81,8 +81,9 @@ def main(argv=None) -> int:
         with open(script, "w") as f:
             f.write(CHILD.format(root=root))
         for lanes in (int(x) for x in a.lanes.split(",")):
-            subprocess.run([sys.executable, script, str(lanes), "0"], check=True,
-                           capture_output=True)  # compile into Taichi's offline cache
+            # Taichi's offline cache is filled under Valgrind first: its key may differ
+            # from a native run's, and neither count may hold a compilation
+            counts(script, lanes, 0, folder)
             base, _ = counts(script, lanes, 0, folder)
             timed, steps = counts(script, lanes, a.launches, folder)
             per = {e: (timed[e] - base[e]) / steps for e in EVENTS}

@@ -253,8 +253,7 @@ def diverged(lay: ti.template(), x, lim: F64) -> ti.i32:
 # Many arguments on purpose: Taichi functions take their arrays one by one.
 def advance(  # noqa: PLR0913
         lay: ti.template(), sc: ti.template(), rows: ti.template(), on: ti.template(),
-        revs: ti.template(),
-        par: ti.template(), ipar: ti.template(), P1c: ti.template(),
+        revs: ti.template(), par: ti.template(), ipar: ti.template(), P1c: ti.template(),
         P2c: ti.template(), Hc: ti.template(), wc: ti.template(), ws: ti.template(),
         wg: ti.template(), table: ti.template(), u: ti.template(), v: ti.template(),
         fnl: ti.template(), hist: ti.template(), stats: ti.template(), rec: ti.template(),
