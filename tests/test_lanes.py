@@ -121,3 +121,34 @@ def test_lanes_are_checked(taichi_cpu):
 
     with pytest.raises(ValueError, match="lanes=3; allowed 1, 2"):
         Ensemble(lanes=3)
+
+
+@pytest.mark.parametrize("lanes", [1, 2])
+def test_kernel_and_numpy_step_agree_after_a_revolution(lanes, engine):
+    """One revolution of rows at two speeds, six sharing their operators at each, by the
+    kernel and by the NumPy step (ensemble.engine.numpy_step: the same step and laws, its
+    sums in BLAS's order) from the same state: each row's u and v agree to 1e-11 of the
+    row's largest entry. (Measured 1e-12 to 7e-12 for the worst row of such batches, the
+    median row below 2.5e-12: a revolution's round-off, with Newton iterates that stop
+    within the tolerance at other points; a law taken on another branch would differ by
+    orders of magnitude more.)"""
+    from ensemble.engine.batch import build_batch
+    from ensemble.engine.driver import launch
+    from ensemble.engine.numpy_step import revolution as numpy_revolution
+
+    rows = pd.DataFrame({"case": "coupled", "gamma": np.repeat([2.5, 4.0], 6),
+                         "kappa": np.tile([0.0, 1.0, 2.0, 4.0, 6.0, 8.0], 2)})
+    table = engine.prepare(rows)
+    s = IntegrationSettings(transient_revs=4, record_revs=4)
+    ti_b, np_b = (build_batch(table, engine.linear, engine.model.omega_n1,
+                              engine.model.spec.rub.direction, engine.decay_rate, s)
+                  for _ in range(2))
+    for b in (ti_b, np_b):  # three revolutions first, both by the kernel: the same start
+        launch(b, 3, False, 1)
+    launch(ti_b, 1, False, lanes)
+    numpy_revolution(np_b)
+    n = engine.reduced.n
+    for f in ("u", "v"):
+        a, b = getattr(ti_b, f)[:, :n], getattr(np_b, f)[:, :n]
+        rel = np.abs(a - b).max(axis=1) / np.abs(b).max(axis=1)
+        assert rel.max() < 1e-11, (f, rel)
