@@ -45,7 +45,9 @@ def test_groups_hold_every_active_row_once():
         assert lead == sorted(lead, reverse=True)
     assert lane_groups.groups(ipar, 0, 2, True).shape == (5, 2)  # 2 + 1 + 2 groups
     assert lane_groups.groups(ipar, 0, 2, False).shape == (4, 2)
-    assert lane_groups.groups(ipar, 0, 1, True).tolist() == [[k] for k in range(9)]
+    one = lane_groups.groups(ipar, 0, 1, True)[:, 0]  # one lane: the active rows,
+    assert sorted(one) == list(np.flatnonzero(active))  # longest work first
+    assert list(revs[one] * steps[one]) == sorted(revs[one] * steps[one], reverse=True)
 
 
 def test_twins_share_a_group_with_their_variant():

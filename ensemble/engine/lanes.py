@@ -6,9 +6,12 @@ shares its operators (``shared``) each operator column is loaded once for all it
 The groups are the rows of an int32 array (G, lanes), each entry a row of the batch's
 arrays or -1 for a lane left empty. Only active rows are grouped; a group's work is its
 longest lane's, so rows of like work (revolutions x steps) share a group, and groups go
-to the threads longest first.
+to the threads longest first: the kernel's threads take the groups in order, one at a
+time, and a long variant taken last would run alone while the other threads wait (a
+study's speeds differ severalfold in their steps per revolution).
 
-- With twins (``b.twins`` > 0) and two lanes, a group is a variant and its twin (they
+- One lane: every active variant a group (with twins its twin follows it in the thread);
+- with twins (``b.twins`` > 0) and two lanes, a group is a variant and its twin (they
   share their operators and run in step);
 - ``shared``: the rows of one operator group (``IPAR.op``: speed and step) in groups of
   ``lanes``;
@@ -33,16 +36,15 @@ def groups(ipar: np.ndarray, twins: int, lanes: int, shared: bool) -> np.ndarray
     """The groups of the next launch (module doc) for a batch with these ipar rows and
     ``twins`` twin rows."""
     main = ipar.shape[0] - twins
-    if lanes == 1:  # every variant a group (the kernel skips the inactive)
-        return np.arange(main, dtype=np.int32)[:, None]
-    if twins and lanes != 2:
+    if twins and lanes > 2:
         raise ValueError(f"lanes={lanes} with twins: a group is a variant and its twin "
                          f"(lanes must be 1 or 2)")
     rows = np.flatnonzero(ipar[:main, IP.active] == 1)
     w = work(ipar)[rows]
-    if twins:
-        order = np.argsort(-w, kind="stable")
-        return np.stack([rows[order], rows[order] + twins], axis=1).astype(np.int32)
+    if lanes == 1 or twins:  # a variant a group (its twin follows it, or is its lane 1)
+        rows = rows[np.argsort(-w, kind="stable")]
+        return (rows[:, None] if lanes == 1 else
+                np.stack([rows, rows + twins], axis=1)).astype(np.int32)
     key = ipar[rows, IP.op] if shared else np.zeros(len(rows), dtype=np.int64)
     order = np.lexsort((-w, key))
     rows, key, w = rows[order], key[order], w[order]
