@@ -133,9 +133,10 @@ class Ensemble:
         output DOFs and the twins' separations). Default: on with CUDA; on the CPU it
         gives the same bits, which the tests check.
     lanes : variants a kernel thread steps side by side, 1 or 2 (``ensemble.engine.lanes``);
-        the same bits either way, which the tests check. Default 1: two lanes double the
-        step's code, and on the hosts measured so far it no longer fits the instruction
-        cache and runs slower (``benchmarks/throughput.py`` prints the ratio on this one).
+        the same bits either way, which the tests check. Default 1: a second lane adds
+        its bookkeeping to every step and shares only the operators' loads, which has not
+        paid on the hosts measured (``benchmarks/throughput.py`` prints the ratio on this
+        one, docs/benchmarks.md keeps the figures).
     """
 
     # Many arguments on purpose: the engine's options, all keywords with defaults.
