@@ -52,9 +52,9 @@ def test_run_folder_report(tmp_path, capsys, taichi_cpu):
 def test_a_run_of_several_sweeps_draws_their_reports_beside_the_next_sweeps(tmp_path, capsys,
                                                                              taichi_cpu):
     """``rotor-ensemble run A B``: A's report is drawn in a background process while B
-    integrates (``ensemble.commands.run._Reports``), B's here; both are complete, printed in
-    the sweeps' order after the runs, and A's figures are those the report command draws
-    from A's run folder."""
+    integrates (``ensemble.commands.run._Reports``), B's by this process and the background
+    one together; both are complete, printed in the sweeps' order after the runs, and each
+    has the figures, bytes and index the report command draws from its run folder."""
     import shutil
 
     files = []
@@ -77,11 +77,23 @@ def test_a_run_of_several_sweeps_draws_their_reports_beside_the_next_sweeps(tmp_
         pngs = sorted(p.name for p in (out / name / "figures").glob("*.png"))
         assert {"campbell.png", "bifurcation_y23_gamma.png"} <= set(pngs)
         assert all(f"figures/{p}" in index for p in pngs)
-    again = tmp_path / "again"
-    shutil.copytree(out / "first", again, ignore=shutil.ignore_patterns("figures", "index.html"))
-    assert main(["report", str(again)]) == 0
-    assert (sorted(p.name for p in (again / "figures").glob("*.png"))
-            == sorted(p.name for p in (out / "first" / "figures").glob("*.png")))
-    for png in ("bifurcation_y23_gamma.png", "cascade_coupled_y23_heatmap.png"):
-        assert (again / "figures" / png).read_bytes() == (out / "first" / "figures" / png
-                                                          ).read_bytes(), png
+        again = tmp_path / f"again_{name}"
+        shutil.copytree(out / name, again,
+                        ignore=shutil.ignore_patterns("figures", "index.html", "atlas*"))
+        assert main(["report", str(again)]) == 0
+        assert sorted(p.name for p in (again / "figures").glob("*.png")) == pngs
+        for png in pngs:
+            assert (again / "figures" / png).read_bytes() == (out / name / "figures" / png
+                                                              ).read_bytes(), (name, png)
+        assert (again / "index.html").read_text() == index
+        assert (again / "atlas.html").exists() == (out / name / "atlas.html").exists()
+
+
+def test_claims_give_each_figure_to_one_drawer(tmp_path):
+    """Two drawers of one report (``ensemble.report.Claims`` on one folder): each figure
+    goes to the first that asks, never to both."""
+    from ensemble.report import Claims
+
+    a, b = Claims(tmp_path), Claims(tmp_path)
+    assert a.take("x.png") and not b.take("x.png") and not a.take("x.png")
+    assert b.take("y.png") and not a.take("y.png")

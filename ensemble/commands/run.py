@@ -46,35 +46,51 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _write_report(target: Path, tables) -> Path:
+def _write_report(target: Path, tables, claims=None, writes: bool = True) -> Path:
     """``write_report`` with BLAS on one thread (it runs beside the worker processes)."""
     from threadpoolctl import threadpool_limits
 
     from ..report import write_report
 
     with threadpool_limits(1):
-        return write_report(target, tables)
+        return write_report(target, tables, claims, writes)
 
 
 class _Reports:
     """The reports of a run's sweeps: every sweep's but the last is drawn in one
     background process while the next sweeps integrate (the worker processes leave
-    the cores idle while this process draws); the last one here. ``close`` prints
-    their lines in the sweeps' order."""
+    the cores idle while this process draws); the last one by this process and the
+    background process together, when nothing else is left to run (``ensemble.report.
+    Claims``). ``close`` prints their lines in the sweeps' order."""
 
     def __init__(self):
         self.pool = None
         self.pending: list = []
 
-    def write(self, target: Path, tables, last: bool) -> None:
-        if last:
-            self.pending.append(_write_report(target, tables))
-            return
+    def _background(self):
         if self.pool is None:
             from ..study.workers import process_pool
 
             self.pool = process_pool(1)
-        self.pending.append(self.pool.submit(_write_report, target, tables))
+        return self.pool
+
+    def write(self, target: Path, tables, last: bool) -> None:
+        if not last:
+            self.pending.append(self._background().submit(_write_report, target, tables))
+            return
+        import shutil
+        import tempfile
+
+        from ..report import Claims
+
+        folder = tempfile.mkdtemp(prefix="rotor-ensemble-claims-")
+        try:
+            claims = Claims(folder)
+            helper = self._background().submit(_write_report, target, tables, claims, False)
+            self.pending.append(_write_report(target, tables, claims))
+            helper.result()  # its figures are in the folder before the report is named
+        finally:
+            shutil.rmtree(folder, ignore_errors=True)
 
     def close(self, failed: bool = False) -> None:
         try:

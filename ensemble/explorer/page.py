@@ -540,10 +540,11 @@ def _document(root):
     return doc
 
 
-def write_atlas(out, tables) -> Path | None:
+def write_atlas(out, tables, attractors: pd.DataFrame | None = None) -> Path | None:
     """Write ``out/atlas.html`` and its detail files ``out/atlas_data/``; None (and no
     files) for a run without a regime map or a bifurcation diagram, or of more than
-    ``MAX_VARIANTS``."""
+    ``MAX_VARIANTS``. ``attractors``: a multi-start run's attractor table (default: the
+    folder's ``attractors.parquet``, where there is one)."""
     from bokeh.embed import file_html
     from bokeh.resources import INLINE
 
@@ -553,7 +554,8 @@ def write_atlas(out, tables) -> Path | None:
         print(f"  no atlas.html: {n:,} variants; it is made for at most {MAX_VARIANTS:,}")
         return None
     tables = _tables(out, tables)
-    doc = build(tables, {"base": f"{details.DATA_DIR}/", "store": None}, _attractors(out))
+    doc = build(tables, {"base": f"{details.DATA_DIR}/", "store": None},
+                _attractors(out) if attractors is None else attractors)
     if doc is None:
         return None
     for old in (out / details.DATA_DIR).glob("c*.js"):  # an earlier report's
