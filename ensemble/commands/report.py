@@ -17,10 +17,21 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..report import write_report
+    import os
+
     from ..study.contents import report_tables
 
-    print(write_report(args.run_dir, report_tables(args.run_dir)))
+    tables = report_tables(args.run_dir)
+    if (os.cpu_count() or 1) > 1:  # the figures drawn by two processes
+        from ..study.workers import process_pool
+        from .run import write_report_with
+
+        with process_pool(1) as helper:
+            print(write_report_with(helper, args.run_dir, tables))
+    else:
+        from ..report import write_report
+
+        print(write_report(args.run_dir, tables))
     if args.serve:
         serve(args.run_dir, args.port)
     return 0

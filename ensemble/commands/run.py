@@ -56,6 +56,25 @@ def _write_report(target: Path, tables, claims=None, writes: bool = True) -> Pat
         return write_report(target, tables, claims, writes)
 
 
+def write_report_with(helper, target: Path, tables) -> Path:
+    """The report of ``target``, drawn by this process and the process pool ``helper``
+    together (``ensemble.report.Claims``: each figure by whichever is free); its index."""
+    import shutil
+    import tempfile
+
+    from ..report import Claims
+
+    folder = tempfile.mkdtemp(prefix="rotor-ensemble-claims-")
+    try:
+        claims = Claims(folder)
+        other = helper.submit(_write_report, target, tables, claims, False)
+        index = _write_report(target, tables, claims)
+        other.result()  # its figures are in the folder before the report is named
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+    return index
+
+
 class _Reports:
     """The reports of a run's sweeps: every sweep's but the last is drawn in one
     background process while the next sweeps integrate (the worker processes leave
@@ -78,19 +97,7 @@ class _Reports:
         if not last:
             self.pending.append(self._background().submit(_write_report, target, tables))
             return
-        import shutil
-        import tempfile
-
-        from ..report import Claims
-
-        folder = tempfile.mkdtemp(prefix="rotor-ensemble-claims-")
-        try:
-            claims = Claims(folder)
-            helper = self._background().submit(_write_report, target, tables, claims, False)
-            self.pending.append(_write_report(target, tables, claims))
-            helper.result()  # its figures are in the folder before the report is named
-        finally:
-            shutil.rmtree(folder, ignore_errors=True)
+        self.pending.append(write_report_with(self._background(), target, tables))
 
     def close(self, failed: bool = False) -> None:
         try:

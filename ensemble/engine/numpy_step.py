@@ -19,6 +19,12 @@ from ensemble.kernels.layout import BACKTRACK_MIN
 P, IP, S = L.PAR, L.IPAR, L.STATS
 
 
+def product(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """A_k x_k for every variant k (A: (V, n, n), x: (V, n)), summed in NumPy's order (a
+    test replaces it by another order to measure what the order alone changes)."""
+    return np.einsum("kij,kj->ki", A, x)
+
+
 def revolution(b) -> None:
     """Advance every active variant of batch ``b`` by one revolution."""
     active = np.flatnonzero(b.ipar[:, IP.active] == 1)
@@ -102,7 +108,7 @@ def _advance(b, idx, steps, located):
     for s in range(steps):
         th0, th1 = 2 * np.pi * s / steps, 2 * np.pi * (s + 1) / steps
         cs, sn = np.cos(th0) + np.cos(th1), np.sin(th0) + np.sin(th1)
-        ustar = (np.einsum("kij,kj->ki", P1, u) + np.einsum("kij,kj->ki", P2, v)
+        ustar = (product(P1, u) + product(P2, v)
                  + cs * wc - sn * ws + wg)
         if not located:  # the trapezoid f_n + f_n+1: f_n is known
             ustar = ustar - np.einsum("kim,km->ki", H, fp)
