@@ -133,7 +133,8 @@ def test_kernel_and_numpy_step_agree_after_a_revolution(lanes, engine):
     row's largest entry. (Measured 1e-12 to 7e-12 for the worst row of such batches, the
     median row below 2.5e-12: a revolution's round-off, with Newton iterates that stop
     within the tolerance at other points; a law taken on another branch would differ by
-    orders of magnitude more.)"""
+    orders of magnitude more. ``benchmarks/round_off.py`` measures the floor: the NumPy
+    step against itself with its sums in another order differs as much.)"""
     from ensemble.engine.batch import build_batch
     from ensemble.engine.driver import launch
     from ensemble.engine.numpy_step import revolution as numpy_revolution
