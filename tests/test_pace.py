@@ -101,3 +101,34 @@ def test_the_least_work_of_a_row_ends_its_transient_at_its_first_probes_pair():
     np.testing.assert_array_equal(earliest_transient(planned, s), [150, 511, pair, pair])
     off = IntegrationSettings(record_revs=128, converged_tol=None, early_stop=False)
     np.testing.assert_array_equal(earliest_transient(planned, off), planned)
+
+
+def test_faster_workers_take_more_of_the_tasks():
+    # one worker at twice the speed: 4 and 4 to it (4 units of time), 2 to the other
+    assert pace.makespan([4, 4, 2], 2, speeds=(2.0, 1.0)) == 4.0
+    assert pace.makespan([3, 5, 7, 4], 2, speeds=(1.0, 1.0)) == pace.makespan([3, 5, 7, 4], 2)
+    assert pace.makespan([], 2, speeds=(1.0, 1.0)) == 0.0
+
+
+def test_a_dask_cluster_plans_from_its_own_pace_scaled_by_its_workers(cache, dgemm):
+    """A cluster with no run yet: this host's pace scaled by the workers' DGEMM rate against
+    this host's; after a run, the cluster's own pace, scaled by its workers now against
+    then; its slots weighed by their workers' rates."""
+    hosts = {"tcp://a:1": "node-a | cpu | 8 cores", "tcp://b:1": "node-b | cpu | 8 cores"}
+    slots = {"tcp://a:1": 1, "tcp://b:1": 2}
+    key = pace.cluster_id(hosts, slots)
+    assert key == pace.cluster_id(dict(reversed(hosts.items())), slots)  # not by order
+    pace.record_pace(1, work=6e7, busy_s=20.0, overhead_s=1.0, warm=False, sweep="s",
+                     dgemm=40.0)  # this host: 3e6 per second at 40 GFLOP/s
+    first = pace.load_cluster_pace(key, {"tcp://a:1": 60.0, "tcp://b:1": 20.0}, slots, 1, "s")
+    assert first.rate == pytest.approx(3e6 * 40.0 / 40.0)  # the workers' mean: 40
+    assert first.speeds == pytest.approx((1.5, 0.5, 0.5))  # a's slot, b's two
+    assert "no run on this Dask cluster yet" in first.source
+    pace.record_pace(1, work=1e8, busy_s=20.0, overhead_s=2.0, warm=False, sweep="s",
+                     dgemm=40.0, cluster=key)
+    again = pace.load_cluster_pace(key, {"tcp://a:1": 40.0, "tcp://b:1": 40.0}, slots, 1, "s")
+    assert again.rate == pytest.approx(5e6) and again.overhead_s["cold"] == 2.0
+    assert "last run on this Dask cluster (s" in again.source
+    slower = pace.load_cluster_pace(key, {"tcp://a:1": 20.0, "tcp://b:1": 20.0}, slots, 1)
+    assert slower.rate == pytest.approx(2.5e6)  # half the workers' rate then
+    assert pace.load_pace(threads=1).rate == pytest.approx(3e6)  # this host's is its own

@@ -119,6 +119,14 @@ def test_local_dask_cluster_gives_the_same_table(tmp_path):
     assert summary["chunks_run"] == 4
     pd.testing.assert_frame_equal(here.variants, there.variants)
     pd.testing.assert_frame_equal(here.poincare, there.poincare)
+    # the run's pace is kept under the cluster (its workers' hosts and threads), for the
+    # next run on it (ensemble.study.pace.load_cluster_pace)
+    import json
+
+    from ensemble.study.pace import cache_dir
+
+    kept = json.loads((cache_dir() / "pace.json").read_text())
+    assert any(k.startswith("dask: ") and k.endswith("| tiny") for k in kept), list(kept)
 
 
 def test_bad_sweep_fails_before_running(tmp_path):

@@ -23,6 +23,13 @@ estimate is then a range, its short end as if every transient that can end early
 its first probe). A host with no run yet plans with ``REFERENCE_RATE`` scaled the same
 way against the host that rate was measured on, and says so.
 
+A run on a Dask cluster keeps its pace and plans the same way, keyed by the cluster (its
+workers' hosts and threads, :func:`cluster_id`) instead of this host, and scaled by the
+workers' own DGEMM rates on one core (measured on each worker at the start of the run); a
+cluster with no run yet plans with this host's pace scaled by its workers' DGEMM rate
+against this host's (:func:`load_cluster_pace`). The workers' rates also weigh its slots:
+a task goes to the slot that ends it first (:func:`makespan` with ``speeds``).
+
 The file is ``$ROTOR_ENSEMBLE_CACHE`` or ``$XDG_CACHE_HOME/rotor-ensemble`` (default
 ``~/.cache/rotor-ensemble``), ``pace.json`` and ``work.json``; a file that cannot be read
 or written is left alone (the plan falls back, the run goes on).
@@ -91,12 +98,14 @@ def dgemm_gflops(n: int = 768, repeats: int = 5, threads: int = 1) -> float:
 class Pace:
     """Variant-steps per second of one worker (``rate``), the run's overhead (s) with cold
     and warm workers, where they come from (``source``, for the plan line), and this host's
-    DGEMM rate on one core when they were read (GFLOP/s)."""
+    DGEMM rate on one core when they were read (GFLOP/s); on a Dask cluster the mean of its
+    workers', and ``speeds``: each slot's rate over ``rate`` (None: all alike)."""
 
     rate: float
     overhead_s: dict
     source: str
     dgemm: float
+    speeds: tuple | None = None
 
 
 def _read(name: str) -> dict:
@@ -117,9 +126,15 @@ def _write(name: str, data: dict) -> None:
         pass
 
 
-def _key(threads: int, sweep: str | None = None) -> str:
-    key = f"{host_id()} | {threads} threads a worker"
+def _key(threads: int, sweep: str | None = None, where: str | None = None) -> str:
+    key = f"{where or host_id()} | {threads} threads a worker"
     return key if sweep is None else f"{key} | {sweep}"
+
+
+def cluster_id(hosts: dict, threads: dict) -> str:
+    """A Dask cluster by its workers: each one's host (``host_id`` as the worker gives it)
+    and its threads, by worker address in ``hosts`` and ``threads``, sorted."""
+    return "dask: " + "; ".join(sorted(f"{hosts[a]} x {threads.get(a, 1)}" for a in hosts))
 
 
 def load_pace(threads: int, sweep: str | None = None) -> Pace:
@@ -143,17 +158,47 @@ def load_pace(threads: int, sweep: str | None = None) -> Pace:
                 f"core, {g:.0f} GFLOP/s against {REFERENCE_DGEMM_GFLOPS:.0f}", g)
 
 
+def load_cluster_pace(cluster: str, worker_dgemm: dict, slots: dict, threads: int | None,
+                      sweep: str | None = None) -> Pace:
+    """The pace of the last run of ``sweep`` (else of any) on the Dask cluster ``cluster``
+    (:func:`cluster_id`), scaled by its workers' DGEMM rates on one core now
+    (``worker_dgemm``, by worker address) against then; with none, this host's pace
+    (:func:`load_pace`) scaled by the workers' rate against this host's. ``slots``: each
+    worker's threads (its task slots), which get its rate (``Pace.speeds``)."""
+    g = float(np.mean(list(worker_dgemm.values())))
+    speeds = tuple(worker_dgemm[a] / g for a in sorted(worker_dgemm)
+                   for _ in range(max(1, int(slots.get(a, 1)))))
+    n = len(worker_dgemm)
+    data = _read("pace.json")
+    t = threads or 1
+    kept = data.get(_key(t, sweep, cluster)) or data.get(_key(t, where=cluster))
+    if kept:
+        then = float(kept.get("dgemm_gflops") or g)
+        over = {**REFERENCE_OVERHEAD_S, **kept.get("overhead_s", {})}
+        return Pace(float(kept["rate"]) * g / then, over,
+                    f"the pace of the last run on this Dask cluster ({kept.get('sweep', '?')}, "
+                    f"{kept.get('when', '?')}) scaled by its {n} workers' DGEMM rate on one "
+                    f"core, {g:.0f} GFLOP/s now against {then:.0f} then", g, speeds)
+    here = load_pace(t, sweep)
+    return Pace(here.rate * g / here.dgemm, here.overhead_s,
+                f"no run on this Dask cluster yet: this host's pace ({here.source}) scaled "
+                f"by the {n} workers' DGEMM rate on one core, {g:.0f} GFLOP/s against "
+                f"{here.dgemm:.0f} here", g, speeds)
+
+
 # Many arguments on purpose: what the run measured, and of what.
 def record_pace(threads: int, work: float, busy_s: float, overhead_s: float,  # noqa: PLR0913
-                warm: bool, sweep: str, dgemm: float | None = None) -> None:
+                warm: bool, sweep: str, dgemm: float | None = None,
+                cluster: str | None = None) -> None:
     """Keep this run's pace for the next run on this host (module doc), with the host's
     DGEMM rate on one core over the run (``dgemm``: at its start; the mean with one
-    measured now)."""
+    measured now). ``cluster`` (:func:`cluster_id`): a run on that Dask cluster, kept
+    under it with ``dgemm`` its workers' mean rate at the start."""
     if not (work > 0 and busy_s > 0):
         return
     data = _read("pace.json")
-    now = dgemm_gflops()
-    for key in (_key(threads), _key(threads, sweep)):  # the host's last, and this sweep's
+    now = dgemm if cluster is not None and dgemm is not None else dgemm_gflops()
+    for key in (_key(threads, where=cluster), _key(threads, sweep, cluster)):
         over = dict(data.get(key, {}).get("overhead_s", {}))
         over["warm" if warm else "cold"] = max(0.0, float(overhead_s))
         data[key] = {"rate": work / busy_s, "overhead_s": over, "sweep": sweep,
@@ -162,19 +207,27 @@ def record_pace(threads: int, work: float, busy_s: float, overhead_s: float,  # 
     _write("pace.json", data)
 
 
-def makespan(costs, workers: int) -> float:
+def makespan(costs, workers: int, speeds=None) -> float:
     """When the last of the tasks ends, taken longest first by ``workers`` workers that each
     take the next task as they finish (the schedule of ``ensemble.study.workers``), in the
-    costs' units."""
-    loads = [0.0] * max(1, workers)
+    costs' units. ``speeds``: each worker's rate relative to 1 (then one worker a speed);
+    a task goes to the worker that would end it first."""
+    if speeds is None:
+        loads = [0.0] * max(1, workers)
+        for c in sorted((float(c) for c in costs), reverse=True):
+            heapq.heappush(loads, heapq.heappop(loads) + c)
+        return max(loads)
+    ends = [0.0] * len(speeds)
     for c in sorted((float(c) for c in costs), reverse=True):
-        heapq.heappush(loads, heapq.heappop(loads) + c)
-    return max(loads)
+        i = min(range(len(ends)), key=lambda k: ends[k] + c / speeds[k])
+        ends[i] += c / speeds[i]
+    return max(ends, default=0.0)
 
 
 def estimate_wall(costs, workers: int, pace: Pace, warm: bool) -> float:
     """Seconds a run of tasks of these costs (variant-steps) takes (module doc)."""
-    return makespan(costs, workers) / pace.rate + pace.overhead_s["warm" if warm else "cold"]
+    return (makespan(costs, workers, pace.speeds) / pace.rate
+            + pace.overhead_s["warm" if warm else "cold"])
 
 
 def describe_estimate(low: float, high: float) -> str:

@@ -88,13 +88,13 @@ def _run_sweep(sweep: Sweep, out, dask, progress, threads, workers,  # noqa: PLR
 
 def keep_pace(summary: dict, pool: Workers, name: str) -> dict:
     """The run's estimate beside its wall time in the summary, and this run's pace kept
-    for the next on this host (``ensemble.study.pace``: worker processes on this machine
-    only)."""
+    for the next on this host, or on this Dask cluster (``ensemble.study.pace``)."""
     summary["estimate_s"] = pool.estimate_s
     m = getattr(pool, "measured", None)
-    if m and not m["dask"]:
+    if m:
         record_pace(m["threads"], m["work"], m["busy_s"], summary["wall_s"] - m["busiest_s"],
-                    m["warm"], name, pool.pace.dgemm)
+                    m["warm"], name, pool.pace.dgemm,
+                    cluster=pool.cluster_key if m["dask"] else None)
     return summary
 
 

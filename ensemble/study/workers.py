@@ -35,7 +35,16 @@ from ..engine.verify import COPIES, RUNS
 from ..model.modal import modes
 from ..model.rotor_file import parse_rotor
 from .chunks import Chunks
-from .pace import WorkMemo, describe_estimate, estimate_wall, load_pace
+from .pace import (
+    WorkMemo,
+    cluster_id,
+    describe_estimate,
+    dgemm_gflops,
+    estimate_wall,
+    host_id,
+    load_cluster_pace,
+    load_pace,
+)
 from .store import RunDir
 from .tables import Tables, analyse, analyse_main, copy_labels, with_verification
 
@@ -339,12 +348,19 @@ class Workers:
         self.dask, self.threads = dask, threads
         self.cores = os.cpu_count() or 1
         self.n = max(1, min(workers or self.cores, self.cores))
-        self.client = self.cluster = self.worker_threads = None
+        self.client = self.cluster = self.worker_threads = self.cluster_key = None
+        self.slots: dict = {}
+        self.worker_dgemm: dict = {}
 
     def __enter__(self) -> Workers:
         if self.dask:
             self.client, self.cluster, self.worker_threads = _client(self.dask)
-            self.n = max(1, sum(self.client.nthreads().values()))  # the cluster's slots
+            self.slots = self.client.nthreads()  # each worker's threads, by address
+            self.n = max(1, sum(self.slots.values()))  # the cluster's slots
+            # Who the workers are and how fast each one's core is now: the pace the
+            # plan takes (ensemble.study.pace.load_cluster_pace).
+            self.cluster_key = cluster_id(self.client.run(host_id), self.slots)
+            self.worker_dgemm = self.client.run(dgemm_gflops)
         return self
 
     def __exit__(self, *exc) -> None:
@@ -378,7 +394,8 @@ class Workers:
             how = (f"on the Dask cluster ({self.n} slots)" if self.dask else
                    f"{self.n} worker processes" if parallel else "this process")
             print(f"  {plan_line}; {how}", flush=True)
-            print(f"  {describe_estimate(*self.estimate_s)} on this host, from "
+            where = "on the Dask cluster" if self.dask else "on this host"
+            print(f"  {describe_estimate(*self.estimate_s)} {where}, from "
                   f"{self.pace.source}", flush=True)
         bar = Progress(planned_steps, planned_steps * done / max(n_grid, 1), n_grid, done,
                        progress, name or sweep.name)
@@ -407,7 +424,9 @@ class Workers:
         that can end early did at its first probe and at most by the plan; scaled to
         every wave by their plan."""
         # (a Dask worker's threads: its own choice)
-        self.pace = load_pace(threads or 1, chunks.sweep.name)
+        self.pace = (load_cluster_pace(self.cluster_key, self.worker_dgemm, self.slots,
+                                       threads, chunks.sweep.name) if self.dask
+                     else load_pace(threads or 1, chunks.sweep.name))
         wave, works = first
         least = [chunks.least[h] for _, h, _ in wave]
         if tasks is None:
