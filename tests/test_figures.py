@@ -370,9 +370,9 @@ def test_the_report_draws_small_multiples_when_the_regime_has_a_facet(tmp_path):
 
     names = []
 
-    def add(fig, name, title, caption):
+    def add(make, name, title, caption):  # (ensemble.report._FigureList's call)
         names.append(name)
-        plt.close(fig)
+        plt.close(make())
 
     report._regimes(_three_axis_table(), {"x": "gamma", "y": "kappa", "facet": "delta_1"},
                     ["coupled"], add)
