@@ -97,3 +97,24 @@ def test_claims_give_each_figure_to_one_drawer(tmp_path):
     a, b = Claims(tmp_path), Claims(tmp_path)
     assert a.take("x.png") and not b.take("x.png") and not a.take("x.png")
     assert b.take("y.png") and not a.take("y.png")
+
+
+def test_the_last_report_is_shared_only_where_a_copy_of_its_tables_fits():
+    """``ensemble.commands.run._room_for_a_copy``: a helper's copy of tables larger than
+    half the available memory is not made (the report is then drawn by one process)."""
+    import pandas as pd
+
+    from ensemble.commands.run import _room_for_a_copy
+    from ensemble.study.tables import Tables
+
+    small = Tables(variants=pd.DataFrame({"a": [1.0]}), poincare=pd.DataFrame(),
+                   peaks=pd.DataFrame(), histories=pd.DataFrame(), meta={})
+    assert _room_for_a_copy(small)
+
+    class Huge(pd.DataFrame):
+        def memory_usage(self, *a, **k):
+            return pd.Series([2 ** 62])
+
+    huge = Tables(variants=Huge({"a": [1.0]}), poincare=pd.DataFrame(), peaks=pd.DataFrame(),
+                  histories=pd.DataFrame(), meta={})
+    assert not _room_for_a_copy(huge)
