@@ -137,6 +137,18 @@ def cluster_id(hosts: dict, threads: dict) -> str:
     return "dask: " + "; ".join(sorted(f"{hosts[a]} x {threads.get(a, 1)}" for a in hosts))
 
 
+def _kept_pace(kept: dict, g: float, where: str, rate_of: str, speeds=None) -> Pace:
+    """A kept pace (``record_pace``'s entry) scaled by the DGEMM rate ``g`` now (GFLOP/s on
+    one core) against then; ``where`` and ``rate_of`` name the host or cluster for the
+    plan line."""
+    then = float(kept.get("dgemm_gflops") or g)
+    over = {**REFERENCE_OVERHEAD_S, **kept.get("overhead_s", {})}
+    return Pace(float(kept["rate"]) * g / then, over,
+                f"the pace of the last run on {where} ({kept.get('sweep', '?')}, "
+                f"{kept.get('when', '?')}) scaled by {rate_of} on one core, "
+                f"{g:.0f} GFLOP/s now against {then:.0f} then", g, speeds)
+
+
 def load_pace(threads: int, sweep: str | None = None) -> Pace:
     """The pace of the last run of ``sweep`` on this host with ``threads`` Taichi threads a
     worker (its tasks' sizes and transients are the run's), else of the last run of any
@@ -146,12 +158,7 @@ def load_pace(threads: int, sweep: str | None = None) -> Pace:
     kept = data.get(_key(threads, sweep)) or data.get(_key(threads))
     g = dgemm_gflops()
     if kept:
-        then = float(kept.get("dgemm_gflops") or g)
-        over = {**REFERENCE_OVERHEAD_S, **kept.get("overhead_s", {})}
-        return Pace(float(kept["rate"]) * g / then, over,
-                    f"the pace of the last run on this host ({kept.get('sweep', '?')}, "
-                    f"{kept.get('when', '?')}) scaled by its DGEMM rate on one core, "
-                    f"{g:.0f} GFLOP/s now against {then:.0f} then", g)
+        return _kept_pace(kept, g, "this host", "its DGEMM rate")
     rate = REFERENCE_RATE * threads * g / REFERENCE_DGEMM_GFLOPS
     return Pace(rate, dict(REFERENCE_OVERHEAD_S),
                 f"no run on this host yet: the reference pace scaled by its DGEMM rate on one "
@@ -173,12 +180,7 @@ def load_cluster_pace(cluster: str, worker_dgemm: dict, slots: dict, threads: in
     t = threads or 1
     kept = data.get(_key(t, sweep, cluster)) or data.get(_key(t, where=cluster))
     if kept:
-        then = float(kept.get("dgemm_gflops") or g)
-        over = {**REFERENCE_OVERHEAD_S, **kept.get("overhead_s", {})}
-        return Pace(float(kept["rate"]) * g / then, over,
-                    f"the pace of the last run on this Dask cluster ({kept.get('sweep', '?')}, "
-                    f"{kept.get('when', '?')}) scaled by its {n} workers' DGEMM rate on one "
-                    f"core, {g:.0f} GFLOP/s now against {then:.0f} then", g, speeds)
+        return _kept_pace(kept, g, "this Dask cluster", f"its {n} workers' DGEMM rate", speeds)
     here = load_pace(t, sweep)
     return Pace(here.rate * g / here.dgemm, here.overhead_s,
                 f"no run on this Dask cluster yet: this host's pace ({here.source}) scaled "
