@@ -100,11 +100,11 @@ def test_claims_give_each_figure_to_one_drawer(tmp_path):
 
 
 def test_the_last_report_is_shared_only_where_a_copy_of_its_tables_fits():
-    """``ensemble.commands.run._room_for_a_copy``: a helper's copy of tables larger than
+    """``ensemble.report._room_for_a_copy``: a helper's copy of tables larger than
     half the available memory is not made (the report is then drawn by one process)."""
     import pandas as pd
 
-    from ensemble.commands.run import _room_for_a_copy
+    from ensemble.report import _room_for_a_copy
     from ensemble.study.tables import Tables
 
     small = Tables(variants=pd.DataFrame({"a": [1.0]}), poincare=pd.DataFrame(),

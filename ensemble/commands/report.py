@@ -23,8 +23,8 @@ def run(args: argparse.Namespace) -> int:
 
     tables = report_tables(args.run_dir)
     if (os.cpu_count() or 1) > 1:  # the figures drawn by two processes
+        from ..report import write_report_with
         from ..study.workers import process_pool
-        from .run import write_report_with
 
         with process_pool(1) as helper:
             print(write_report_with(helper, args.run_dir, tables))

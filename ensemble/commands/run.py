@@ -46,62 +46,6 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _write_report(target: Path, tables, claims=None, writes: bool = True) -> Path:
-    """``write_report`` with BLAS on one thread (it runs beside the worker processes)."""
-    from threadpoolctl import threadpool_limits
-
-    from ..report import write_report
-
-    with threadpool_limits(1):
-        return write_report(target, tables, claims, writes)
-
-
-def _write_share(target: Path, claims) -> Path:
-    """The figures of the run folder ``target`` that this process claims first (a
-    helper's share of ``write_report_with``), from the tables as the folder holds them."""
-    from ..study.contents import report_tables
-
-    return _write_report(target, report_tables(target), claims, False)
-
-
-def _room_for_a_copy(tables) -> bool:
-    """Whether a second process can hold its own copy of ``tables``: their frames take
-    less than half the memory this machine has available (MemAvailable; True where it
-    cannot be read)."""
-    size = sum(int(getattr(tables, name).memory_usage(index=True).sum())
-               for name in ("variants", "poincare", "peaks", "histories"))
-    try:
-        with open("/proc/meminfo") as fh:
-            avail = next(int(line.split()[1]) * 1024 for line in fh
-                         if line.startswith("MemAvailable:"))
-    except (OSError, StopIteration, ValueError):
-        return True
-    return 2 * size < avail
-
-
-def write_report_with(helper, target: Path, tables) -> Path:
-    """The report of the run folder ``target``, drawn by this process and the process pool
-    ``helper`` together (``ensemble.report.Claims``: each figure by whichever is free; the
-    helper reads the tables from the folder); by this process alone where a second copy
-    of the tables would not fit in memory. Returns its index."""
-    import shutil
-    import tempfile
-
-    from ..report import Claims
-
-    if not _room_for_a_copy(tables):
-        return _write_report(target, tables)
-    folder = tempfile.mkdtemp(prefix="rotor-ensemble-claims-")
-    try:
-        claims = Claims(folder)
-        other = helper.submit(_write_share, target, claims)
-        index = _write_report(target, tables, claims)
-        other.result()  # its figures are in the folder before the report is named
-    finally:
-        shutil.rmtree(folder, ignore_errors=True)
-    return index
-
-
 class _Reports:
     """The reports of a run's sweeps: every sweep's but the last is drawn in one
     background process while the next sweeps integrate (the worker processes leave
@@ -121,8 +65,11 @@ class _Reports:
         return self.pool
 
     def write(self, target: Path, tables, last: bool) -> None:
+        from ..report import write_report_one_thread, write_report_with
+
         if not last:
-            self.pending.append(self._background().submit(_write_report, target, tables))
+            self.pending.append(self._background().submit(write_report_one_thread, target,
+                                                          tables))
             return
         self.pending.append(write_report_with(self._background(), target, tables))
 
