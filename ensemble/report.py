@@ -139,17 +139,14 @@ def _write_share(target: Path, claims) -> Path:
 
 def _room_for_a_copy(tables) -> bool:
     """Whether a second process can hold its own copy of ``tables``: their frames take
-    less than half the memory this machine has available (MemAvailable; True where it
-    cannot be read)."""
+    less than half the memory this machine has available (``ensemble.study.plan.
+    available_memory``)."""
+    from .study.plan import available_memory
+    from .study.tables import TABLE_NAMES
+
     size = sum(int(getattr(tables, name).memory_usage(index=True).sum())
-               for name in ("variants", "poincare", "peaks", "histories"))
-    try:
-        with open("/proc/meminfo") as fh:
-            avail = next(int(line.split()[1]) * 1024 for line in fh
-                         if line.startswith("MemAvailable:"))
-    except (OSError, StopIteration, ValueError):
-        return True
-    return 2 * size < avail
+               for name in TABLE_NAMES)
+    return 2 * size < available_memory()
 
 
 def write_report_with(helper, target: Path, tables) -> Path:

@@ -37,7 +37,6 @@ or written is left alone (the plan falls back, the run goes on).
 
 from __future__ import annotations
 
-import heapq
 import json
 import os
 import platform
@@ -199,13 +198,15 @@ def record_pace(threads: int, work: float, busy_s: float, overhead_s: float,  # 
     if not (work > 0 and busy_s > 0):
         return
     data = _read("pace.json")
-    now = dgemm if cluster is not None and dgemm is not None else dgemm_gflops()
+    # (a cluster's workers were measured at the start; this host's rate is not theirs)
+    gflops = (dgemm if cluster is not None and dgemm is not None else
+              dgemm_gflops() if dgemm is None else 0.5 * (dgemm + dgemm_gflops()))
     for key in (_key(threads, where=cluster), _key(threads, sweep, cluster)):
         over = dict(data.get(key, {}).get("overhead_s", {}))
         over["warm" if warm else "cold"] = max(0.0, float(overhead_s))
         data[key] = {"rate": work / busy_s, "overhead_s": over, "sweep": sweep,
                      "when": time.strftime("%Y-%m-%d %H:%M"),
-                     "dgemm_gflops": now if dgemm is None else 0.5 * (dgemm + now)}
+                     "dgemm_gflops": gflops}
     _write("pace.json", data)
 
 
@@ -214,11 +215,7 @@ def makespan(costs, workers: int, speeds=None) -> float:
     take the next task as they finish (the schedule of ``ensemble.study.workers``), in the
     costs' units. ``speeds``: each worker's rate relative to 1 (then one worker a speed);
     a task goes to the worker that would end it first."""
-    if speeds is None:
-        loads = [0.0] * max(1, workers)
-        for c in sorted((float(c) for c in costs), reverse=True):
-            heapq.heappush(loads, heapq.heappop(loads) + c)
-        return max(loads)
+    speeds = (1.0,) * max(1, workers) if speeds is None else speeds
     ends = [0.0] * len(speeds)
     for c in sorted((float(c) for c in costs), reverse=True):
         i = min(range(len(ends)), key=lambda k: ends[k] + c / speeds[k])
